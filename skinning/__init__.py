@@ -1,0 +1,1 @@
+"""Mesh skinning (libigl, trimesh): bind a mesh to a skeleton and deform it; layers: viewer -> skinning -> toolkit."""

@@ -1,0 +1,80 @@
+"""Shared test fixtures: where the test data lives.
+
+Real clips and meshes come from ``../shared`` beside the repository (never copied
+into it). Set ``MOTIONLAP_SHARED`` to use another location. When the folder is
+missing, tests that need it are skipped, or fail when ``MOTIONLAP_REQUIRE_SHARED=1``
+(as in CI). Tests that use these fixtures get the ``shared`` marker automatically,
+so ``pytest -m "not shared"`` runs the rest.
+
+Fixtures: ``shared_dir``, ``mocap_dir``, ``meshes_dir``, ``cmu_clip`` (a factory:
+``cmu_clip("cmu_02_01_walk.bvh") -> Path``) and ``bundled_walk`` (``data/walk.bvh``).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SHARED_FIXTURES = {"shared_dir", "mocap_dir", "meshes_dir", "cmu_clip"}
+
+
+def _missing_shared(message: str) -> None:
+    """Skip the test, or fail it when the shared data is required (CI)."""
+    if os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1":
+        pytest.fail(f"{message} (MOTIONLAP_REQUIRE_SHARED=1 makes this an error; "
+                    "MOTIONLAP_SHARED sets the shared folder)", pytrace=False)
+    pytest.skip(f"{message} (MOTIONLAP_SHARED sets the shared folder)")
+
+
+def _require_dir(path: Path) -> Path:
+    if not path.is_dir():
+        _missing_shared(f"../shared not found: no folder {path}")
+    return path
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if SHARED_FIXTURES.intersection(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.shared)
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """The shared data folder: $MOTIONLAP_SHARED, else ../shared beside the repository."""
+    env = os.environ.get("MOTIONLAP_SHARED")
+    return _require_dir(Path(env).expanduser().resolve() if env else REPO_ROOT.parent / "shared")
+
+
+@pytest.fixture(scope="session")
+def mocap_dir(shared_dir: Path) -> Path:
+    """``shared/mocap``: BVH clips (CMU ...)."""
+    return _require_dir(shared_dir / "mocap")
+
+
+@pytest.fixture(scope="session")
+def meshes_dir(shared_dir: Path) -> Path:
+    """``shared/meshes``: character meshes and their SKELETON.json files."""
+    return _require_dir(shared_dir / "meshes")
+
+
+@pytest.fixture(scope="session")
+def cmu_clip(mocap_dir: Path):
+    """Factory: ``cmu_clip("cmu_02_01_walk.bvh")`` -> path of that clip in shared/mocap."""
+    def get(name: str) -> Path:
+        path = mocap_dir / name
+        if not path.is_file():
+            _missing_shared(f"shared clip not found: {path} "
+                            f"({len(list(mocap_dir.glob('*.bvh')))} .bvh files there)")
+        return path
+    return get
+
+
+@pytest.fixture(scope="session")
+def bundled_walk() -> Path:
+    """``data/walk.bvh``: the clip the project generates and ships."""
+    path = REPO_ROOT / "data" / "walk.bvh"
+    if not path.is_file():
+        pytest.skip(f"bundled clip {path.relative_to(REPO_ROOT)} not generated yet")
+    return path

@@ -1,0 +1,40 @@
+"""The packaging contract: console script, packages and extras declared in pyproject.toml."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+EXTRAS = {
+    "viewer": {"open3d>=0.18", "imageio-ffmpeg"},
+    "skinning": {"libigl>=2.5", "trimesh>=4"},
+    "fast": {"threadpoolctl>=3"},
+    "bench": {"bvhio", "threadpoolctl>=3"},
+    "test": {"pytest>=7", "bvhio", "threadpoolctl>=3"},
+}
+
+
+def test_pyproject_declares_cli_packages_and_extras():
+    meta = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    project = meta["project"]
+    assert project["name"] == "motionlap"
+    assert project["scripts"] == {"motionlap": "toolkit.cli:main"}
+    assert set(project["dependencies"]) == {"numpy>=1.24", "scipy>=1.10"}
+
+    packages = meta["tool"]["setuptools"]["packages"]
+    assert set(packages) == {"toolkit", "skinning", "viewer"}
+    for package in packages:
+        assert (REPO_ROOT / package / "__init__.py").is_file(), package
+
+    extras = {name: set(reqs) for name, reqs in project["optional-dependencies"].items()}
+    for name, expected in EXTRAS.items():
+        missing = expected - extras.get(name, set())
+        assert not missing, f"extra [{name}] lacks {sorted(missing)}"
+    union = set().union(*(extras[name] for name in EXTRAS))
+    assert union <= extras["all"], f"extra [all] lacks {sorted(union - extras['all'])}"

@@ -1,0 +1,1 @@
+"""motionlap core (numpy + scipy only): motion model, BVH IO, the 3D+t Laplacian and its solver; layers: viewer -> skinning -> toolkit."""

@@ -1,0 +1,180 @@
+"""The data model: :class:`Skeleton` (a hierarchy at rest) and :class:`Motion`.
+
+Conventions: see :mod:`toolkit.rotations` (column vectors, intrinsic Euler
+angles in degrees in channel order, scalar-first quaternions). Lengths are in
+the file's units; the up axis is explicit (``up_axis``), never guessed.
+End Sites are joints of their own (no channels), named ``<parent>_End``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MotionlapError
+
+POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+UP_AXES = {"+X": (0, 1.0), "-X": (0, -1.0), "+Y": (1, 1.0), "-Y": (1, -1.0),
+           "+Z": (2, 1.0), "-Z": (2, -1.0)}
+
+
+def up_vector(up_axis: str) -> np.ndarray:
+    """Unit vector of an up axis name (``"+Y"``, ``"-Z"``...)."""
+    if up_axis not in UP_AXES:
+        raise MotionlapError(f"unknown up axis {up_axis!r}: expected one of {sorted(UP_AXES)}")
+    i, s = UP_AXES[up_axis]
+    v = np.zeros(3)
+    v[i] = s
+    return v
+
+
+@dataclass
+class Skeleton:
+    """A joint hierarchy at rest.
+
+    Attributes
+    ----------
+    names : list of str, length J
+    parents : (J,) int
+        Parent index, ``-1`` for the root; parents come before children.
+    offsets : (J, 3) float
+        Rest offset of each joint from its parent (the root's from the origin).
+    channels : list of tuple of str, length J
+        BVH channel names per joint, in file order (empty for End Sites).
+    end_site : (J,) bool
+        True for End Sites (leaves without channels).
+    """
+
+    names: list[str]
+    parents: np.ndarray
+    offsets: np.ndarray
+    channels: list[tuple[str, ...]]
+    end_site: np.ndarray
+    _index: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self):
+        self.parents = np.asarray(self.parents, dtype=np.int64)
+        self.offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3)
+        self.end_site = np.asarray(self.end_site, dtype=bool)
+        J = len(self.names)
+        if not (self.parents.shape == (J,) and self.offsets.shape == (J, 3)
+                and len(self.channels) == J and self.end_site.shape == (J,)):
+            raise ValueError("Skeleton arrays disagree on the number of joints")
+        if J and (self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, J))
+                  or np.any(self.parents[1:] < 0)):
+            raise ValueError("parents must be in topological order with a single root at 0")
+        self._index = {n: i for i, n in enumerate(self.names)}
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of a joint by name (exact, then case-insensitive)."""
+        if name in self._index:
+            return self._index[name]
+        lowered = {n.lower(): i for n, i in self._index.items()}
+        if name.lower() in lowered:
+            return lowered[name.lower()]
+        raise KeyError(name)
+
+    def children(self, j: int) -> np.ndarray:
+        """Indices of the direct children of joint ``j``."""
+        return np.flatnonzero(self.parents == j)
+
+    def rotation_order(self, j: int) -> str:
+        """Euler order of joint ``j`` from its channels, e.g. ``"ZYX"`` ('' if none)."""
+        return "".join(c[0].upper() for c in self.channels[j] if c in ROTATION_CHANNELS)
+
+    def has_position_channels(self, j: int) -> bool:
+        return any(c in POSITION_CHANNELS for c in self.channels[j])
+
+    def rest_positions(self) -> np.ndarray:
+        """Global joint positions with every rotation at zero: (J, 3) float."""
+        P = np.zeros((self.num_joints, 3))
+        for j in range(self.num_joints):
+            P[j] = self.offsets[j] + (P[self.parents[j]] if self.parents[j] >= 0 else 0.0)
+        return P
+
+    def bone_lengths(self) -> np.ndarray:
+        """Length of the offset of each joint from its parent: (J,) float (root: 0)."""
+        L = np.linalg.norm(self.offsets, axis=1)
+        L[0] = 0.0
+        return L
+
+    def height(self, up_axis: str = "+Y") -> float:
+        """Extent of the rest pose along the up axis (the skeleton's height)."""
+        h = self.rest_positions() @ up_vector(up_axis)
+        return float(h.max() - h.min())
+
+    def num_channels(self) -> int:
+        return sum(len(c) for c in self.channels)
+
+
+@dataclass
+class Motion:
+    """A skeleton animated over frames.
+
+    Attributes
+    ----------
+    skeleton : Skeleton
+    rotations : (F, J, 3, 3) float
+        Local rotation of each joint relative to its parent.
+    translations : (F, J, 3) float
+        Local translation of each joint: the skeleton offset, except for
+        joints with position channels (the root), where it is the channel
+        value.
+    frame_time : float
+        Seconds per frame.
+    source_channels : (F, C) float, optional
+        The channel values as read from a file; writers use them to pick,
+        among equivalent Euler triples, the one the source used.
+    """
+
+    skeleton: Skeleton
+    rotations: np.ndarray
+    translations: np.ndarray
+    frame_time: float
+    source_channels: np.ndarray | None = None
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.rotations.shape[0])
+
+    @property
+    def root_positions(self) -> np.ndarray:
+        """(F, 3) float: the root's translation per frame."""
+        return self.translations[:, 0]
+
+    def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics, vectorised over frames.
+
+        Returns
+        -------
+        R : (F, J, 3, 3) float
+            Global rotation of every joint.
+        P : (F, J, 3) float
+            Global position of every joint.
+        """
+        parents = self.skeleton.parents
+        F, J = self.rotations.shape[:2]
+        R = np.empty((F, J, 3, 3))
+        P = np.empty((F, J, 3))
+        R[:, 0] = self.rotations[:, 0]
+        P[:, 0] = self.translations[:, 0]
+        for j in range(1, J):
+            p = parents[j]
+            R[:, j] = R[:, p] @ self.rotations[:, j]
+            P[:, j] = P[:, p] + np.einsum("fab,fb->fa", R[:, p], self.translations[:, j])
+        return R, P
+
+    def positions(self) -> np.ndarray:
+        """Global joint positions (F, J, 3) float (End Sites included)."""
+        return self.global_transforms()[1]
+
+    def slice(self, start: int, stop: int) -> "Motion":
+        """Frames ``start:stop`` as a new Motion."""
+        sc = None if self.source_channels is None else self.source_channels[start:stop]
+        return Motion(self.skeleton, self.rotations[start:stop], self.translations[start:stop],
+                      self.frame_time, sc)

@@ -1,0 +1,491 @@
+"""The 3D+t motion Laplacian editor (Le Naour, Courty, Gibet, CAVW 2013).
+
+Least squares of the stacked system (paper eq. 10)::
+
+    [ w_l L ]        [ w_l T delta ]
+    [ w_u U ]  V  =  [ w_u u       ]
+    [ w_d D ]        [ w_d Gamma   ]
+
+``L`` the Laplacian of the 3D+t graph, ``delta = L V0`` the differential
+coordinates of the original motion, ``T`` one rotation per frame (sec. 4.2),
+``U`` selects the control vertices, ``D`` takes bone vectors and ``Gamma``
+holds them rescaled to their rest lengths (sec. 5).
+
+The normal matrix ``A = w_l^2 L'L + w_u^2 U'U + w_d^2 D'D`` does not depend
+on the targets, so it is factored once per constraint set; moving targets is
+back-substitution only. The alternation of Algorithm 1 (solve, rescale the
+bone vectors, solve again with the same factor) is run with a dual
+correction by default (scaled ADMM on the constraint ``D V = Gamma``): the
+accumulated residual is fed back into ``Gamma``, so the bone lengths become
+exact at convergence instead of settling at a ``w_l^2 / w_d^2``-sized
+compromise. ``dual=False`` gives the paper's plain alternation.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from .factor import (BANDED_MAX, BandedCholesky, Factorization, LowRankUpdated, bandwidth,
+                     factorize, lower_band, single_thread_blas)
+from .graph import difference_operator, edge_list, laplacian, skeleton_graph, temporal_weights
+from .rotations import kabsch, matrix_to_quat, quat_slerp, quat_to_matrix
+from .skeleton import Skeleton
+
+ROTATION_MODES = ("none", "slerp", "fit")
+
+
+@dataclass
+class SolverSettings:
+    """Weights and options of the editor (EDITS.json ``weights``, ``temporal``...).
+
+    Attributes
+    ----------
+    laplacian_weight, position_weight, distance_weight : float
+        ``w_l, w_u, w_d`` of the stacked system (the paper insists on
+        ``w_d > w_u``: bone lengths win over unreachable targets).
+    alpha, beta : float
+        Gaussian temporal weights ``1 + alpha exp(-beta d^2/dmax^2)``.
+    uniform : bool
+        Uniform temporal weights instead (paper Fig. 2, middle).
+    rotation : {"none", "slerp", "fit"}
+        Rotation control of the differential coordinates (sec. 4.2).
+    iterations : int
+        Maximum number of bone-length iterations after the first solve.
+    tolerance : float
+        Stop once the RDE is below this.
+    dual : bool
+        Dual-corrected alternation (exact lengths at convergence); ``False``
+        is the paper's plain alternation.
+    """
+
+    laplacian_weight: float = 1.0
+    position_weight: float = 10.0
+    distance_weight: float = 20.0
+    alpha: float = 10.0
+    beta: float = 5.0
+    uniform: bool = False
+    rotation: str = "slerp"
+    iterations: int = 10
+    tolerance: float = 1e-6
+    dual: bool = True
+
+    def __post_init__(self):
+        if self.rotation not in ROTATION_MODES:
+            raise ValueError(f"rotation must be one of {ROTATION_MODES}, got {self.rotation!r}")
+
+
+@dataclass
+class SolveResult:
+    """What one update returns.
+
+    Attributes
+    ----------
+    positions : (F, J, 3) float
+        All skeleton joints (merged joints given back on their parent).
+    vertices : (F, Jg, 3) float
+        Graph vertices.
+    rde_history : list of float
+        RDE after the first solve, then after every iteration.
+    energy_history : list of float
+        Total energy ``E`` (paper eq. 9) after each solve (when tracked).
+    rotations : (F, 3, 3) float
+        The per-frame rotations ``T_k`` used last.
+    solve_s : float
+        Wall time of the update, all iterations included.
+    """
+
+    positions: np.ndarray
+    vertices: np.ndarray
+    rde_history: list[float]
+    energy_history: list[float]
+    rotations: np.ndarray
+    solve_s: float
+    iterations: int = 0
+
+
+def bone_rde(vectors: np.ndarray, lengths: np.ndarray) -> float:
+    """Mean relative bone length deviation ``mean | |v| / d - 1 |`` (paper eq. 11).
+
+    Parameters
+    ----------
+    vectors : (E, 3) float
+    lengths : (E,) float, positive
+    """
+    if not len(lengths):
+        return 0.0
+    return float(np.mean(np.abs(np.linalg.norm(vectors, axis=1) / lengths - 1.0)))
+
+
+def _project_lengths(x: np.ndarray, lengths: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """The closest vectors of the given lengths; collapsed ones keep ``fallback``'s direction."""
+    norm = np.sqrt(np.einsum("ij,ij->i", x, x))
+    ok = norm > 1e-12 * lengths
+    if ok.all():
+        return x * (lengths / norm)[:, None]
+    out = x * (lengths / np.where(ok, norm, 1.0))[:, None]
+    fb = fallback[~ok]
+    fn = np.linalg.norm(fb, axis=1)
+    out[~ok] = fb * (lengths[~ok] / np.where(fn > 0, fn, 1.0))[:, None]
+    return out
+
+
+def slerp_rotations(num_frames: int, keys: dict[int, np.ndarray]) -> np.ndarray:
+    """Per-frame rotations slerped between keyed frames, held at the ends.
+
+    Parameters
+    ----------
+    num_frames : int
+    keys : dict frame -> (3, 3) rotation
+
+    Returns
+    -------
+    T : (F, 3, 3) float
+    """
+    T = np.broadcast_to(np.eye(3), (num_frames, 3, 3)).copy()
+    if not keys:
+        return T
+    frames = np.array(sorted(keys))
+    quats = matrix_to_quat(np.stack([keys[k] for k in frames]))
+    # keep consecutive keys on the same hemisphere (shortest arcs)
+    for i in range(1, len(quats)):
+        if np.dot(quats[i - 1], quats[i]) < 0:
+            quats[i] = -quats[i]
+    k = np.arange(num_frames)
+    hi = np.clip(np.searchsorted(frames, k, side="right"), 1, len(frames) - 1) \
+        if len(frames) > 1 else np.zeros(num_frames, dtype=int)
+    if len(frames) == 1:
+        return np.broadcast_to(keys[int(frames[0])], (num_frames, 3, 3)).copy()
+    lo = hi - 1
+    span = frames[hi] - frames[lo]
+    t = np.clip((k - frames[lo]) / np.where(span > 0, span, 1), 0.0, 1.0)
+    return quat_to_matrix(quat_slerp(quats[lo], quats[hi], t))
+
+
+class MotionLaplacianEditor:
+    """An editing session on one clip (or chunk): build once, update many times.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    positions : (F, J, 3) float
+        Original joint positions (file units), End Sites included.
+    settings : SolverSettings, optional
+    bone_lengths : (E,) float, optional
+        Target length of each bone of the graph (``graph.bones`` order);
+        default: the lengths in the original motion (retargeting passes the
+        new character's).
+    distances : list of (int, int, float), optional
+        Extra distance constraints ``(vertex a, vertex b, length)`` between
+        global graph vertices (any frames).
+    extra_edges : (X, 2) int, optional
+        Extra Laplacian edges between global vertices (interactions, 6.2).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from toolkit.procedural import cmu_like_skeleton, procedural_walk
+    >>> m = procedural_walk(60)
+    >>> ed = MotionLaplacianEditor(m.skeleton, m.positions())
+    >>> foot = ed.vertex(30, "RightFoot")
+    >>> ed.set_constraints([ed.vertex(0, "Hips"), ed.vertex(59, "Hips"), foot],
+    ...                    ed.original[[ed.vertex(0, "Hips"), ed.vertex(59, "Hips"), foot]]
+    ...                    + [[0, 0, 0], [0, 0, 0], [0, 2.0, 0]])
+    >>> res = ed.solve()
+    >>> bool(res.rde_history[-1] < 1e-4)
+    True
+    """
+
+    def __init__(self, skeleton: Skeleton, positions: np.ndarray,
+                 settings: SolverSettings | None = None, bone_lengths: np.ndarray | None = None,
+                 distances: list[tuple[int, int, float]] | None = None,
+                 extra_edges: np.ndarray | None = None):
+        t0 = time.perf_counter()
+        self.settings = settings or SolverSettings()
+        s = self.settings
+        positions = np.asarray(positions, dtype=np.float64)
+        if positions.ndim != 3 or positions.shape[1:] != (skeleton.num_joints, 3):
+            raise ValueError(f"positions must be (F, {skeleton.num_joints}, 3), "
+                             f"got {positions.shape}")
+        if not np.isfinite(positions).all():
+            raise ValueError("positions contain NaN or infinity")
+        self.skeleton = skeleton
+        self.graph = skeleton_graph(skeleton, positions)
+        g = self.graph
+        self.num_frames = F = positions.shape[0]
+        self.Jg = Jg = g.num_vertices
+        self.n = n = F * Jg
+        V0 = positions[:, g.vertex_joint]
+        self.original = V0.reshape(n, 3)
+        self.height = max(skeleton.height(), 1e-12)
+        # Laplacian of the 3D+t graph and the differential coordinates
+        self.temporal = temporal_weights(V0, s.alpha, s.beta, s.uniform)
+        edges, weights = edge_list(g, F, self.temporal, extra_edges)
+        self.L = laplacian(edges, weights, n)
+        self.delta = np.asarray(self.L @ self.original)
+        # distance rows: per frame the bones then the braces, then user distances
+        structural = np.concatenate([g.bones, g.braces])
+        per_frame = len(structural)
+        pairs = (np.arange(F)[:, None, None] * Jg + structural[None]).reshape(-1, 2)
+        orig_vec = self.original[pairs[:, 1]] - self.original[pairs[:, 0]]
+        lengths = np.linalg.norm(orig_vec, axis=1)
+        E = len(g.bones)
+        if bone_lengths is not None:
+            bone_lengths = np.asarray(bone_lengths, dtype=np.float64)
+            if bone_lengths.shape != (E,):
+                raise ValueError(f"bone_lengths must have shape ({E},)")
+            lengths.reshape(F, per_frame)[:, :E] = bone_lengths
+        else:
+            # constant per bone: the mean over frames absorbs float noise of the source
+            lengths.reshape(F, per_frame)[:, :E] = lengths.reshape(F, per_frame)[:, :E].mean(0)
+        self.frame_of_row = np.repeat(np.arange(F), per_frame)
+        self.is_bone_row = np.tile(np.arange(per_frame) < E, F)
+        if distances:
+            dpairs = np.array([(a, b) for a, b, _ in distances], dtype=np.int64)
+            dlen = np.array([float(d) for _, _, d in distances])
+            if dpairs.min() < 0 or dpairs.max() >= n:
+                raise ValueError("distance constraint vertex out of range")
+            pairs = np.concatenate([pairs, dpairs])
+            ov = self.original[dpairs[:, 1]] - self.original[dpairs[:, 0]]
+            orig_vec = np.concatenate([orig_vec, ov])
+            lengths = np.concatenate([lengths, dlen])
+            # a user distance belongs to the frame of its first vertex for T_k
+            self.frame_of_row = np.concatenate([self.frame_of_row, dpairs[:, 0] // Jg])
+            self.is_bone_row = np.concatenate([self.is_bone_row, np.zeros(len(dpairs), bool)])
+        self.pairs = pairs
+        self.lengths = np.maximum(lengths, 0.0)
+        self.orig_vectors = orig_vec
+        self.D = difference_operator(pairs, n)
+        wl, wd = s.laplacian_weight, s.distance_weight
+        # A0 = wl^2 L'L + wd^2 D'D in one product of the stacked operator
+        stacked = sp.vstack([wl * self.L, wd * self.D]).tocsr()
+        self._A0 = sp.csr_matrix(stacked.T @ stacked)
+        self._band0: np.ndarray | None = None
+        self._Dt = self.D.T.tocsr()
+        n_bones = max(int(self.is_bone_row.sum()), 1)
+        self._bone_mean = self.is_bone_row / n_bones
+        self._safe_lengths = np.where(self.lengths > 0, self.lengths, 1.0)
+        self.build_s = time.perf_counter() - t0
+        self.factor_s = 0.0
+        # constraint state
+        self.control_vertices = np.zeros(0, dtype=np.int64)
+        self.control_weights = np.zeros(0)
+        self.control_targets = np.zeros((0, 3))
+        self.key_rotations: dict[int, np.ndarray] = {}
+        self._factor: Factorization | None = None
+        self._factored_diag: np.ndarray | None = None
+        self._regularized = False
+        self.last: SolveResult | None = None
+
+    # ------------------------------------------------------------------ lookup
+    def vertex(self, frame: int, joint: str | int) -> int:
+        """Global graph vertex of a joint (name or index) at a frame."""
+        j = self.skeleton.index(joint) if isinstance(joint, str) else int(joint)
+        return int(frame) * self.Jg + int(self.graph.joint_vertex[j])
+
+    # ------------------------------------------------------------- constraints
+    def _diag_of(self, vertices: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        diag = np.zeros(self.n)
+        np.add.at(diag, vertices, weights ** 2)
+        return diag
+
+    def set_constraints(self, vertices, targets, weights=None,
+                        key_rotations: dict[int, np.ndarray] | None = None,
+                        max_low_rank: int = 24) -> None:
+        """Choose the control vertices and their targets.
+
+        Refactors only when the set of (vertex, weight) changes; a few added
+        or removed vertices are applied as a Woodbury update of the cached
+        factor (a drag session that pins one more vertex costs one solve).
+
+        Parameters
+        ----------
+        vertices : (m,) int
+            Global graph vertices (a vertex may appear twice: its targets
+            are then averaged by weight).
+        targets : (m, 3) float
+        weights : (m,) float, optional
+            Per-constraint weight (default ``position_weight``).
+        key_rotations : dict frame -> (3, 3), optional
+            Rotations ``T_k`` at keyed frames for the ``slerp`` mode.
+        max_low_rank : int
+            Refactor once more than this many vertices differ from the factor.
+        """
+        vertices = np.asarray(vertices, dtype=np.int64).reshape(-1)
+        targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+        if weights is None:
+            weights = np.full(len(vertices), self.settings.position_weight)
+        weights = np.asarray(weights, dtype=np.float64).reshape(-1)
+        if not (len(vertices) == len(targets) == len(weights)):
+            raise ValueError("vertices, targets and weights must have the same length")
+        if len(vertices) and (vertices.min() < 0 or vertices.max() >= self.n):
+            raise ValueError("control vertex out of range")
+        if not np.isfinite(targets).all():
+            raise ValueError("targets contain NaN or infinity")
+        self.control_vertices, self.control_targets, self.control_weights = \
+            vertices, targets, weights
+        self.key_rotations = dict(key_rotations or {})
+        diag = self._diag_of(vertices, weights)
+        if self._factor is not None and self._factored_diag is not None:
+            changed = np.flatnonzero(diag != self._factored_diag)
+            if not changed.size:
+                return
+            low_rank = self._factor if isinstance(self._factor, LowRankUpdated) else None
+            if len(vertices) and low_rank is not None and \
+                    low_rank.rank + changed.size <= max_low_rank:
+                for v in changed:
+                    low_rank.add(int(v), float(diag[v] - self._factored_diag[v]))
+                self._factored_diag = diag
+                return
+        self._refactor(diag)
+
+    def _refactor(self, diag: np.ndarray) -> None:
+        t0 = time.perf_counter()
+        self._regularized = not np.any(diag > 0)
+        if self._regularized:
+            # nothing pins the graph: a faint pull to the original fixes the translation
+            diag = np.full(self.n, 1e-6 * self.settings.position_weight ** 2)
+        with single_thread_blas():
+            if self._band0 is None and bandwidth(self._A0) <= BANDED_MAX:
+                self._band0 = lower_band(self._A0)
+            if self._band0 is not None:
+                band = self._band0.copy()
+                band[0] += diag
+                base = BandedCholesky(band=band)
+            else:
+                base = factorize(self._A0 + sp.diags(diag))
+            self._factor = LowRankUpdated(base)
+        self._factored_diag = diag if not self._regularized else np.zeros(self.n)
+        self.factor_s = time.perf_counter() - t0
+
+    def set_targets(self, targets: np.ndarray) -> None:
+        """Move the targets of the current control vertices (no refactor)."""
+        targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+        if targets.shape != self.control_targets.shape:
+            raise ValueError("set_targets keeps the constraint set: same number of targets")
+        self.control_targets = targets
+
+    @property
+    def factor(self) -> Factorization:
+        """The factor of the current constraint set (made on first use)."""
+        if self._factor is None:
+            self._refactor(self._diag_of(self.control_vertices, self.control_weights))
+        return self._factor
+
+    # ------------------------------------------------------------------ solve
+    def keyed_rotations(self) -> dict[int, np.ndarray]:
+        """Rotations at keyed frames: explicit ones, else Kabsch of the frame's controls.
+
+        A frame gets a Kabsch key when it holds at least three control
+        vertices that are not collinear (a single moved foot says nothing
+        about a rotation of the whole skeleton).
+        """
+        keys = dict(self.key_rotations)
+        if not len(self.control_vertices):
+            return keys
+        frames = self.control_vertices // self.Jg
+        for k in np.unique(frames):
+            if int(k) in keys:
+                continue
+            sel = frames == k
+            src = self.original[self.control_vertices[sel]]
+            if len(src) < 3:
+                continue
+            sv = np.linalg.svd(src - src.mean(0), compute_uv=False)
+            if sv[1] < 1e-3 * self.height:
+                continue
+            keys[int(k)] = kabsch(src, self.control_targets[sel], self.control_weights[sel])
+        return keys
+
+    def _frame_rotations_fit(self, V: np.ndarray) -> np.ndarray:
+        F, Jg = self.num_frames, self.Jg
+        return kabsch(self.original.reshape(F, Jg, 3), V.reshape(F, Jg, 3))
+
+    def _laplacian_rhs(self, T: np.ndarray) -> np.ndarray:
+        F, Jg = self.num_frames, self.Jg
+        Td = np.einsum("fab,fjb->fja", T, self.delta.reshape(F, Jg, 3)).reshape(self.n, 3)
+        wl = self.settings.laplacian_weight
+        return (wl * wl) * np.asarray(self.L.T @ Td), Td
+
+    def energy(self, V: np.ndarray, Td: np.ndarray, gamma: np.ndarray) -> float:
+        """Total energy ``w_l^2 E_l + w_u^2 E_p + w_d^2 E_d`` (paper eq. 9)."""
+        s = self.settings
+        el = np.sum((self.L @ V - Td) ** 2)
+        ep = np.sum(self.control_weights[:, None] ** 2 / s.position_weight ** 2
+                    * (V[self.control_vertices] - self.control_targets) ** 2) \
+            if len(self.control_vertices) else 0.0
+        ed = np.sum((self.D @ V - gamma) ** 2)
+        return float(s.laplacian_weight ** 2 * el + s.position_weight ** 2 * ep
+                     + s.distance_weight ** 2 * ed)
+
+    def solve(self, iterations: int | None = None, track_energy: bool = False) -> SolveResult:
+        """One update: first solve, then bone-length iterations until converged.
+
+        Parameters
+        ----------
+        iterations : int, optional
+            Maximum bone-length iterations (default: the settings').
+        track_energy : bool
+            Also record the total energy after each solve (costs ~25%).
+
+        Returns
+        -------
+        SolveResult
+        """
+        with single_thread_blas():
+            return self._solve(iterations, track_energy)
+
+    def _rde(self, X: np.ndarray) -> float:
+        norm = np.sqrt(np.einsum("ij,ij->i", X, X))
+        return float(self._bone_mean @ np.abs(norm / self._safe_lengths - 1.0))
+
+    def _solve(self, iterations: int | None, track_energy: bool) -> SolveResult:
+        s = self.settings
+        iterations = s.iterations if iterations is None else int(iterations)
+        factor = self.factor
+        t0 = time.perf_counter()
+        F, Jg = self.num_frames, self.Jg
+        wd2 = s.distance_weight ** 2
+        if s.rotation == "none":
+            T = np.broadcast_to(np.eye(3), (F, 3, 3)).copy()
+        else:
+            T = slerp_rotations(F, self.keyed_rotations())
+        rhs_l, Td = self._laplacian_rhs(T)
+        rhs_u = np.zeros((self.n, 3))
+        if len(self.control_vertices):
+            np.add.at(rhs_u, self.control_vertices,
+                      self.control_weights[:, None] ** 2 * self.control_targets)
+        if self._regularized:
+            rhs_u = rhs_u + 1e-6 * s.position_weight ** 2 * self.original
+        gamma = np.einsum("rab,rb->ra", T[self.frame_of_row], self.orig_vectors)
+        gamma = _project_lengths(gamma, self.lengths, self.orig_vectors)
+        dual = np.zeros_like(gamma)
+        Dt = self._Dt
+        V = factor.solve(rhs_l + rhs_u + wd2 * (Dt @ (gamma - dual)))
+        X = self.D @ V
+        rde = [self._rde(X)]
+        energy = [self.energy(V, Td, gamma)] if track_energy else []
+        done = 0
+        for _ in range(iterations):
+            if rde[-1] <= s.tolerance:
+                break
+            if s.rotation == "fit":
+                T = self._frame_rotations_fit(V)
+                rhs_l, Td = self._laplacian_rhs(T)
+            gamma = _project_lengths(X + dual, self.lengths, gamma)
+            if s.dual:
+                dual = dual + X - gamma
+            V = factor.solve(rhs_l + rhs_u + wd2 * (Dt @ (gamma - dual)))
+            X = self.D @ V
+            rde.append(self._rde(X))
+            if track_energy:
+                energy.append(self.energy(V, Td, _project_lengths(X, self.lengths, gamma)))
+            done += 1
+        elapsed = time.perf_counter() - t0
+        verts = V.reshape(F, Jg, 3)
+        result = SolveResult(verts[:, self.graph.joint_vertex], verts, rde, energy, T, elapsed,
+                             done)
+        self.last = result
+        return result
