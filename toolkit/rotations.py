@@ -79,7 +79,7 @@ def matrix_to_euler(R: np.ndarray, order: str, reference: np.ndarray | None = No
     Of the equivalent angle triples (the two Tait-Bryan branches, each up to
     multiples of 360 degrees) the one closest to ``reference`` is returned,
     which keeps written curves continuous and reproduces source angles past
-    +-180 degrees.
+    +-180 degrees. At gimbal lock the last angle is set to 0.
 
     Parameters
     ----------
@@ -93,17 +93,27 @@ def matrix_to_euler(R: np.ndarray, order: str, reference: np.ndarray | None = No
     Returns
     -------
     angles : (..., 3) float
-    """
-    from scipy.spatial.transform import Rotation
 
-    if len(set(order)) != 3:
+    Examples
+    --------
+    >>> R = euler_to_matrix(np.array([10.0, 20.0, 30.0]), "ZYX")
+    >>> np.round(matrix_to_euler(R, "ZYX"), 6).tolist()
+    [10.0, 20.0, 30.0]
+    """
+    order = order.upper()
+    if len(order) != 3 or len(set(order)) != 3 or not set(order) <= set("XYZ"):
         raise ValueError(f"only Tait-Bryan orders are supported, got {order!r}")
+    i, j, k = (_AXIS[c] for c in order)
+    s = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for cyclic orders (XYZ, YZX, ZXY)
     R = np.asarray(R, dtype=np.float64)
-    shape = R.shape[:-2]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # gimbal lock: scipy still returns a valid triple
-        base = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_euler(order.upper(), degrees=True)
-    base = base.reshape(shape + (3,))
+    sin_b = np.clip(s * R[..., i, k], -1.0, 1.0)
+    b = np.arcsin(sin_b)
+    cos_b = np.sqrt(np.maximum(1.0 - sin_b * sin_b, 0.0))
+    locked = cos_b < 1e-9
+    a = np.where(locked, np.arctan2(s * R[..., k, j], R[..., j, j]),
+                 np.arctan2(-s * R[..., j, k], R[..., k, k]))
+    c = np.where(locked, 0.0, np.arctan2(-s * R[..., i, j], R[..., i, i]))
+    base = np.degrees(np.stack([a, b, c], axis=-1))
     if reference is None:
         return base
     ref = np.broadcast_to(np.asarray(reference, dtype=np.float64), base.shape)
@@ -118,6 +128,9 @@ def matrix_to_euler(R: np.ndarray, order: str, reference: np.ndarray | None = No
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     """Rotation matrices to unit quaternions ``(w, x, y, z)`` with ``w >= 0``.
 
+    Shepperd's method: each matrix uses the best-conditioned of the four
+    formulas.
+
     Parameters
     ----------
     R : (..., 3, 3) float
@@ -126,11 +139,29 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     -------
     q : (..., 4) float
     """
-    from scipy.spatial.transform import Rotation
-
     R = np.asarray(R, dtype=np.float64)
-    xyzw = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
-    q = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+    m = R.reshape(-1, 3, 3)
+    tr = np.trace(m, axis1=1, axis2=2)
+    diag = np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    choice = np.argmax(np.concatenate([tr[:, None], diag], axis=1), axis=1)
+    q = np.empty((len(m), 4))
+    # w largest
+    t = np.sqrt(np.maximum(1.0 + tr, 1e-300)) * 2
+    qw = np.stack([0.25 * t, (m[:, 2, 1] - m[:, 1, 2]) / t, (m[:, 0, 2] - m[:, 2, 0]) / t,
+                   (m[:, 1, 0] - m[:, 0, 1]) / t], axis=1)
+    tx = np.sqrt(np.maximum(1.0 + m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2], 1e-300)) * 2
+    qx = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / tx, 0.25 * tx, (m[:, 0, 1] + m[:, 1, 0]) / tx,
+                   (m[:, 0, 2] + m[:, 2, 0]) / tx], axis=1)
+    ty = np.sqrt(np.maximum(1.0 - m[:, 0, 0] + m[:, 1, 1] - m[:, 2, 2], 1e-300)) * 2
+    qy = np.stack([(m[:, 0, 2] - m[:, 2, 0]) / ty, (m[:, 0, 1] + m[:, 1, 0]) / ty, 0.25 * ty,
+                   (m[:, 1, 2] + m[:, 2, 1]) / ty], axis=1)
+    tz = np.sqrt(np.maximum(1.0 - m[:, 0, 0] - m[:, 1, 1] + m[:, 2, 2], 1e-300)) * 2
+    qz = np.stack([(m[:, 1, 0] - m[:, 0, 1]) / tz, (m[:, 0, 2] + m[:, 2, 0]) / tz,
+                   (m[:, 1, 2] + m[:, 2, 1]) / tz, 0.25 * tz], axis=1)
+    for idx, cand in enumerate((qw, qx, qy, qz)):
+        sel = choice == idx
+        q[sel] = cand[sel]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
     q *= np.where(q[:, :1] < 0, -1.0, 1.0)
     return q.reshape(R.shape[:-2] + (4,))
 

@@ -69,7 +69,7 @@ class SolverSettings:
     uniform: bool = False
     rotation: str = "slerp"
     iterations: int = 10
-    tolerance: float = 1e-6
+    tolerance: float = 1e-5
     dual: bool = True
 
     def __post_init__(self):
@@ -177,9 +177,9 @@ class MotionLaplacianEditor:
         Target length of each bone of the graph (``graph.bones`` order);
         default: the lengths in the original motion (retargeting passes the
         new character's).
-    distances : list of (int, int, float), optional
-        Extra distance constraints ``(vertex a, vertex b, length)`` between
-        global graph vertices (any frames).
+    distances : list of (int, int | str, int, int | str, float), optional
+        Extra distance constraints ``(frame a, joint a, frame b, joint b,
+        length)``, frames counted in ``positions``.
     extra_edges : (X, 2) int, optional
         Extra Laplacian edges between global vertices (interactions, 6.2).
 
@@ -243,10 +243,11 @@ class MotionLaplacianEditor:
         self.frame_of_row = np.repeat(np.arange(F), per_frame)
         self.is_bone_row = np.tile(np.arange(per_frame) < E, F)
         if distances:
-            dpairs = np.array([(a, b) for a, b, _ in distances], dtype=np.int64)
-            dlen = np.array([float(d) for _, _, d in distances])
+            dpairs = np.array([(self.vertex(fa, ja), self.vertex(fb, jb))
+                               for fa, ja, fb, jb, _ in distances], dtype=np.int64)
+            dlen = np.array([float(d[-1]) for d in distances])
             if dpairs.min() < 0 or dpairs.max() >= n:
-                raise ValueError("distance constraint vertex out of range")
+                raise ValueError("distance constraint frame out of range")
             pairs = np.concatenate([pairs, dpairs])
             ov = self.original[dpairs[:, 1]] - self.original[dpairs[:, 0]]
             orig_vec = np.concatenate([orig_vec, ov])

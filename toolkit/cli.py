@@ -1,0 +1,279 @@
+"""The ``motionlap`` command line: the one composition root of the package.
+
+Errors in the user's input print one line, ``motionlap: FILE:LINE: what was
+expected``, and exit with status 2; no output file is created or changed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MotionlapError
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+BUNDLED_CLIP = REPO_ROOT / "data" / "walk.bvh"
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def dumps(obj) -> str:
+    return json.dumps(obj, indent=2, default=_json_default) + "\n"
+
+
+def _check_output(path: str | None, flag: str) -> None:
+    if path is None:
+        return
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise MotionlapError(f"{flag}: the folder {d} does not exist", path)
+    if os.path.isdir(path):
+        raise MotionlapError(f"{flag}: is a folder, expected a file name", path)
+
+
+# ---------------------------------------------------------------------- info
+def cmd_info(args) -> int:
+    from .io import load_motion
+    from .metrics import foot_joints
+
+    m = load_motion(args.clip)
+    sk = m.skeleton
+    orders = sorted({sk.rotation_order(j) for j in range(sk.num_joints) if sk.rotation_order(j)})
+    from .graph import skeleton_graph
+    g = skeleton_graph(sk, m.positions())
+    merged = [sk.names[j] for j in range(1, sk.num_joints) if g.joint_vertex[j] ==
+              g.joint_vertex[sk.parents[j]]]
+    info = {
+        "file": os.fspath(args.clip),
+        "frames": m.num_frames,
+        "frame_time": m.frame_time,
+        "fps": 1.0 / m.frame_time,
+        "duration_s": m.num_frames * m.frame_time,
+        "joints": sk.num_joints,
+        "end_sites": int(sk.end_site.sum()),
+        "channels": sk.num_channels(),
+        "rotation_orders": orders,
+        "height": sk.height(args.up),
+        "up_axis": args.up,
+        "graph_joints": g.num_vertices,
+        "graph_vertices": g.num_vertices * m.num_frames,
+        "merged_zero_offset_joints": merged,
+        "feet": {k: [sk.names[j] for j in v] for k, v in foot_joints(sk).items()},
+        "joint_names": sk.names,
+    }
+    if args.json:
+        sys.stdout.write(dumps(info))
+        return 0
+    print(f"{info['file']}: {m.num_frames} frames at {info['fps']:.4g} fps "
+          f"({info['duration_s']:.2f} s), {sk.num_joints} joints "
+          f"({info['end_sites']} End Sites), {info['channels']} channels")
+    print(f"  rotation orders: {', '.join(orders)}; height {info['height']:.4g} "
+          f"(file units, up {args.up})")
+    print(f"  3D+t graph: {g.num_vertices} vertices per frame, "
+          f"{info['graph_vertices']} in all; merged (zero offset): {', '.join(merged) or '-'}")
+    for j in range(sk.num_joints):
+        depth, p = 0, sk.parents[j]
+        while p >= 0:
+            depth, p = depth + 1, sk.parents[p]
+        ch = " ".join(c[:4] for c in sk.channels[j])
+        print(f"  {'  ' * depth}{sk.names[j]}  [{ch}]" if ch else f"  {'  ' * depth}{sk.names[j]}")
+    return 0
+
+
+# ---------------------------------------------------------------------- edit
+def run_edit(clip: str, edits: str | dict, up: str = "+Y"):
+    """Load, edit, fit rotations: returns (motion, spec, outcome, written, report)."""
+    from .edits import apply_edits, parse_edits
+    from .fitting import motion_from_positions
+    from .io import load_motion
+    from .report import edit_report
+
+    motion = load_motion(clip)
+    spec = parse_edits(edits, motion.skeleton, motion.num_frames)
+    outcome = apply_edits(motion, spec)
+    changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
+    written = motion_from_positions(motion, outcome.positions, changed)
+    report = edit_report(motion, outcome, written, up)
+    report["clip"] = os.fspath(clip)
+    return motion, spec, outcome, written, report
+
+
+def write_outputs(outputs: list[tuple[str, object]]) -> None:
+    """Write every output to a temporary file, then rename them all (atomic as a set)."""
+    from .atomic import atomic_path
+    from .bvh import bvh_text
+
+    import contextlib
+    with contextlib.ExitStack() as stack:
+        for path, payload in outputs:
+            tmp = stack.enter_context(atomic_path(path))
+            if isinstance(payload, str):
+                with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+                    fh.write(payload)
+            elif isinstance(payload, dict):
+                with open(tmp, "wb") as fh:
+                    np.savez_compressed(fh, **payload)
+            else:
+                with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+                    fh.write(bvh_text(payload))
+
+
+def cmd_edit(args) -> int:
+    for path, flag in ((args.output, "-o"), (args.report, "--report"),
+                       (args.positions, "--positions")):
+        _check_output(path, flag)
+    if not os.path.exists(args.edits):
+        raise MotionlapError("no such file", args.edits)
+    motion, spec, outcome, written, report = run_edit(args.clip, args.edits, args.up)
+    outputs = [(args.output, written)]
+    if args.report:
+        outputs.append((args.report, dumps(report)))
+    if args.positions:
+        outputs.append((args.positions, {
+            "positions": outcome.positions, "original": outcome.original,
+            "joint_names": np.array(motion.skeleton.names), "frame_time": motion.frame_time,
+            "chunk": np.array(outcome.chunk)}))
+    write_outputs(outputs)
+    if not args.quiet:
+        t = report["timings"]
+        print(f"{args.output}: frames {report['chunk'][0]}..{report['chunk'][1]}, "
+              f"{report['vertices']} vertices, {report['iterations']} iterations, "
+              f"RDE {report['rde']:.2e}, target error {report['target_error_max']:.3g} "
+              f"({100 * report['target_error_relative_max']:.2f}% of the displacement); "
+              f"build {1e3 * t['build_s']:.1f} ms, factor {1e3 * t['factor_s']:.1f} ms, "
+              f"solve {1e3 * t['solve_s']:.1f} ms")
+    return 0
+
+
+# ---------------------------------------------------------------------- demo
+def demo_edits(motion) -> dict:
+    """The demo's edit: lift and push the right foot at mid-clip by 10% of the height."""
+    from .metrics import foot_joints  # noqa: F401  (documented alternative joints)
+
+    F = motion.num_frames
+    h = motion.skeleton.height()
+    mid = F // 2
+    return {
+        "frames": [0, F - 1],
+        "rotation": "slerp",
+        "iterations": 20,
+        "constraints": [
+            {"frames": [0, 0], "fixed": True},
+            {"frames": [F - 1, F - 1], "fixed": True},
+            {"joint": "RightFoot", "frame": mid, "offset": [0.0, 0.1 * h, 0.0]},
+        ],
+    }
+
+
+def cmd_demo(args) -> int:
+    clip = args.clip or os.fspath(BUNDLED_CLIP)
+    if not os.path.exists(clip):
+        raise MotionlapError("the bundled clip is missing: run `python scripts/make_walk.py`",
+                             clip)
+    from .io import load_motion
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    motion = load_motion(clip)
+    edits = demo_edits(motion)
+    stem = Path(clip).stem
+    _, _, outcome, written, report = run_edit(clip, edits)
+    write_outputs([
+        (os.fspath(out / f"{stem}.edits.json"), dumps(edits)),
+        (os.fspath(out / f"{stem}.edited.bvh"), written),
+        (os.fspath(out / f"{stem}.report.json"), dumps(report)),
+    ])
+    print(f"demo: {clip} -> {out}/{stem}.edited.bvh")
+    print(f"  right foot at frame {edits['constraints'][2]['frame']} lifted by "
+          f"{edits['constraints'][2]['offset'][1]:.3g} (10% of the height); "
+          f"first and last frames fixed")
+    print(f"  RDE {report['rde']:.2e} after {report['iterations']} iterations "
+          f"(history {', '.join(f'{x:.1e}' for x in report['rde_history'][:5])}...)")
+    print(f"  target error {100 * report['target_error_relative_max']:.3f}% of the displacement"
+          f" (solver), {100 * report['bvh']['target_error_relative_max']:.3f}% (written BVH)")
+    t = report["timings"]
+    print(f"  {report['vertices']} vertices: build {1e3 * t['build_s']:.1f} ms, "
+          f"factor {1e3 * t['factor_s']:.1f} ms, update {1e3 * t['solve_s']:.1f} ms")
+    print(f"  replay: motionlap edit {clip} --edits {out}/{stem}.edits.json -o edited.bvh "
+          f"--report report.json")
+    return 0
+
+
+# --------------------------------------------------------------------- bench
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+
+    _check_output(args.json, "--json")
+    results = run_bench(quick=args.quick, clip=args.clip, progress=not args.quiet)
+    if args.json:
+        write_outputs([(args.json, dumps(results))])
+    else:
+        sys.stdout.write(dumps(results))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="motionlap",
+        description="Edit motion-capture clips with the 3D+t motion Laplacian "
+                    "(Le Naour, Courty, Gibet 2013).")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    q = sub.add_parser("info", help="describe a clip: frames, joints, channels, graph size")
+    q.add_argument("clip")
+    q.add_argument("--up", default="+Y", help="up axis of the clip (default +Y)")
+    q.add_argument("--json", action="store_true", help="print JSON")
+    q.set_defaults(func=cmd_info)
+
+    q = sub.add_parser("edit", help="apply an EDITS.json to a clip and write the edited BVH")
+    q.add_argument("clip")
+    q.add_argument("--edits", required=True, help="EDITS.json (see DESIGN.md)")
+    q.add_argument("-o", "--output", required=True, help="edited BVH")
+    q.add_argument("--report", help="write REPORT.json here")
+    q.add_argument("--positions", help="write the edited joint positions (.npz) here")
+    q.add_argument("--up", default="+Y", help="up axis, for the foot metrics (default +Y)")
+    q.add_argument("-q", "--quiet", action="store_true")
+    q.set_defaults(func=cmd_edit)
+
+    q = sub.add_parser("bench", help="time build, factor, solve and update; JSON output")
+    q.add_argument("--json", help="write the results here (default: print)")
+    q.add_argument("--clip", help="BVH clip to benchmark on (default: a CMU walk when "
+                                  "../shared is present, else the bundled walk)")
+    q.add_argument("--quick", action="store_true", help="fewer repetitions")
+    q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_bench)
+
+    q = sub.add_parser("demo", help="edit the bundled clip, write results under out/")
+    q.add_argument("--clip", help="another clip instead of the bundled walk")
+    q.add_argument("--out", default="out", help="output folder (default out/)")
+    q.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except MotionlapError as e:
+        print(f"motionlap: {e.format()}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `motionlap info clip | head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("motionlap: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,456 @@
+"""EDITS.json: what to change in a clip, parsed strictly, and applied.
+
+The format (DESIGN.md; the viewer saves the same, so a session replays in
+batch)::
+
+    {
+      "frames": [0, 253],                   # edited chunk, inclusive (default: all)
+      "weights": {"laplacian": 1.0, "position": 10.0, "distance": 20.0},
+      "temporal": {"alpha": 10.0, "beta": 5.0, "uniform": false},
+      "rotation": "slerp",                  # none | slerp | fit
+      "iterations": 10,                     # max bone-length iterations
+      "tolerance": 1e-5,                    # stop when the RDE is below
+      "constraints": [
+        {"joint": "RightFoot", "frame": 120, "offset": [0.0, 2.5, 2.5]},
+        {"joint": "RightFoot", "frame": 140, "position": [1.0, 0.3, 20.0]},
+        {"joint": "LeftFoot", "frames": [100, 140], "fixed": true},
+        {"frames": [0, 0], "fixed": true},
+        {"frame": 200, "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}
+      ],
+      "distances": [{"a": ["LeftHand", 50], "b": ["RightHand", 50], "length": 3.0}]
+    }
+
+A constraint without ``joint`` applies to every joint of its frames; each
+may carry a ``weight`` (default: ``weights.position``). Frames are 0-based
+clip indices. Unknown keys, joints, frames out of range and bad numbers are
+errors naming the file and line.
+"""
+from __future__ import annotations
+
+import json
+import json.decoder
+import json.scanner
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MotionlapError
+from .rotations import axis_angle_to_matrix
+from .skeleton import Motion, Skeleton
+from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
+
+DEFAULT_WEIGHTS = {"laplacian": 1.0, "position": 10.0, "distance": 20.0}
+DEFAULT_TEMPORAL = {"alpha": 10.0, "beta": 5.0, "uniform": False}
+DEFAULT_ITERATIONS = 10
+DEFAULT_TOLERANCE = 1e-5
+TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "tolerance",
+            "constraints", "distances"}
+CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
+BOUNDARY_WEIGHT_FACTOR = 10.0
+
+
+class _Located(dict):
+    """A JSON object that remembers the line it starts on."""
+
+    line: int = 0
+
+
+def _parse_object_with_line(s_and_end, strict, scan_once, object_hook, object_pairs_hook,
+                            memo=None, _w=json.decoder.WHITESPACE.match, _ws=json.decoder.WHITESPACE_STR):
+    s, end = s_and_end
+    line = s.count("\n", 0, end) + 1
+    pairs, end = json.decoder.JSONObject(s_and_end, strict, scan_once, None, lambda p: p, memo)
+    seen = set()
+    for k, _ in pairs:
+        if k in seen:
+            raise MotionlapError(f"duplicate key {k!r}", None, line)
+        seen.add(k)
+    obj = _Located(pairs)
+    obj.line = line
+    return obj, end
+
+
+def load_json_with_lines(text: str):
+    """Parse JSON; objects come back as dicts with a ``line`` attribute."""
+    decoder = json.JSONDecoder()
+    decoder.parse_object = _parse_object_with_line
+    decoder.scan_once = json.scanner.py_make_scanner(decoder)
+    return decoder.decode(text)
+
+
+@dataclass
+class Constraint:
+    """One parsed constraint (clip frame indices, joint indices or None for all)."""
+
+    kind: str                       # "offset" | "position" | "fixed" | "rotate"
+    frames: tuple[int, int]
+    joint: int | None = None
+    vector: np.ndarray | None = None          # offset or position
+    rotation: np.ndarray | None = None        # (3, 3) for rotate
+    pivot: str | list | None = None
+    weight: float | None = None
+    line: int | None = None
+
+    def to_json(self, skeleton: Skeleton) -> dict:
+        d: dict = {}
+        if self.joint is not None:
+            d["joint"] = skeleton.names[self.joint]
+        if self.frames[0] == self.frames[1] and self.kind != "fixed":
+            d["frame"] = int(self.frames[0])
+        else:
+            d["frames"] = [int(self.frames[0]), int(self.frames[1])]
+        if self.kind in ("offset", "position"):
+            d[self.kind] = [float(x) for x in self.vector]
+        elif self.kind == "fixed":
+            d["fixed"] = True
+        else:
+            d["rotate"] = dict(self._rotate_json)
+        if self.weight is not None:
+            d["weight"] = float(self.weight)
+        return d
+
+    _rotate_json: dict = field(default_factory=dict, repr=False)
+
+
+@dataclass
+class EditSpec:
+    """A parsed EDITS.json."""
+
+    frames: tuple[int, int]
+    settings: SolverSettings
+    constraints: list[Constraint]
+    distances: list[tuple[int, int, int, int, float | None]]  # joint a, frame a, joint b, frame b, length
+
+    def to_json(self, skeleton: Skeleton) -> dict:
+        s = self.settings
+        return {
+            "frames": [int(self.frames[0]), int(self.frames[1])],
+            "weights": {"laplacian": s.laplacian_weight, "position": s.position_weight,
+                        "distance": s.distance_weight},
+            "temporal": {"alpha": s.alpha, "beta": s.beta, "uniform": s.uniform},
+            "rotation": s.rotation,
+            "iterations": s.iterations,
+            "tolerance": s.tolerance,
+            "constraints": [c.to_json(skeleton) for c in self.constraints],
+            "distances": [{"a": [skeleton.names[ja], fa], "b": [skeleton.names[jb], fb],
+                           **({} if L is None else {"length": L})}
+                          for ja, fa, jb, fb, L in self.distances],
+        }
+
+
+class _Reader:
+    def __init__(self, path: str, skeleton: Skeleton, num_frames: int):
+        self.path, self.skeleton, self.F = path, skeleton, num_frames
+
+    def fail(self, obj, where: str, message: str):
+        line = getattr(obj, "line", None)
+        raise MotionlapError(f"{where}: {message}", self.path, line)
+
+    def number(self, obj, where, value, positive=False, nonneg=False):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            self.fail(obj, where, f"expected a finite number, found {json.dumps(value)}")
+        if positive and value <= 0:
+            self.fail(obj, where, f"expected a positive number, found {value}")
+        if nonneg and value < 0:
+            self.fail(obj, where, f"expected a number >= 0, found {value}")
+        return float(value)
+
+    def vec3(self, obj, where, value):
+        if not isinstance(value, list) or len(value) != 3:
+            self.fail(obj, where, f"expected [x, y, z], found {json.dumps(value)}")
+        return np.array([self.number(obj, where, v) for v in value])
+
+    def frame(self, obj, where, value):
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(obj, where, f"expected a frame index (integer), found {json.dumps(value)}")
+        if not 0 <= value < self.F:
+            self.fail(obj, where, f"frame {value} is out of range: the clip has frames 0..{self.F - 1}")
+        return int(value)
+
+    def frame_range(self, obj, where, value):
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(obj, where, f"expected [first, last], found {json.dumps(value)}")
+        a, b = self.frame(obj, where, value[0]), self.frame(obj, where, value[1])
+        if b < a:
+            self.fail(obj, where, f"expected first <= last, found [{a}, {b}]")
+        return a, b
+
+    def joint(self, obj, where, value):
+        if not isinstance(value, str):
+            self.fail(obj, where, f"expected a joint name, found {json.dumps(value)}")
+        try:
+            return self.skeleton.index(value)
+        except KeyError:
+            names = ", ".join(self.skeleton.names[:8])
+            self.fail(obj, where, f"unknown joint {value!r} (the skeleton has {names}, ...; "
+                      "`motionlap info` lists them)")
+
+    def keys(self, obj, where, allowed):
+        if not isinstance(obj, dict):
+            self.fail(obj, where, f"expected an object, found {json.dumps(obj)[:40]}")
+        unknown = sorted(set(obj) - set(allowed))
+        if unknown:
+            self.fail(obj, where, f"unknown key {unknown[0]!r}: expected one of {sorted(allowed)}")
+
+
+def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames: int) -> EditSpec:
+    """Read and check an EDITS.json against a clip.
+
+    Parameters
+    ----------
+    source : path or dict
+        A file, or an already parsed document.
+    skeleton : Skeleton
+    num_frames : int
+        Frames of the clip (constraint frames must lie in the edited chunk).
+
+    Returns
+    -------
+    EditSpec
+
+    Raises
+    ------
+    MotionlapError
+        With the file and line of the offending entry.
+    """
+    if isinstance(source, dict):
+        path, doc = "<edits>", source
+    else:
+        path = os.fspath(source)
+        try:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+        except OSError as e:
+            raise MotionlapError(f"cannot read: {e.strerror}", path) from None
+        except UnicodeDecodeError:
+            raise MotionlapError("not UTF-8 text: expected a JSON document", path) from None
+        try:
+            doc = load_json_with_lines(text)
+        except json.JSONDecodeError as e:
+            raise MotionlapError(f"invalid JSON: {e.msg}", path, e.lineno) from None
+        except MotionlapError as e:
+            raise MotionlapError(e.message, path, e.line) from None
+    r = _Reader(path, skeleton, num_frames)
+    r.keys(doc, "EDITS", TOP_KEYS)
+    if "constraints" not in doc:
+        r.fail(doc, "EDITS", "missing key 'constraints' (a list, possibly empty)")
+    frames = r.frame_range(doc, "frames", doc["frames"]) if "frames" in doc else (0, num_frames - 1)
+    weights = dict(DEFAULT_WEIGHTS)
+    if "weights" in doc:
+        w = doc["weights"]
+        r.keys(w, "weights", DEFAULT_WEIGHTS)
+        for k, v in w.items():
+            weights[k] = r.number(w, f"weights.{k}", v, positive=True)
+    temporal = dict(DEFAULT_TEMPORAL)
+    if "temporal" in doc:
+        t = doc["temporal"]
+        r.keys(t, "temporal", DEFAULT_TEMPORAL)
+        for k, v in t.items():
+            if k == "uniform":
+                if not isinstance(v, bool):
+                    r.fail(t, "temporal.uniform", f"expected true or false, found {json.dumps(v)}")
+                temporal[k] = v
+            else:
+                temporal[k] = r.number(t, f"temporal.{k}", v, nonneg=True)
+    rotation = doc.get("rotation", "slerp")
+    if rotation not in ROTATION_MODES:
+        r.fail(doc, "rotation", f"expected one of {list(ROTATION_MODES)}, found {json.dumps(rotation)}")
+    iterations = doc.get("iterations", DEFAULT_ITERATIONS)
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or not 0 <= iterations <= 10000:
+        r.fail(doc, "iterations", f"expected an integer in 0..10000, found {json.dumps(iterations)}")
+    tolerance = r.number(doc, "tolerance", doc.get("tolerance", DEFAULT_TOLERANCE), nonneg=True)
+    settings = SolverSettings(laplacian_weight=weights["laplacian"],
+                              position_weight=weights["position"],
+                              distance_weight=weights["distance"], alpha=temporal["alpha"],
+                              beta=temporal["beta"], uniform=temporal["uniform"],
+                              rotation=rotation, iterations=iterations, tolerance=tolerance)
+    cons_doc = doc["constraints"]
+    if not isinstance(cons_doc, list):
+        r.fail(doc, "constraints", "expected a list of constraints")
+    constraints = []
+    for i, c in enumerate(cons_doc):
+        where = f"constraints[{i}]"
+        r.keys(c, where, CONSTRAINT_KEYS)
+        line = getattr(c, "line", None)
+        if ("frame" in c) == ("frames" in c):
+            r.fail(c, where, "expected exactly one of 'frame' or 'frames'")
+        fr = (r.frame(c, where + ".frame", c["frame"]),) * 2 if "frame" in c else \
+            r.frame_range(c, where + ".frames", c["frames"])
+        if fr[0] < frames[0] or fr[1] > frames[1]:
+            r.fail(c, where, f"frames {list(fr)} lie outside the edited chunk {list(frames)}")
+        kinds = [k for k in ("offset", "position", "fixed", "rotate") if k in c]
+        if len(kinds) != 1:
+            r.fail(c, where, "expected exactly one of 'offset', 'position', 'fixed', 'rotate'")
+        kind = kinds[0]
+        joint = r.joint(c, where + ".joint", c["joint"]) if "joint" in c else None
+        weight = r.number(c, where + ".weight", c["weight"], positive=True) if "weight" in c else None
+        con = Constraint(kind, fr, joint, weight=weight, line=line)
+        if kind in ("offset", "position"):
+            con.vector = r.vec3(c, f"{where}.{kind}", c[kind])
+        elif kind == "fixed":
+            if c["fixed"] is not True:
+                r.fail(c, where + ".fixed", f"expected true, found {json.dumps(c['fixed'])}")
+        else:
+            rot = c["rotate"]
+            r.keys(rot, where + ".rotate", {"axis", "degrees", "pivot"})
+            if joint is not None:
+                r.fail(c, where, "'rotate' turns the whole skeleton: remove 'joint'")
+            axis = r.vec3(rot, where + ".rotate.axis", rot.get("axis", [0, 1, 0]))
+            if np.linalg.norm(axis) == 0:
+                r.fail(rot, where + ".rotate.axis", "expected a non-zero axis")
+            if "degrees" not in rot:
+                r.fail(rot, where + ".rotate", "missing key 'degrees'")
+            degrees = r.number(rot, where + ".rotate.degrees", rot["degrees"])
+            pivot = rot.get("pivot", skeleton.names[0])
+            if isinstance(pivot, str):
+                r.joint(rot, where + ".rotate.pivot", pivot)
+            else:
+                pivot = list(r.vec3(rot, where + ".rotate.pivot", pivot))
+            con.rotation = axis_angle_to_matrix(axis, degrees)
+            con.pivot = pivot
+            con._rotate_json = {"axis": [float(a) for a in axis], "degrees": degrees, "pivot": pivot}
+        constraints.append(con)
+    distances = []
+    dist_doc = doc.get("distances", [])
+    if not isinstance(dist_doc, list):
+        r.fail(doc, "distances", "expected a list")
+    for i, d in enumerate(dist_doc):
+        where = f"distances[{i}]"
+        r.keys(d, where, {"a", "b", "length"})
+        ends = []
+        for key in ("a", "b"):
+            if key not in d:
+                r.fail(d, where, f"missing key {key!r}: expected [joint, frame]")
+            v = d[key]
+            if not isinstance(v, list) or len(v) != 2:
+                r.fail(d, f"{where}.{key}", f"expected [joint, frame], found {json.dumps(v)}")
+            j = r.joint(d, f"{where}.{key}", v[0])
+            f = r.frame(d, f"{where}.{key}", v[1])
+            if not frames[0] <= f <= frames[1]:
+                r.fail(d, f"{where}.{key}", f"frame {f} lies outside the edited chunk {list(frames)}")
+            ends += [j, f]
+        length = r.number(d, where + ".length", d["length"], nonneg=True) if "length" in d else None
+        distances.append((ends[0], ends[1], ends[2], ends[3], length))
+    return EditSpec(frames, settings, constraints, distances)
+
+
+@dataclass
+class EditOutcome:
+    """Result of applying an EditSpec to a Motion."""
+
+    positions: np.ndarray           # (F, J, 3) whole clip, edited
+    original: np.ndarray            # (F, J, 3) whole clip, input
+    editor: MotionLaplacianEditor
+    chunk: tuple[int, int]          # edited frames, inclusive
+    graph_frames: tuple[int, int]   # frames in the graph (chunk plus fixed neighbours)
+    control_vertices: np.ndarray    # (m,) graph vertices of the user's constraints
+    targets: np.ndarray             # (m, 3)
+    requested: np.ndarray           # (m, 3) requested displacement from the original
+    result: object                  # SolveResult
+
+
+def constraint_rows(spec: EditSpec, editor: MotionLaplacianEditor, skeleton: Skeleton,
+                    graph_start: int):
+    """Control vertices, targets, weights and key rotations of a spec on an editor."""
+    verts, targets, weights = [], [], []
+    keys: dict[int, np.ndarray] = {}
+    V0 = editor.original
+    for c in spec.constraints:
+        w = spec.settings.position_weight if c.weight is None else c.weight
+        for f in range(c.frames[0], c.frames[1] + 1):
+            k = f - graph_start
+            if c.joint is None:
+                vs = k * editor.Jg + np.arange(editor.Jg)
+            else:
+                vs = np.array([k * editor.Jg + editor.graph.joint_vertex[c.joint]])
+            if c.kind == "fixed":
+                t = V0[vs]
+            elif c.kind == "offset":
+                t = V0[vs] + c.vector
+            elif c.kind == "position":
+                t = np.broadcast_to(c.vector, (len(vs), 3))
+            else:
+                if isinstance(c.pivot, str):
+                    pivot = V0[k * editor.Jg + editor.graph.joint_vertex[skeleton.index(c.pivot)]]
+                else:
+                    pivot = np.asarray(c.pivot, dtype=np.float64)
+                t = (V0[vs] - pivot) @ c.rotation.T + pivot
+                keys[k] = c.rotation
+            verts.append(vs)
+            targets.append(np.asarray(t))
+            weights.append(np.full(len(vs), w))
+    if verts:
+        return (np.concatenate(verts), np.concatenate(targets), np.concatenate(weights), keys)
+    return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), keys
+
+
+def _whole_frame_constrained(spec: EditSpec, frame: int) -> bool:
+    """Does a constraint pin every joint of ``frame`` (fixed, rotate, or all-joint offset)?"""
+    return any(c.joint is None and c.frames[0] <= frame <= c.frames[1] for c in spec.constraints)
+
+
+def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None) -> EditOutcome:
+    """Edit a clip: build the graph of the chunk, solve, give back the whole clip.
+
+    At each end of the chunk:
+
+    * if the edge frame is pinned as a whole (``fixed``, ``rotate``, or a
+      constraint without ``joint``), the frames beyond it follow that
+      frame's rigid motion (a turn at the end of a chunk turns the rest of
+      the walk; a fixed edge leaves it as it was);
+    * otherwise the neighbouring unedited frame joins the graph, held with
+      a weight ``10 x position``, so the chunk stays continuous with the
+      unedited rest.
+
+    Parameters
+    ----------
+    motion : Motion
+    spec : EditSpec
+    positions : (F, J, 3) float, optional
+        ``motion.positions()``, when already computed.
+
+    Returns
+    -------
+    EditOutcome
+    """
+    from .rotations import kabsch
+
+    P = motion.positions() if positions is None else positions
+    F = motion.num_frames
+    a, b = spec.frames
+    pinned_a, pinned_b = _whole_frame_constrained(spec, a), _whole_frame_constrained(spec, b)
+    g0 = a if pinned_a else max(a - 1, 0)
+    g1 = b if pinned_b else min(b + 1, F - 1)
+    sk = motion.skeleton
+    distances = [(fa - g0, ja, fb - g0, jb,
+                  float(np.linalg.norm(P[fa, ja] - P[fb, jb])) if L is None else L)
+                 for ja, fa, jb, fb, L in spec.distances]
+    editor = MotionLaplacianEditor(sk, P[g0:g1 + 1], spec.settings, distances=distances or None)
+    verts, targets, weights, keys = constraint_rows(spec, editor, sk, g0)
+    user_verts, user_targets = verts, targets
+    requested = targets - editor.original[verts] if len(verts) else np.zeros((0, 3))
+    Jg = editor.Jg
+    boundary_w = BOUNDARY_WEIGHT_FACTOR * spec.settings.position_weight
+    pads = [f for f in (g0, g1) if not a <= f <= b]
+    for f in pads:
+        vs = (f - g0) * Jg + np.arange(Jg)
+        verts = np.concatenate([verts, vs])
+        targets = np.concatenate([targets, editor.original[vs]])
+        weights = np.concatenate([weights, np.full(Jg, boundary_w)])
+        keys.setdefault(f - g0, np.eye(3))
+    editor.set_constraints(verts, targets, weights, key_rotations=keys)
+    result = editor.solve()
+    out = P.copy()
+    out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
+    # frames beyond a pinned edge move rigidly with it
+    for edge, rest in ((a, slice(0, a)), (b, slice(b + 1, F))):
+        if rest.start == rest.stop or not _whole_frame_constrained(spec, edge):
+            continue
+        src, dst = P[edge], out[edge]
+        R = kabsch(src, dst)
+        t = dst.mean(0) - src.mean(0) @ R.T
+        if np.abs(R - np.eye(3)).max() > 1e-12 or np.abs(t).max() > 1e-12 * editor.height:
+            out[rest] = P[rest] @ R.T + t
+    return EditOutcome(out, P, editor, (a, b), (g0, g1), user_verts, user_targets, requested,
+                       result)

@@ -1,0 +1,110 @@
+"""REPORT.json: what an edit did, measured (DESIGN.md contract)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .edits import EditOutcome
+from .metrics import acceleration_change, foot_skate, pose_distortion, relative_distance_error
+from .skeleton import Motion
+
+
+def target_errors(vertices: np.ndarray, outcome: EditOutcome) -> tuple[float, float]:
+    """Largest distance to a target, and largest relative to the requested displacement.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Graph vertices of the solved (or re-read) chunk.
+    outcome : EditOutcome
+
+    Returns
+    -------
+    (target_error_max, target_error_relative_max); the relative error is over
+    constraints that ask for a displacement (fixed ones have none), 0 if none do.
+    """
+    if not len(outcome.control_vertices):
+        return 0.0, 0.0
+    err = np.linalg.norm(vertices[outcome.control_vertices] - outcome.targets, axis=1)
+    req = np.linalg.norm(outcome.requested, axis=1)
+    moving = req > 1e-9 * outcome.editor.height
+    rel = float((err[moving] / req[moving]).max()) if moving.any() else 0.0
+    return float(err.max()), rel
+
+
+def chunk_vertices(positions: np.ndarray, outcome: EditOutcome) -> np.ndarray:
+    """Graph vertices (n, 3) of the graph frames of ``positions`` (F, J, 3)."""
+    g0, g1 = outcome.graph_frames
+    ed = outcome.editor
+    return positions[g0:g1 + 1][:, ed.graph.vertex_joint].reshape(-1, 3)
+
+
+def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
+                up_axis: str = "+Y") -> dict:
+    """The REPORT.json dictionary.
+
+    Parameters
+    ----------
+    motion : Motion
+        The input clip.
+    outcome : EditOutcome
+    written : Motion
+        The motion as it will be written (rotations fitted to the positions);
+        its forward kinematics is measured too (``bvh`` block).
+    up_axis : str
+    """
+    ed, res = outcome.editor, outcome.result
+    a, b = outcome.chunk
+    g0 = outcome.graph_frames[0]
+    verts = res.vertices.reshape(-1, 3)
+    err_max, err_rel = target_errors(verts, outcome)
+    written_pos = written.positions()
+    w_err_max, w_err_rel = target_errors(chunk_vertices(written_pos, outcome), outcome)
+    sk = motion.skeleton
+    height = sk.height(up_axis)
+    # unconstrained vertices of the chunk, for the dynamics measure
+    free = np.ones((b - a + 1, sk.num_joints), dtype=bool)
+    ctrl = outcome.control_vertices
+    if len(ctrl):
+        frames = ctrl // ed.Jg + g0 - a
+        joints_of_vertex = [np.flatnonzero(ed.graph.joint_vertex == v) for v in range(ed.Jg)]
+        for f, v in zip(frames, ctrl % ed.Jg):
+            if 0 <= f < len(free):
+                free[f, joints_of_vertex[v]] = False
+    orig_chunk = outcome.original[a:b + 1]
+    new_chunk = outcome.positions[a:b + 1]
+    distortion = pose_distortion(orig_chunk, new_chunk, height)
+    s = ed.settings
+    return {
+        "frames": int(b - a + 1),
+        "chunk": [int(a), int(b)],
+        "joints": int(sk.num_joints),
+        "graph_joints": int(ed.Jg),
+        "vertices": int(ed.n),
+        "constraints": int(len(ctrl)),
+        "iterations": int(res.iterations),
+        "rde_history": [float(x) for x in res.rde_history],
+        "rde": float(res.rde_history[-1]),
+        "target_error_max": err_max,
+        "target_error_relative_max": err_rel,
+        "timings": {"build_s": ed.build_s, "factor_s": ed.factor_s, "solve_s": res.solve_s},
+        "factorization": ed.factor.kind,
+        "settings": {"weights": {"laplacian": s.laplacian_weight, "position": s.position_weight,
+                                 "distance": s.distance_weight},
+                     "temporal": {"alpha": s.alpha, "beta": s.beta, "uniform": s.uniform},
+                     "rotation": s.rotation, "iterations": s.iterations,
+                     "tolerance": s.tolerance, "dual": s.dual},
+        "bvh": {
+            "rde": relative_distance_error(written_pos[a:b + 1], sk),
+            "target_error_max": w_err_max,
+            "target_error_relative_max": w_err_rel,
+            "max_deviation_from_solver": float(np.abs(written_pos - outcome.positions).max()),
+        },
+        "metrics": {
+            "height": height,
+            "acceleration_change": acceleration_change(orig_chunk, new_chunk, motion.frame_time,
+                                                       free),
+            "foot_skate": foot_skate(orig_chunk, new_chunk, sk, motion.frame_time, up_axis),
+            "pose_distortion_mean": float(distortion.mean()),
+            "pose_distortion_max": float(distortion.max()),
+        },
+    }
