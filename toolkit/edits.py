@@ -385,9 +385,33 @@ def constraint_rows(spec: EditSpec, editor: MotionLaplacianEditor, skeleton: Ske
     return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), keys
 
 
-def _whole_frame_constrained(spec: EditSpec, frame: int) -> bool:
-    """Does a constraint pin every joint of ``frame`` (fixed, rotate, or all-joint offset)?"""
-    return any(c.joint is None and c.frames[0] <= frame <= c.frames[1] for c in spec.constraints)
+def _edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton: Skeleton):
+    """The rigid motion ``(R, t)`` a whole-frame constraint asks of ``frame``, or None.
+
+    ``fixed`` asks for none (identity), ``rotate`` for its rotation about its
+    pivot, an all-joint ``offset`` for a translation; an all-joint ``position``
+    for whatever rigid motion best carries the frame there.
+    """
+    from .rotations import kabsch
+
+    found = None
+    for c in spec.constraints:
+        if c.joint is not None or not c.frames[0] <= frame <= c.frames[1]:
+            continue
+        P = positions[frame]
+        if c.kind == "fixed":
+            found = (np.eye(3), np.zeros(3))
+        elif c.kind == "offset":
+            found = (np.eye(3), np.asarray(c.vector, dtype=np.float64))
+        elif c.kind == "rotate":
+            pivot = P[skeleton.index(c.pivot)] if isinstance(c.pivot, str) else \
+                np.asarray(c.pivot, dtype=np.float64)
+            found = (c.rotation, pivot - c.rotation @ pivot)
+        else:
+            target = np.broadcast_to(c.vector, P.shape)
+            R = kabsch(P, target)
+            found = (R, target.mean(0) - R @ P.mean(0))
+    return found
 
 
 def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None) -> EditOutcome:
@@ -396,9 +420,9 @@ def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = N
     At each end of the chunk:
 
     * if the edge frame is pinned as a whole (``fixed``, ``rotate``, or a
-      constraint without ``joint``), the frames beyond it follow that
-      frame's rigid motion (a turn at the end of a chunk turns the rest of
-      the walk; a fixed edge leaves it as it was);
+      constraint without ``joint``), the frames beyond it follow the rigid
+      motion asked of that frame (a turn at the end of a chunk turns the
+      rest of the walk; a fixed edge leaves it exactly as it was);
     * otherwise the neighbouring unedited frame joins the graph, held with
       a weight ``10 x position``, so the chunk stays continuous with the
       unedited rest.
@@ -414,15 +438,14 @@ def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = N
     -------
     EditOutcome
     """
-    from .rotations import kabsch
-
     P = motion.positions() if positions is None else positions
     F = motion.num_frames
     a, b = spec.frames
-    pinned_a, pinned_b = _whole_frame_constrained(spec, a), _whole_frame_constrained(spec, b)
+    sk = motion.skeleton
+    edge_a, edge_b = _edge_transform(spec, a, P, sk), _edge_transform(spec, b, P, sk)
+    pinned_a, pinned_b = edge_a is not None, edge_b is not None
     g0 = a if pinned_a else max(a - 1, 0)
     g1 = b if pinned_b else min(b + 1, F - 1)
-    sk = motion.skeleton
     distances = [(fa - g0, ja, fb - g0, jb,
                   float(np.linalg.norm(P[fa, ja] - P[fb, jb])) if L is None else L)
                  for ja, fa, jb, fb, L in spec.distances]
@@ -443,14 +466,12 @@ def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = N
     result = editor.solve()
     out = P.copy()
     out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
-    # frames beyond a pinned edge move rigidly with it
-    for edge, rest in ((a, slice(0, a)), (b, slice(b + 1, F))):
-        if rest.start == rest.stop or not _whole_frame_constrained(spec, edge):
+    # frames beyond a pinned edge move rigidly as that edge was asked to
+    for edge, rest in ((edge_a, slice(0, a)), (edge_b, slice(b + 1, F))):
+        if edge is None or rest.start == rest.stop:
             continue
-        src, dst = P[edge], out[edge]
-        R = kabsch(src, dst)
-        t = dst.mean(0) - src.mean(0) @ R.T
-        if np.abs(R - np.eye(3)).max() > 1e-12 or np.abs(t).max() > 1e-12 * editor.height:
+        R, t = edge
+        if np.abs(R - np.eye(3)).max() > 0 or np.abs(t).max() > 0:
             out[rest] = P[rest] @ R.T + t
     return EditOutcome(out, P, editor, (a, b), (g0, g1), user_verts, user_targets, requested,
                        result)

@@ -93,13 +93,6 @@ _CMU_LIKE_JOINTS = (
     + _LEFT_LEG + _mirrored(_LEFT_LEG) + _SPINE_AND_HEAD + _LEFT_ARM + _mirrored(_LEFT_ARM)
 )
 
-SOLE_BELOW_ANKLE = 1.25
-"""Height of the ankle joint (``LeftFoot``) above the sole, in CMU units."""
-
-HEEL_IN_FOOT_FRAME = np.array([0.0, -SOLE_BELOW_ANKLE, -0.85])
-"""The back of the heel in the foot joint's frame: (3,) float, CMU units."""
-
-
 def cmu_like_skeleton() -> Skeleton:
     """The CMU MotionBuilder-friendly hierarchy with this project's own offsets.
 
@@ -130,73 +123,38 @@ def cmu_like_skeleton() -> Skeleton:
 
 
 # ---------------------------------------------------------------------------
-# Gait curves: (phase, degrees) knots over one cycle of the LEFT leg, phase 0
-# = left heel strike, about 0.6 = left toe off. The right leg runs half a
-# cycle later. Shapes follow normal adult gait (thigh angle against the
-# vertical, knee flexion, ankle dorsiflexion).
+# The gait cycle of one leg, as a fraction of the cycle (0 = its heel strike).
+# The right leg runs half a cycle after the left one; the walk's phase is the
+# left leg's.
 
-HIP_FLEXION_KNOTS = ((0.00, 21.0), (0.10, 19.0), (0.30, 3.0), (0.50, -12.0), (0.58, -9.0),
-                     (0.68, 4.0), (0.80, 20.0), (0.88, 23.5), (0.95, 22.0))
-"""Thigh flexion (forward) relative to the pelvis over the left gait cycle."""
-HIP_FLEXION_CENTRE = 5.0
-"""The hip flexion angle the range is scaled about when calibrating speed."""
-
-KNEE_FLEXION_KNOTS = ((0.00, 3.0), (0.13, 16.0), (0.25, 12.0), (0.42, 5.0), (0.50, 9.0),
-                      (0.60, 36.0), (0.72, 62.0), (0.82, 44.0), (0.92, 12.0), (0.97, 3.5))
-"""Knee flexion over the left gait cycle."""
-
-ANKLE_DORSIFLEXION_KNOTS = ((0.00, 0.0), (0.07, -5.0), (0.20, 3.0), (0.45, 10.0), (0.54, 3.0),
-                            (0.62, -15.0), (0.72, -7.0), (0.82, 1.0), (0.92, 1.5))
-"""Ankle dorsiflexion (toes up) over the left gait cycle."""
-
-TOE_BEND_WINDOW_KNOTS = ((0.00, 0.0), (0.25, 0.0), (0.35, 1.0), (0.64, 1.0), (0.74, 0.0))
-"""Where the toes stay flat on the floor while the heel rises (0..1 weight)."""
+FOOT_FLAT_PHASE = 0.10
+"""End of the heel rocker: the sole is flat on the floor."""
+MIDSTANCE_PHASE = 0.30
+"""The hip joint passes over the ankle of the stance foot."""
+HEEL_RISE_PHASE = 0.38
+"""The heel leaves the floor; the foot rolls over the ball (toe base)."""
+TOE_OFF_PHASE = 0.62
+"""The toes leave the floor: swing until the next heel strike."""
 TOE_BEND_LIMIT = 40.0
 """Largest toe dorsiflexion in degrees."""
 
-
-def _periodic_curve(phase: np.ndarray, knots) -> np.ndarray:
-    """Periodic C1 cubic (Hermite, Catmull-Rom tangents) through ``knots``.
-
-    Parameters
-    ----------
-    phase : (...,) float
-        Gait phase, any real number (period 1).
-    knots : sequence of (phase, value) pairs
-        Phases increasing within ``[0, 1)``.
-
-    Returns
-    -------
-    values : (...,) float
-    """
-    t = np.array([k[0] for k in knots], dtype=np.float64)
-    v = np.array([k[1] for k in knots], dtype=np.float64)
-    n = len(t)
-    t_ext = np.concatenate([t[-2:] - 1.0, t, t[:2] + 1.0])
-    v_ext = np.concatenate([v[-2:], v, v[:2]])
-    tangent = (v_ext[2:] - v_ext[:-2]) / (t_ext[2:] - t_ext[:-2])  # at t_ext[1:-1]
-    t_mid, v_mid = t_ext[1:-1], v_ext[1:-1]  # knots from t[-1]-1 to t[0]+1
-    p = np.mod(np.asarray(phase, dtype=np.float64), 1.0)
-    seg = np.clip(np.searchsorted(t_mid, p, side="right") - 1, 0, n)
-    t0, t1 = t_mid[seg], t_mid[seg + 1]
-    h = t1 - t0
-    s = (p - t0) / h
-    s2, s3 = s * s, s * s * s
-    return ((2 * s3 - 3 * s2 + 1) * v_mid[seg] + (s3 - 2 * s2 + s) * h * tangent[seg]
-            + (-2 * s3 + 3 * s2) * v_mid[seg + 1] + (s3 - s2) * h * tangent[seg + 1])
+SOLE_BELOW_ANKLE = 1.25
+"""Height of the ankle joint (``LeftFoot``) above the sole, in CMU units."""
+HEEL_IN_FOOT_FRAME = np.array([0.0, -SOLE_BELOW_ANKLE, -0.85])
+"""The back of the heel in the foot joint's frame: (3,) float, CMU units."""
 
 
 @dataclass(frozen=True)
 class WalkStyle:
-    """Parameters of the walk besides speed (angles in degrees, lengths in CMU units).
+    """How the walker moves, besides speed (angles in degrees, lengths in CMU units).
 
     Attributes
     ----------
-    hip_flexion_scale : float
-        Range of the hip flexion curve about :data:`HIP_FLEXION_CENTRE`
-        (set by the speed calibration).
-    knee_flexion_scale : float
-        Scale of the knee flexion curve.
+    pelvis_bob : float
+        Half the vertical travel of the pelvis (highest at midstance,
+        lowest in double support).
+    pelvis_sway : float
+        Lateral shift of the pelvis towards the stance foot.
     pelvis_rotation : float
         Amplitude of the pelvis turning about the vertical (the swing-side hip
         goes forward).
@@ -204,13 +162,18 @@ class WalkStyle:
         Amplitude of the pelvis dropping on the swing side.
     pelvis_tilt : float
         Amplitude of the forward/backward pelvis tilt (twice per cycle).
-    pelvis_sway : float
-        Intended lateral shift of the pelvis over the stance foot; the leg
-        ab/adduction angles are set from it.
     foot_half_width : float
         Distance of each foot's track from the line of progression.
     toe_out : float
         Outward turn of each foot.
+    heel_strike_pitch : float
+        How far the toes point up at heel strike.
+    toe_off_pitch : float
+        How far the toes point down at toe off (the heel up).
+    swing_lift : float
+        Extra ankle lift early in the swing.
+    min_knee_flexion : float
+        Knee flexion of the most extended stance leg (sets the pelvis height).
     trunk_lean : float
         Forward lean of the spine.
     thorax_counter_rotation : float
@@ -229,14 +192,17 @@ class WalkStyle:
         Gait phase of the first frame (0 = left heel strike).
     """
 
-    hip_flexion_scale: float = 1.0
-    knee_flexion_scale: float = 1.0
+    pelvis_bob: float = 0.45
+    pelvis_sway: float = 0.6
     pelvis_rotation: float = 4.0
     pelvis_list: float = 4.0
     pelvis_tilt: float = 1.0
-    pelvis_sway: float = 0.6
     foot_half_width: float = 0.9
     toe_out: float = 6.0
+    heel_strike_pitch: float = 18.0
+    toe_off_pitch: float = 35.0
+    swing_lift: float = 0.5
+    min_knee_flexion: float = 4.0
     trunk_lean: float = 3.0
     thorax_counter_rotation: float = 0.7
     arm_swing: float = 15.0
@@ -248,18 +214,22 @@ class WalkStyle:
 
 
 def _random_style(style: WalkStyle, rng: np.random.Generator) -> WalkStyle:
-    """``style`` with every parameter varied a little (an individual walker)."""
+    """``style`` with its parameters varied a little (another walker)."""
     def scaled(x: float, spread: float) -> float:
         return float(x * rng.uniform(1.0 - spread, 1.0 + spread))
     return replace(
         style,
-        knee_flexion_scale=scaled(style.knee_flexion_scale, 0.08),
+        pelvis_bob=scaled(style.pelvis_bob, 0.2),
+        pelvis_sway=scaled(style.pelvis_sway, 0.25),
         pelvis_rotation=scaled(style.pelvis_rotation, 0.25),
         pelvis_list=scaled(style.pelvis_list, 0.25),
         pelvis_tilt=scaled(style.pelvis_tilt, 0.3),
-        pelvis_sway=scaled(style.pelvis_sway, 0.25),
         foot_half_width=scaled(style.foot_half_width, 0.25),
         toe_out=float(style.toe_out + rng.uniform(-3.0, 3.0)),
+        heel_strike_pitch=scaled(style.heel_strike_pitch, 0.15),
+        toe_off_pitch=scaled(style.toe_off_pitch, 0.15),
+        swing_lift=scaled(style.swing_lift, 0.3),
+        min_knee_flexion=scaled(style.min_knee_flexion, 0.3),
         trunk_lean=float(style.trunk_lean + rng.uniform(-2.0, 2.0)),
         thorax_counter_rotation=scaled(style.thorax_counter_rotation, 0.25),
         arm_swing=scaled(style.arm_swing, 0.25),
@@ -271,26 +241,253 @@ def _random_style(style: WalkStyle, rng: np.random.Generator) -> WalkStyle:
     )
 
 
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """``3x^2 - 2x^3`` on ``x`` clipped to [0, 1] (zero slope at both ends)."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _minimum_jerk(x: np.ndarray) -> np.ndarray:
+    """``10x^3 - 15x^4 + 6x^5`` on ``x`` clipped to [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return x ** 3 * (10.0 + x * (-15.0 + 6.0 * x))
+
+
 def _zyx(z: np.ndarray, y: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Rotation matrices (F, 3, 3) from ZYX channel angles, each (F,) degrees."""
     return euler_to_matrix(np.stack(np.broadcast_arrays(z, y, x), axis=-1), "ZYX")
 
 
-def _local_rotations(skeleton: Skeleton, phase: np.ndarray, style: WalkStyle) -> np.ndarray:
-    """Local joint rotations of the walk at the given gait phases.
+def _unit(v: np.ndarray) -> np.ndarray:
+    """``v`` (..., 3) divided by its length."""
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _foot_pitch(cycle: np.ndarray, style: WalkStyle) -> tuple[np.ndarray, np.ndarray]:
+    """Foot pitch against the floor and toe bend over one leg's gait cycle.
+
+    Parameters
+    ----------
+    cycle : (F,) float in [0, 1)
+        The leg's gait phase (0 = its heel strike).
+    style : WalkStyle
+
+    Returns
+    -------
+    pitch : (F,) float
+        Degrees, toes down > 0: toes up at heel strike, flat, heel rising to
+        toe off, back through flat in the swing.
+    toe_bend : (F,) float
+        Toe dorsiflexion in degrees (keeps the toes flat while the heel rises).
+    """
+    hs, to = style.heel_strike_pitch, style.toe_off_pitch
+    rocker = -hs * (1.0 - np.clip(cycle / FOOT_FLAT_PHASE, 0.0, 1.0)) ** 2
+    rise = to * _smoothstep((cycle - HEEL_RISE_PHASE) / (TOE_OFF_PHASE - HEEL_RISE_PHASE))
+    swing_part = (cycle - TOE_OFF_PHASE) / (1.0 - TOE_OFF_PHASE)
+    swing = to * (1.0 - _smoothstep(swing_part / 0.55)) - hs * _smoothstep((swing_part - 0.3) / 0.7)
+    in_swing = cycle >= TOE_OFF_PHASE
+    pitch = np.where(cycle < FOOT_FLAT_PHASE, rocker, np.where(in_swing, swing, rise))
+    toe_bend = np.where(in_swing, min(to, TOE_BEND_LIMIT) * (1.0 - _smoothstep(swing_part / 0.3)),
+                        np.clip(rise, 0.0, TOE_BEND_LIMIT))
+    return pitch, toe_bend
+
+
+def _ankle_on_footprint(flat_ankle: np.ndarray, heading: np.ndarray, pitch: np.ndarray,
+                        ball: np.ndarray) -> np.ndarray:
+    """Ankle position of a foot rolling on its footprint.
+
+    Parameters
+    ----------
+    flat_ankle : (F, 3) float
+        Where the ankle is when the foot is flat on this footprint.
+    heading : (F, 3, 3) float
+        The foot's turn about the vertical.
+    pitch : (F,) float
+        Degrees, toes down > 0: < 0 rolls on the heel, > 0 on the ball.
+    ball : (3,) float
+        The toe base in the foot's frame.
+
+    Returns
+    -------
+    ankle : (F, 3) float
+    """
+    pivot = np.where((pitch < 0)[:, None], HEEL_IN_FOOT_FRAME, ball)  # (F, 3)
+    foot = heading @ axis_rotation("X", pitch)
+    return (flat_ankle + np.einsum("fab,fb->fa", heading, pivot)
+            - np.einsum("fab,fb->fa", foot, pivot))
+
+
+def _foot_targets(phase: np.ndarray, leg_lag: float, side_sign: float, stride: float,
+                  style: WalkStyle, ball: np.ndarray, hip_forward: float):
+    """Where one foot is: planted on footprints in stance, swinging between them.
+
+    Parameters
+    ----------
+    phase : (F,) float
+        The walk's (left leg's) gait phase, unwrapped; the pelvis is at
+        ``z = stride * phase``.
+    leg_lag : float
+        This leg's phase lag (0 left, 0.5 right).
+    side_sign : float
+        +1 for the left foot (+X), -1 for the right.
+    stride : float
+        Distance covered per gait cycle.
+    style : WalkStyle
+    ball : (3,) float
+        The toe base in the foot's frame.
+    hip_forward : float
+        How far the hip joint is ahead of the root.
+
+    Returns
+    -------
+    ankle : (F, 3) float
+        Target ankle (``<side>Foot``) positions.
+    foot : (F, 3, 3) float
+        Global foot rotations.
+    toe_bend : (F,) float
+        Toe dorsiflexion in degrees.
+    """
+    F = len(phase)
+    leg_phase = phase + leg_lag
+    step = np.floor(leg_phase)
+    cycle = leg_phase - step
+    heading = axis_rotation("Y", np.full(F, side_sign * style.toe_out))
+    pitch, toe_bend = _foot_pitch(cycle, style)
+
+    def flat_ankle(cycle_index: np.ndarray) -> np.ndarray:
+        z = stride * (cycle_index + MIDSTANCE_PHASE - leg_lag) + hip_forward
+        return np.stack([np.full(F, side_sign * style.foot_half_width),
+                         np.full(F, SOLE_BELOW_ANKLE), z], axis=-1)
+
+    ankle = _ankle_on_footprint(flat_ankle(step), heading, pitch, ball)
+    lift_off = _ankle_on_footprint(flat_ankle(step), heading, np.full(F, style.toe_off_pitch), ball)
+    landing = _ankle_on_footprint(flat_ankle(step + 1), heading,
+                                  np.full(F, -style.heel_strike_pitch), ball)
+    swing_part = np.clip((cycle - TOE_OFF_PHASE) / (1.0 - TOE_OFF_PHASE), 0.0, 1.0)
+    swing_ankle = lift_off + _minimum_jerk(swing_part)[:, None] * (landing - lift_off)
+    swing_ankle[:, 1] += style.swing_lift * 6.75 * swing_part * (1.0 - swing_part) ** 2
+    ankle = np.where((cycle >= TOE_OFF_PHASE)[:, None], swing_ankle, ankle)
+    return ankle, heading @ axis_rotation("X", pitch), toe_bend
+
+
+def _two_bone_ik(hip: np.ndarray, ankle: np.ndarray, knee_forward: np.ndarray,
+                 thigh_length: float, shank_length: float, max_reach: float):
+    """Thigh and shank rotations that put the ankle on target.
+
+    The rest leg hangs along -Y and its knee bends about +X; the knee points
+    towards ``knee_forward``. Targets beyond ``max_reach`` are fallen short of.
+
+    Parameters
+    ----------
+    hip, ankle : (F, 3) float
+        Hip joint position, target ankle position.
+    knee_forward : (F, 3) float
+        Direction the knee points to.
+    thigh_length, shank_length, max_reach : float
+
+    Returns
+    -------
+    thigh, shank : (F, 3, 3) float
+        Global rotations of the thigh (``<side>UpLeg``) and shank (``<side>Leg``).
+    """
+    to_ankle = ankle - hip
+    reach = np.linalg.norm(to_ankle, axis=-1)
+    along = to_ankle / reach[:, None]
+    reach = np.clip(reach, abs(thigh_length - shank_length) + 1e-6, max_reach)
+    knee_along = (thigh_length ** 2 - shank_length ** 2 + reach ** 2) / (2.0 * reach)
+    knee_out = np.sqrt(np.maximum(thigh_length ** 2 - knee_along ** 2, 0.0))
+    forward = _unit(knee_forward - np.sum(knee_forward * along, axis=-1, keepdims=True) * along)
+    knee = hip + knee_along[:, None] * along + knee_out[:, None] * forward
+    thigh_dir = (knee - hip) / thigh_length
+    shank_dir = (hip + reach[:, None] * along - knee) / shank_length
+    hinge = _unit(np.cross(forward, along))
+
+    def frame(bone_dir: np.ndarray) -> np.ndarray:
+        up = -bone_dir
+        return np.stack([hinge, up, np.cross(hinge, up)], axis=-1)
+
+    return frame(thigh_dir), frame(shank_dir)
+
+
+def _pelvis(phase: np.ndarray, stride: float, style: WalkStyle):
+    """Pelvis motion over the walk's phase (without its base height).
+
+    Returns
+    -------
+    position : (F, 3) float
+        Root position: sway in x, bob about 0 in y, ``stride * phase`` in z.
+    rotation : (F, 3, 3) float
+        Root rotation (list, rotation, tilt).
+    yaw, roll, pitch : (F,) float
+        The pelvis turn, list and tilt in degrees (ZYX channel values).
+    """
+    two_pi = 2.0 * np.pi
+    yaw = -style.pelvis_rotation * np.cos(two_pi * phase)
+    roll = style.pelvis_list * np.sin(two_pi * (phase + 0.03))
+    pitch = style.pelvis_tilt * np.cos(2.0 * two_pi * (phase - 0.1))
+    position = np.stack([style.pelvis_sway * np.sin(two_pi * (phase - 0.05)),
+                         style.pelvis_bob * np.cos(2.0 * two_pi * (phase - MIDSTANCE_PHASE)),
+                         stride * phase], axis=-1)
+    return position, _zyx(roll, yaw, pitch), yaw, roll, pitch
+
+
+class _Legs:
+    """Leg geometry of a skeleton from :func:`cmu_like_skeleton`."""
+
+    def __init__(self, skeleton: Skeleton, style: WalkStyle):
+        at = skeleton.index
+        # LHipJoint / RHipJoint do not rotate: the hip joint hangs off the root.
+        self.hip_offset = {side: skeleton.offsets[at(f"{side[0]}HipJoint")]
+                           + skeleton.offsets[at(f"{side}UpLeg")] for side in ("Left", "Right")}
+        self.thigh = float(np.linalg.norm(skeleton.offsets[at("LeftLeg")]))
+        self.shank = float(np.linalg.norm(skeleton.offsets[at("LeftFoot")]))
+        self.ball = {s: skeleton.offsets[at(f"{s}ToeBase")] for s in ("Left", "Right")}
+        bend = np.radians(style.min_knee_flexion)
+        self.max_reach = float(np.sqrt(self.thigh ** 2 + self.shank ** 2
+                                       + 2.0 * self.thigh * self.shank * np.cos(bend)))
+
+    def targets(self, phase: np.ndarray, stride: float, style: WalkStyle):
+        """Per side: (ankle (F, 3), foot rotation (F, 3, 3), toe bend (F,))."""
+        return {side: _foot_targets(phase, lag, sign, stride, style, self.ball[side],
+                                    float(self.hip_offset[side][2]))
+                for side, sign, lag in (("Left", 1.0, 0.0), ("Right", -1.0, 0.5))}
+
+    def base_height(self, stride: float, style: WalkStyle, samples: int = 240) -> float:
+        """Highest pelvis height at which every ankle target stays within reach."""
+        phase = np.arange(samples) / samples
+        position, rotation = _pelvis(phase, stride, style)[:2]
+        highest = np.inf
+        for side, (ankle, _, _) in self.targets(phase, stride, style).items():
+            hip = position + rotation @ self.hip_offset[side]
+            horizontal = np.hypot(*(ankle - hip)[:, [0, 2]].T)
+            if np.any(horizontal >= self.max_reach):
+                raise ValueError(f"stride {stride:.3g} is too long for legs of "
+                                 f"{self.thigh + self.shank:.3g} units: walk slower")
+            lift = ankle[:, 1] - hip[:, 1] + np.sqrt(self.max_reach ** 2 - horizontal ** 2)
+            highest = min(highest, float(np.min(lift)))
+        return highest
+
+
+def _walk_rotations(skeleton: Skeleton, phase: np.ndarray, stride: float,
+                    style: WalkStyle) -> tuple[np.ndarray, np.ndarray]:
+    """Local joint rotations and root positions of the walk.
 
     Parameters
     ----------
     skeleton : Skeleton
         From :func:`cmu_like_skeleton` (joints are found by name).
     phase : (F,) float
-        Gait phase of the left leg per frame (period 1, 0 = left heel strike).
+        The walk's gait phase per frame, unwrapped (0 = left heel strike).
+    stride : float
+        Distance covered per gait cycle.
     style : WalkStyle
 
     Returns
     -------
     rotations : (F, J, 3, 3) float
         Identity for joints the walk does not move.
+    root : (F, 3) float
+        Root positions (``z = stride * phase``).
     """
     F, J = len(phase), skeleton.num_joints
     rotations = np.zeros((F, J, 3, 3))
@@ -298,38 +495,19 @@ def _local_rotations(skeleton: Skeleton, phase: np.ndarray, style: WalkStyle) ->
     at = skeleton.index
     two_pi = 2.0 * np.pi
 
-    # Pelvis: rotation (left hip forward at left heel strike), list (the
-    # swing side drops), tilt (twice per cycle).
-    pelvis_yaw = -style.pelvis_rotation * np.cos(two_pi * phase)
-    pelvis_roll = style.pelvis_list * np.sin(two_pi * (phase + 0.03))
-    pelvis_pitch = style.pelvis_tilt * np.cos(2.0 * two_pi * (phase - 0.1))
-    rotations[:, 0] = _zyx(pelvis_roll, pelvis_yaw, pelvis_pitch)
-    # Lateral shift of the pelvis centre towards the stance foot (+X = left).
-    pelvis_shift = style.pelvis_sway * np.sin(two_pi * (phase - 0.05))
-
-    thigh_length = skeleton.offsets[at("LeftLeg"), 1] * -1.0
-    shank_length = skeleton.offsets[at("LeftFoot"), 1] * -1.0
-    for side, sign, leg_phase in (("Left", 1.0, phase), ("Right", -1.0, phase + 0.5)):
-        hip = HIP_FLEXION_CENTRE + style.hip_flexion_scale * (
-            _periodic_curve(leg_phase, HIP_FLEXION_KNOTS) - HIP_FLEXION_CENTRE)
-        knee = style.knee_flexion_scale * _periodic_curve(leg_phase, KNEE_FLEXION_KNOTS)
-        ankle = _periodic_curve(leg_phase, ANKLE_DORSIFLEXION_KNOTS)
-        # Foot pitch against the floor (toe down > 0); the toes stay flat
-        # on the floor while the heel rises, up to TOE_BEND_LIMIT.
-        foot_pitch = pelvis_pitch - hip + knee - ankle
-        toe = np.clip(foot_pitch, 0.0, TOE_BEND_LIMIT) * np.clip(
-            _periodic_curve(leg_phase, TOE_BEND_WINDOW_KNOTS), 0.0, 1.0)
-        # Ab/adduction: tilt the leg so the foot stays on its track,
-        # foot_half_width from the midline, while the pelvis sways.
-        hip_x = pelvis_shift + sign * abs(skeleton.offsets[at(f"{side}UpLeg"), 0])
-        lateral = (sign * style.foot_half_width - hip_x) / (thigh_length + shank_length)
-        leg_tilt = np.degrees(np.arcsin(np.clip(lateral, -0.5, 0.5)))
-        # Hip rotation cancels the pelvis rotation so the foot keeps its heading.
-        hip_turn = sign * style.toe_out - pelvis_yaw
-        rotations[:, at(f"{side}UpLeg")] = _zyx(leg_tilt - pelvis_roll, hip_turn, -hip)
-        rotations[:, at(f"{side}Leg")] = axis_rotation("X", knee)
-        rotations[:, at(f"{side}Foot")] = axis_rotation("X", -ankle)
-        rotations[:, at(f"{side}ToeBase")] = axis_rotation("X", -toe)
+    legs = _Legs(skeleton, style)
+    root, pelvis, pelvis_yaw, pelvis_roll, pelvis_pitch = _pelvis(phase, stride, style)
+    root[:, 1] += legs.base_height(stride, style)
+    rotations[:, 0] = pelvis
+    for side, (ankle, foot, toe_bend) in legs.targets(phase, stride, style).items():
+        hip = root + pelvis @ legs.hip_offset[side]
+        knee_forward = foot[:, :, 2]
+        thigh, shank = _two_bone_ik(hip, ankle, knee_forward, legs.thigh, legs.shank,
+                                    legs.max_reach)
+        rotations[:, at(f"{side}UpLeg")] = np.swapaxes(pelvis, -1, -2) @ thigh
+        rotations[:, at(f"{side}Leg")] = np.swapaxes(thigh, -1, -2) @ shank
+        rotations[:, at(f"{side}Foot")] = np.swapaxes(shank, -1, -2) @ foot
+        rotations[:, at(f"{side}ToeBase")] = axis_rotation("X", -toe_bend)
 
     # Spine: lean forward, keep the thorax upright against the pelvis list and
     # tilt, and turn it against the pelvis; the head looks straight ahead.
@@ -341,7 +519,7 @@ def _local_rotations(skeleton: Skeleton, phase: np.ndarray, style: WalkStyle) ->
         rotations[:, at(name)] = _zyx(share * spine_roll, share * spine_yaw, share * spine_pitch)
     head_roll = -0.2 * pelvis_roll
     rotations[:, at("Neck1")] = _zyx(0.5 * head_roll, -0.6 * thorax_yaw,
-                                     -0.5 * style.trunk_lean)
+                                     np.full(F, -0.5 * style.trunk_lean))
     rotations[:, at("Head")] = _zyx(0.5 * head_roll, -0.4 * thorax_yaw,
                                     -0.5 * style.trunk_lean + 0.5 * pelvis_pitch)
 
@@ -355,109 +533,24 @@ def _local_rotations(skeleton: Skeleton, phase: np.ndarray, style: WalkStyle) ->
         rotations[:, at(f"{side}Arm")] = axis_rotation("X", -swing) @ lowered
         rotations[:, at(f"{side}ForeArm")] = axis_rotation("Y", -sign * elbow)
         rotations[:, at(f"{side}Hand")] = axis_rotation("Z", np.full(F, -sign * 8.0))
-    return rotations
-
-
-def _foot_points(skeleton: Skeleton, R: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """Points of both feet that can touch the floor: heel, toe base, toe tip.
-
-    Parameters
-    ----------
-    skeleton : Skeleton
-    R : (F, J, 3, 3) float
-        Global joint rotations.
-    P : (F, J, 3) float
-        Global joint positions.
-
-    Returns
-    -------
-    points : (F, 6, 3) float
-        Left heel, left toe base, left toe tip, then the same on the right.
-    """
-    at = skeleton.index
-    points = []
-    for side in ("Left", "Right"):
-        foot = at(f"{side}Foot")
-        points.append(P[:, foot] + R[:, foot] @ HEEL_IN_FOOT_FRAME)
-        points.append(P[:, at(f"{side}ToeBase")])
-        points.append(P[:, at(f"{side}ToeBase_End")])
-    return np.stack(points, axis=1)
-
-
-CONTACT_SOFTNESS = 0.05
-"""Height (CMU units) over which a foot point hands over floor contact to a lower one."""
-
-
-def _root_from_ground_contact(skeleton: Skeleton, rotations: np.ndarray,
-                              floor_height: float = 0.0) -> np.ndarray:
-    """Root positions that keep the feet on the floor without sliding.
-
-    The root height puts the lowest foot point on the floor. The horizontal
-    root displacement from frame to frame is minus the displacement (relative
-    to the root) of the foot points weighted by how close each is to the
-    floor, so the point carrying the weight stays put.
-
-    Parameters
-    ----------
-    skeleton : Skeleton
-    rotations : (F, J, 3, 3) float
-        Local joint rotations.
-    floor_height : float
-
-    Returns
-    -------
-    root : (F, 3) float
-        Root position per frame, starting at ``x = z = 0``.
-    """
-    F = rotations.shape[0]
-    translations = np.broadcast_to(skeleton.offsets, (F,) + skeleton.offsets.shape).copy()
-    translations[:, 0] = 0.0
-    R, P = Motion(skeleton, rotations, translations, 1.0).global_transforms()
-    points = _foot_points(skeleton, R, P)  # relative to the root
-    height = points[..., 1]
-    lowest = height.min(axis=1)
-    weight = np.exp(-(height - lowest[:, None]) / CONTACT_SOFTNESS)
-    weight /= weight.sum(axis=1, keepdims=True)
-    root = np.zeros((F, 3))
-    root[:, 1] = floor_height - lowest
-    if F > 1:
-        step_weight = 0.5 * (weight[1:] + weight[:-1])
-        point_step = points[1:] - points[:-1]
-        root_step = -np.einsum("fp,fpc->fc", step_weight, point_step[..., [0, 2]])
-        root[1:, [0, 2]] = np.cumsum(root_step, axis=0)
-    return root
-
-
-def _calibrate_hip_range(skeleton: Skeleton, style: WalkStyle, stride_length: float,
-                         samples: int = 120, iterations: int = 4) -> WalkStyle:
-    """``style`` with the hip flexion range that gives ``stride_length`` per cycle."""
-    phase = np.arange(samples + 1) / samples
-    for _ in range(iterations):
-        root = _root_from_ground_contact(skeleton, _local_rotations(skeleton, phase, style))
-        achieved = root[-1, 2] - root[0, 2]
-        if achieved <= 1e-6:
-            break
-        scale = float(np.clip(style.hip_flexion_scale * stride_length / achieved, 0.3, 2.0))
-        style = replace(style, hip_flexion_scale=scale)
-    return style
+    return rotations, root
 
 
 def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
                     speed: float = DEFAULT_WALK_SPEED, seed: int | None = None, *,
                     cycle_duration: float | None = None,
                     style: WalkStyle | None = None) -> Motion:
-    """A straight walk along +Z on :func:`cmu_like_skeleton`, feet on the floor.
+    """A straight walk along +Z on :func:`cmu_like_skeleton`, feet planted.
 
-    The joint angles follow gait-cycle curves (hip, knee, ankle and toe
-    flexion, hip ab/adduction and rotation, pelvis rotation, list and tilt,
-    spine counter-rotation, arm swing against the legs). The root is placed
-    by ground contact: its height puts the lowest foot point (heel, toe base
-    or toe tip) on the floor ``y = 0``, and its horizontal motion is
-    integrated from the foot on the floor so that it does not slide; bob and
-    sway follow from the legs. The hip flexion range is calibrated so the
-    average speed is ``speed``. Frame 0 is a left heel strike (unless
-    ``seed`` picks another phase); with the defaults the clip is exactly
-    three gait cycles (six steps).
+    The pelvis moves forward at ``speed`` with a bob, sway, turn, list and
+    tilt; each foot rolls heel-flat-ball on footprints one stride apart and
+    swings between them; hips, knees and ankles come from two-bone inverse
+    kinematics, so stance feet do not slide. The pelvis height is the
+    highest at which the most extended stance knee keeps
+    ``style.min_knee_flexion``; toes are at ``y = 0`` while flat. The spine
+    turns against the pelvis, the arms swing against the legs. Frame 0 is a
+    left heel strike (unless ``seed`` picks another phase); with the
+    defaults the clip is exactly three gait cycles (six steps).
 
     Parameters
     ----------
@@ -466,7 +559,7 @@ def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
     frame_time : float
         Seconds per frame.
     speed : float
-        Average walking speed in CMU units per second (default 1.2 m/s, about
+        Walking speed in CMU units per second (default 1.2 m/s, about
         21.3 units/s; believable from about 0.6 to 1.8 m/s).
     seed : int, optional
         Without it the walk is always the same. With it, the walker's style
@@ -476,15 +569,20 @@ def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
         Seconds per gait cycle (two steps). Default: 1 s at 1.2 m/s, shorter
         for faster walks (``1 s * sqrt(1.2 m/s / speed)``).
     style : WalkStyle, optional
-        Style parameters (defaults: :class:`WalkStyle`); ``hip_flexion_scale``
-        is recalibrated for the speed.
+        Style parameters (defaults: :class:`WalkStyle`).
 
     Returns
     -------
     Motion
         ``rotations`` (F, 38, 3, 3) local per joint, ``translations``
-        (F, 38, 3) the skeleton offsets except row 0 (the root position),
-        ``source_channels`` None. Y up, CMU units.
+        (F, 38, 3) the skeleton offsets except row 0 (the root position, which
+        starts at ``x = z = 0``), ``source_channels`` None. Y up, CMU units.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive frame count, frame time, speed or cycle duration,
+        or a stride the legs cannot reach.
     """
     if int(num_frames) != num_frames or num_frames < 1:
         raise ValueError(f"num_frames must be a positive whole number, got {num_frames!r}")
@@ -505,12 +603,10 @@ def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
                     pelvis_rotation=style.pelvis_rotation * vigour)
     if seed is not None:
         style = _random_style(style, np.random.default_rng(seed))
-    style = _calibrate_hip_range(skeleton, style, speed * cycle_duration)
 
     phase = style.phase_offset + np.arange(num_frames) * frame_time / cycle_duration
-    rotations = _local_rotations(skeleton, phase, style)
-    root = _root_from_ground_contact(skeleton, rotations)
-    root[:, 0] -= root[:, 0].mean()
+    rotations, root = _walk_rotations(skeleton, phase, speed * cycle_duration, style)
+    root[:, 2] -= root[0, 2]
     translations = np.broadcast_to(skeleton.offsets, (num_frames,) + skeleton.offsets.shape).copy()
     translations[:, 0] = root
     return Motion(skeleton, rotations, translations, float(frame_time), None)

@@ -19,6 +19,18 @@ UP_AXES = {"+X": (0, 1.0), "-X": (0, -1.0), "+Y": (1, 1.0), "-Y": (1, -1.0),
            "+Z": (2, 1.0), "-Z": (2, -1.0)}
 
 
+# Limb names of the CMU MotionBuilder-friendly release and their 3dsMax-friendly
+# counterparts (and back). Only names that cannot mean another bone are listed:
+# "LeftShoulder" is the clavicle in one and the upper arm in the other, so it is
+# never translated.
+JOINT_SYNONYMS = {
+    "UpLeg": ("Hip", "Thigh"), "Leg": ("Knee", "Shin"), "Foot": ("Ankle",),
+    "ToeBase": ("Toe",), "Arm": ("UpperArm",), "ForeArm": ("Elbow",), "Hand": ("Wrist",),
+    "Hip": ("UpLeg",), "Knee": ("Leg",), "Ankle": ("Foot",), "Toe": ("ToeBase",),
+    "Elbow": ("ForeArm",), "Wrist": ("Hand",),
+}
+
+
 def up_vector(up_axis: str) -> np.ndarray:
     """Unit vector of an up axis name (``"+Y"``, ``"-Z"``...)."""
     if up_axis not in UP_AXES:
@@ -71,12 +83,23 @@ class Skeleton:
         return len(self.names)
 
     def index(self, name: str) -> int:
-        """Index of a joint by name (exact, then case-insensitive)."""
+        """Index of a joint by name.
+
+        Exact first, then case-insensitive, then through the unambiguous
+        synonyms of the two CMU conversions (:data:`JOINT_SYNONYMS`:
+        MotionBuilder ``RightFoot`` is 3dsMax ``RightAnkle``...), used only
+        when the name itself is absent.
+        """
         if name in self._index:
             return self._index[name]
         lowered = {n.lower(): i for n, i in self._index.items()}
         if name.lower() in lowered:
             return lowered[name.lower()]
+        for side in ("Left", "Right"):
+            if name.startswith(side) and name[len(side):] in JOINT_SYNONYMS:
+                for alt in JOINT_SYNONYMS[name[len(side):]]:
+                    if (side + alt).lower() in lowered:
+                        return lowered[(side + alt).lower()]
         raise KeyError(name)
 
     def children(self, j: int) -> np.ndarray:

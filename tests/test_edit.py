@@ -1,0 +1,136 @@
+"""The editor's judged properties, on real CMU clips, through the CLI contract."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from helpers import bvhio_positions, write_json
+from toolkit.bvh import read_bvh
+from toolkit.cli import main, run_edit
+from toolkit.edits import apply_edits, parse_edits
+
+WALKS = ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh", "cmu_131_02_start_walk_stop.bvh"]
+
+
+def foot_edit(F, h, frame, chunk=None, rotation="slerp"):
+    a, b = chunk or (1, F - 1)
+    return {"frames": [a, b], "rotation": rotation, "iterations": 10,
+            "constraints": [{"frames": [a, a], "fixed": True}, {"frames": [b, b], "fixed": True},
+                            {"joint": "RightFoot", "frame": frame,
+                             "offset": [0.0, 0.07 * h, 0.07 * h]}]}
+
+
+@pytest.mark.parametrize("clip", WALKS)
+def test_foot_edit_keeps_bones_and_reaches_target_also_in_written_bvh(cmu_clip, tmp_path, clip):
+    path = cmu_clip(clip)
+    m = read_bvh(path)
+    F, h = m.num_frames, m.skeleton.height()
+    frame = F // 2
+    edits = write_json(tmp_path / "e.json", foot_edit(F, h, frame))
+    out, rep = tmp_path / "out.bvh", tmp_path / "r.json"
+    assert main([("edit"), str(path), "--edits", str(edits), "-o", str(out), "--report",
+                 str(rep), "-q"]) == 0
+    report = json.loads(rep.read_text())
+    for key in ("frames", "joints", "vertices", "iterations", "rde_history", "rde",
+                "target_error_max", "target_error_relative_max", "timings"):
+        assert key in report
+    assert set(report["timings"]) >= {"build_s", "factor_s", "solve_s"}
+    assert report["rde"] <= 1e-4
+    assert report["rde_history"][-1] == report["rde"]
+    assert len(report["rde_history"]) == report["iterations"] + 1
+    assert report["target_error_relative_max"] <= 0.01
+    # an independent reader and its own FK on the written file
+    foot = m.skeleton.index("RightFoot")  # RightAnkle in the 3dsMax-style clips
+    names = [n for j, n in enumerate(m.skeleton.names) if not m.skeleton.end_site[j]]
+    got = bvhio_positions(out, names, [frame])[0]
+    foot_name = m.skeleton.names[foot]
+    orig = m.positions()[frame]
+    target = orig[foot] + [0.0, 0.07 * h, 0.07 * h]
+    disp = np.linalg.norm(target - orig[foot])
+    assert np.linalg.norm(got[names.index(foot_name)] - target) <= 0.01 * disp
+    # bones of the written file have their rest lengths by construction: check the
+    # fitted rotations put every joint where the solver did
+    solved = read_bvh(out).positions()
+    assert np.abs(solved[frame, foot] - got[names.index(foot_name)]).max() < 1e-4 * h
+
+
+@pytest.mark.parametrize("clip", ["cmu_02_01_walk.bvh", "cmu_05_03_dance_arabesque_turn.bvh",
+                                  "cmu_131_03_start_hop_stop.bvh"])
+def test_offset_zero_gives_the_input_back(cmu_clip, tmp_path, clip):
+    path = cmu_clip(clip)
+    m = read_bvh(path)
+    F, h = m.num_frames, m.skeleton.height()
+    doc = {"constraints": [{"frames": [0, 0], "fixed": True},
+                           {"joint": "RightFoot", "frame": F // 2, "offset": [0, 0, 0]},
+                           {"joint": "LeftHand", "frame": F // 3, "offset": [0, 0, 0]}]}
+    out = tmp_path / "same.bvh"
+    assert main(["edit", str(path), "--edits", str(write_json(tmp_path / "e.json", doc)),
+                 "-o", str(out), "-q"]) == 0
+    assert np.abs(read_bvh(out).positions() - m.positions()).max() <= 1e-6 * h
+
+
+def turn_edit(a, rotation):
+    return {"frames": [a, a + 119], "rotation": rotation, "iterations": 30,
+            "constraints": [{"frames": [a, a], "fixed": True},
+                            {"frame": a + 119,
+                             "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}]}
+
+
+@pytest.mark.parametrize("clip,start", [("cmu_02_01_walk.bvh", 100), ("cmu_12_03_walk.bvh", 200)])
+def test_rotation_control_prevents_distortion_of_a_turn(cmu_clip, clip, start):
+    path = cmu_clip(clip)
+    dist = {}
+    for mode in ("none", "slerp", "fit"):
+        *_, report = run_edit(path, turn_edit(start, mode))
+        dist[mode] = report["metrics"]["pose_distortion_mean"]
+        if mode != "none":
+            assert report["rde"] <= 1e-4
+            assert report["target_error_relative_max"] <= 0.02
+    assert dist["slerp"] * 3 <= dist["none"], dist
+    assert dist["fit"] * 3 <= dist["none"], dist
+
+
+def test_turn_carries_the_rest_of_the_clip_and_keeps_it_continuous(cmu_clip):
+    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+    spec = parse_edits(turn_edit(100, "slerp"), m.skeleton, m.num_frames)
+    out = apply_edits(m, spec)
+    P, O = out.positions, out.original
+    assert np.abs(P[:100] - O[:100]).max() == 0.0
+    hips = m.skeleton.index("Hips")
+    d0 = O[240, hips] - O[221, hips]
+    d1 = P[240, hips] - P[221, hips]
+    # the walk after the chunk goes on in the turned direction: 90 degrees about y
+    assert np.allclose([d1[0], d1[2]], [d0[2], -d0[0]], atol=1e-6 * m.skeleton.height())
+    step = np.linalg.norm(np.diff(P[95:230], axis=0), axis=2).max()
+    assert step < 3 * np.linalg.norm(np.diff(O[95:230], axis=0), axis=2).max()
+
+
+def test_chunk_leaves_the_rest_untouched_and_continuous(cmu_clip):
+    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+    h = m.skeleton.height()
+    doc = {"frames": [120, 200], "constraints": [
+        {"joint": "RightFoot", "frame": 160, "offset": [0, 0.1 * h, 0]}]}
+    out = apply_edits(m, parse_edits(doc, m.skeleton, m.num_frames))
+    P, O = out.positions, out.original
+    assert np.array_equal(P[:120], O[:120]) and np.array_equal(P[201:], O[201:])
+    # the frames at the seams barely move: continuity with the unedited rest
+    assert np.abs(P[120] - O[120]).max() < 0.01 * h
+    assert np.abs(P[200] - O[200]).max() < 0.01 * h
+    assert np.abs(P[160] - O[160]).max() > 0.05 * h
+
+
+def test_cli_edit_writes_positions_npz(cmu_clip, tmp_path):
+    path = cmu_clip("cmu_49_05_run_leap.bvh")
+    m = read_bvh(path)
+    doc = foot_edit(m.num_frames, m.skeleton.height(), 80)
+    npz = tmp_path / "p.npz"
+    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "edit", str(path), "--edits",
+                        str(write_json(tmp_path / "e.json", doc)), "-o", str(tmp_path / "o.bvh"),
+                        "--positions", str(npz)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = np.load(npz)
+    assert d["positions"].shape == (m.num_frames, m.skeleton.num_joints, 3)
+    assert np.array_equal(d["original"], m.positions())
+    assert list(d["joint_names"]) == m.skeleton.names
