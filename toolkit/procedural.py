@@ -453,12 +453,18 @@ class _Legs:
                 for side, sign, lag in (("Left", 1.0, 0.0), ("Right", -1.0, 0.5))}
 
     def base_height(self, stride: float, style: WalkStyle, samples: int = 240) -> float:
-        """Highest pelvis height at which every ankle target stays within reach."""
+        """Highest pelvis height at which every stance ankle stays within reach.
+
+        (Swing feet that cannot reach their target just fall short of it.)
+        """
         phase = np.arange(samples) / samples
         position, rotation = _pelvis(phase, stride, style)[:2]
         highest = np.inf
-        for side, (ankle, _, _) in self.targets(phase, stride, style).items():
-            hip = position + rotation @ self.hip_offset[side]
+        for (side, (ankle, _, _)), lag in zip(self.targets(phase, stride, style).items(),
+                                              (0.0, 0.5)):
+            stance = np.mod(phase + lag, 1.0) <= TOE_OFF_PHASE
+            hip = position[stance] + rotation[stance] @ self.hip_offset[side]
+            ankle = ankle[stance]
             horizontal = np.hypot(*(ankle - hip)[:, [0, 2]].T)
             if np.any(horizontal >= self.max_reach):
                 raise ValueError(f"stride {stride:.3g} is too long for legs of "

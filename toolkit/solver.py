@@ -361,6 +361,11 @@ class MotionLaplacianEditor:
         self._factored_diag = diag if not self._regularized else np.zeros(self.n)
         self.factor_s = time.perf_counter() - t0
 
+    def normal_matrix(self) -> sp.csr_matrix:
+        """``w_l^2 L'L + w_d^2 D'D + w_u^2 U'U`` of the current constraints: (n, n) sparse."""
+        return sp.csr_matrix(self._A0 + sp.diags(self._diag_of(self.control_vertices,
+                                                               self.control_weights)))
+
     def set_targets(self, targets: np.ndarray) -> None:
         """Move the targets of the current control vertices (no refactor)."""
         targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)

@@ -1,0 +1,102 @@
+"""Bad EDITS.json and bad clips: one line naming the place, exit 2, no output touched."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from toolkit.bvh import read_bvh
+
+GOOD = {"frames": [1, 100], "constraints": [
+    {"frames": [1, 1], "fixed": True},
+    {"joint": "RightFoot", "frame": 50, "offset": [0, 2, 0]}]}
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "toolkit.cli", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+CASES = {
+    # name: (text of EDITS.json, expected line, words that must be in the message)
+    "unknown_joint": ('{\n "constraints": [\n  {"joint": "RightFot", "frame": 5,\n'
+                      '   "offset": [0, 1, 0]}\n ]\n}\n', 3, ["RightFot", "unknown joint"]),
+    "frame_out_of_range": ('{"constraints": [\n {"joint": "RightFoot",\n "frame": 100000, '
+                           '"offset": [0, 1, 0]}]}', 2, ["100000", "out of range"]),
+    "unknown_key": ('{\n"constraints": [],\n"weigths": {}\n}', 1, ["weigths", "unknown key"]),
+    "unknown_constraint_key": ('{"constraints": [\n\n {"joint": "RightFoot", "frame": 3, '
+                               '"ofset": [0, 1, 0]}]}', 3, ["ofset"]),
+    "bad_number": ('{"constraints": [{"joint": "RightFoot", "frame": 3,\n'
+                   ' "offset": [0, "up", 0]}]}', 1, ["number", '"up"']),
+    "nan": ('{"constraints": [{"joint": "RightFoot", "frame": 3, "offset": [0, NaN, 0]}]}', 1,
+            ["finite"]),
+    "invalid_json": ('{"constraints": [\n {"joint": "RightFoot",,\n]}', 2, ["invalid JSON"]),
+    "bad_rotation": ('{"rotation": "spin", "constraints": []}', 1, ["spin", "slerp"]),
+    "constraint_outside_chunk": ('{"frames": [10, 20],\n "constraints": [\n'
+                                 '  {"joint": "Hips", "frame": 30, "fixed": true}]}', 3,
+                                 ["outside the edited chunk"]),
+    "two_kinds": ('{"constraints": [{"joint": "Hips", "frame": 3, "fixed": true, '
+                  '"offset": [0,0,0]}]}', 1, ["exactly one of"]),
+    "missing_constraints": ('{"frames": [0, 10]}', 1, ["constraints"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_edits_one_line_exit_2_and_nothing_written(cmu_clip, tmp_path, case):
+    text, line, words = CASES[case]
+    edits = tmp_path / "EDITS.json"
+    edits.write_text(text)
+    out, rep = tmp_path / "out.bvh", tmp_path / "report.json"
+    rep.write_text("previous report")  # must survive a failed run untouched
+    r = run_cli("edit", cmu_clip("cmu_02_03_run_jog.bvh"), "--edits", edits, "-o", out,
+                "--report", rep)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert f"{edits}:{line}:" in lines[0], lines[0]
+    for w in words:
+        assert w in lines[0], lines[0]
+    assert not out.exists()
+    assert rep.read_text() == "previous report"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp files left
+
+
+def test_bad_clip_does_not_overwrite_previous_output(cmu_clip, tmp_path):
+    lines = cmu_clip("cmu_02_03_run_jog.bvh").read_text().splitlines()
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("\n".join(lines[:-10]))  # Frames: says more than there are
+    edits = tmp_path / "e.json"
+    edits.write_text(json.dumps(GOOD))
+    out = tmp_path / "out.bvh"
+    out.write_text("keep me")
+    r = run_cli("edit", bad, "--edits", edits, "-o", out)
+    assert r.returncode == 2 and "truncated" in r.stderr and f"{bad}:" in r.stderr
+    assert out.read_text() == "keep me"
+
+
+def test_missing_output_folder_is_an_error(cmu_clip, tmp_path):
+    edits = tmp_path / "e.json"
+    edits.write_text(json.dumps(GOOD))
+    r = run_cli("edit", cmu_clip("cmu_02_03_run_jog.bvh"), "--edits", edits,
+                "-o", tmp_path / "nope" / "out.bvh")
+    assert r.returncode == 2 and "does not exist" in r.stderr
+
+
+def test_good_edits_roundtrip_through_to_json(cmu_clip):
+    from toolkit.edits import parse_edits
+
+    m = read_bvh(cmu_clip("cmu_02_03_run_jog.bvh"))
+    doc = {"frames": [1, 150], "weights": {"position": 5.0}, "temporal": {"alpha": 4, "beta": 2},
+           "rotation": "fit", "iterations": 7, "constraints": [
+               {"joint": "RightFoot", "frame": 120, "offset": [0.0, 2.5, 2.5]},
+               {"joint": "RightFoot", "frame": 140, "position": [1.0, 0.3, 20.0]},
+               {"joint": "LeftFoot", "frames": [100, 140], "fixed": True},
+               {"frames": [1, 1], "fixed": True},
+               {"frame": 150, "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}],
+           "distances": [{"a": ["LeftHand", 50], "b": ["RightHand", 50], "length": 3.0}]}
+    spec = parse_edits(doc, m.skeleton, m.num_frames)
+    again = parse_edits(spec.to_json(m.skeleton), m.skeleton, m.num_frames)
+    assert again.to_json(m.skeleton) == spec.to_json(m.skeleton)
+    assert spec.settings.position_weight == 5.0 and spec.settings.distance_weight == 20.0
+    assert spec.settings.rotation == "fit" and len(spec.constraints) == 5
