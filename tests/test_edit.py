@@ -134,3 +134,29 @@ def test_cli_edit_writes_positions_npz(cmu_clip, tmp_path):
     assert d["positions"].shape == (m.num_frames, m.skeleton.num_joints, 3)
     assert np.array_equal(d["original"], m.positions())
     assert list(d["joint_names"]) == m.skeleton.names
+
+
+@pytest.mark.parametrize("clip", ["cmu_05_03_dance_arabesque_turn.bvh",
+                                  "cmu_131_03_start_hop_stop.bvh"])
+def test_written_euler_angles_stay_continuous(cmu_clip, tmp_path, clip):
+    """No 360-degree (or branch) flips that the source did not have."""
+    path = cmu_clip(clip)
+    m = read_bvh(path)
+    F, h = m.num_frames, m.skeleton.height()
+    doc = {"constraints": [{"frames": [0, 0], "fixed": True},
+                           {"frames": [F - 1, F - 1], "fixed": True},
+                           {"joint": "LeftHand", "frame": F // 2, "offset": [0.1 * h, 0, 0]},
+                           {"joint": "RightFoot", "frame": F // 3, "offset": [0, 0.05 * h, 0]}]}
+    out = tmp_path / "o.bvh"
+    assert main(["edit", str(path), "--edits", str(write_json(tmp_path / "e.json", doc)),
+                 "-o", str(out), "-q"]) == 0
+    src = m.source_channels
+    got = read_bvh(out).source_channels
+    assert np.abs(got - src).max() > 1.0  # the edit did change angles
+    rot_cols = [c for j, ch in enumerate(m.skeleton.channels)
+                for c, name in zip(range(sum(map(len, m.skeleton.channels[:j])),
+                                         sum(map(len, m.skeleton.channels[:j + 1]))), ch)
+                if name.endswith("rotation")]
+    jumps_src = (np.abs(np.diff(src[:, rot_cols], axis=0)) > 90).sum()
+    jumps_got = (np.abs(np.diff(got[:, rot_cols], axis=0)) > 90).sum()
+    assert jumps_got <= jumps_src

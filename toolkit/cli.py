@@ -43,10 +43,9 @@ def _check_output(path: str | None, flag: str) -> None:
 
 # ---------------------------------------------------------------------- info
 def cmd_info(args) -> int:
-    from .io import load_motion
     from .metrics import foot_joints
 
-    m = load_motion(args.clip)
+    m = load_clip(args.clip, args.scale)
     sk = m.skeleton
     orders = sorted({sk.rotation_order(j) for j in range(sk.num_joints) if sk.rotation_order(j)})
     from .graph import skeleton_graph
@@ -91,14 +90,23 @@ def cmd_info(args) -> int:
 
 
 # ---------------------------------------------------------------------- edit
-def run_edit(clip: str, edits: str | dict, up: str = "+Y"):
+def load_clip(clip: str, scale: float = 1.0):
+    """Read a clip, lengths multiplied by ``scale`` (explicit unit change)."""
+    from .io import load_motion
+
+    if not (np.isfinite(scale) and scale > 0):
+        raise MotionlapError(f"--scale must be a positive number, got {scale}")
+    motion = load_motion(clip)
+    return motion if scale == 1.0 else motion.scaled(scale)
+
+
+def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
     """Load, edit, fit rotations: returns (motion, spec, outcome, written, report)."""
     from .edits import apply_edits, parse_edits
     from .fitting import motion_from_positions
-    from .io import load_motion
     from .report import edit_report
 
-    motion = load_motion(clip)
+    motion = load_clip(clip, scale)
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
     outcome = apply_edits(motion, spec)
     changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
@@ -134,7 +142,8 @@ def cmd_edit(args) -> int:
         _check_output(path, flag)
     if not os.path.exists(args.edits):
         raise MotionlapError("no such file", args.edits)
-    motion, spec, outcome, written, report = run_edit(args.clip, args.edits, args.up)
+    motion, spec, outcome, written, report = run_edit(args.clip, args.edits, args.up,
+                                                      args.scale)
     outputs = [(args.output, written)]
     if args.report:
         outputs.append((args.report, dumps(report)))
@@ -231,6 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("info", help="describe a clip: frames, joints, channels, graph size")
     q.add_argument("clip")
     q.add_argument("--up", default="+Y", help="up axis of the clip (default +Y)")
+    q.add_argument("--scale", type=float, default=1.0,
+                   help="multiply lengths by this (CMU units to metres: 0.056444)")
     q.add_argument("--json", action="store_true", help="print JSON")
     q.set_defaults(func=cmd_info)
 
@@ -241,6 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--report", help="write REPORT.json here")
     q.add_argument("--positions", help="write the edited joint positions (.npz) here")
     q.add_argument("--up", default="+Y", help="up axis, for the foot metrics (default +Y)")
+    q.add_argument("--scale", type=float, default=1.0,
+                   help="multiply lengths by this on reading; EDITS offsets and the output "
+                        "are then in the new units (CMU units to metres: 0.056444)")
     q.add_argument("-q", "--quiet", action="store_true")
     q.set_defaults(func=cmd_edit)
 

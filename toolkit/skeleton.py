@@ -196,6 +196,23 @@ class Motion:
         """Global joint positions (F, J, 3) float (End Sites included)."""
         return self.global_transforms()[1]
 
+    def scaled(self, factor: float) -> "Motion":
+        """The same motion with every length multiplied by ``factor`` (unit change)."""
+        sk = self.skeleton
+        skeleton = Skeleton(list(sk.names), sk.parents.copy(), sk.offsets * factor,
+                            list(sk.channels), sk.end_site.copy())
+        sc = None
+        if self.source_channels is not None:
+            sc = self.source_channels.copy()
+            c = 0
+            for ch in sk.channels:
+                for name in ch:
+                    if name in POSITION_CHANNELS:
+                        sc[:, c] *= factor
+                    c += 1
+        return Motion(skeleton, self.rotations.copy(), self.translations * factor,
+                      self.frame_time, sc)
+
     def slice(self, start: int, stop: int) -> "Motion":
         """Frames ``start:stop`` as a new Motion."""
         sc = None if self.source_channels is None else self.source_channels[start:stop]
