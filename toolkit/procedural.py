@@ -5,17 +5,17 @@
 ``cmu_02_01_walk.bvh``, End Sites as ``<parent>_End`` joints) with offsets of
 its own in CMU units (1 unit = 0.056444 m), Y up, facing +Z, left = +X.
 
-:func:`procedural_walk` animates it: joint angles follow gait-cycle curves
-shaped like normal human gait (hip, knee, ankle and toe flexion, hip
-ab/adduction and rotation, pelvis list, rotation and tilt, counter-swinging
-arms, spine twist), and the root is then placed by ground contact, not by
-decree: at every frame the root height puts the lowest point of either foot
-on the floor (``y = 0``), and the root's horizontal motion is integrated so
-that the foot points touching the floor do not slide. Walking speed, pelvis
-sway and bob are therefore consequences of the leg motion; the hip flexion
-range is calibrated so that the walk reaches the requested speed.
+:func:`procedural_walk` animates it, feet first. The pelvis moves forward
+at the requested speed with sway, turn, list and tilt. Each foot rolls
+heel - flat - ball on footprints one stride apart (gait events at fixed
+fractions of the cycle, as in normal adult gait) and swings between them;
+hips, knees and ankles come from two-bone inverse kinematics, so a stance
+foot does not slide at all. The pelvis height is the smooth curve (a few
+harmonics per cycle) that lets each stance knee bend at least as much as a
+normal stance knee-flexion curve: the bob follows from the legs. The spine
+turns against the pelvis and the arms swing against the legs.
 
-:func:`foot_skate` measures how much feet slide near the floor, for this clip
+:func:`toolkit.metrics.foot_skate` measures how much feet slide near the floor, for this clip
 or any other.
 
 Conventions are those of :mod:`toolkit.rotations`: column vectors, intrinsic
@@ -129,14 +129,34 @@ def cmu_like_skeleton() -> Skeleton:
 
 FOOT_FLAT_PHASE = 0.10
 """End of the heel rocker: the sole is flat on the floor."""
-MIDSTANCE_PHASE = 0.30
+MIDSTANCE_PHASE = 0.28
 """The hip joint passes over the ankle of the stance foot."""
-HEEL_RISE_PHASE = 0.38
+HEEL_RISE_PHASE = 0.42
 """The heel leaves the floor; the foot rolls over the ball (toe base)."""
 TOE_OFF_PHASE = 0.62
 """The toes leave the floor: swing until the next heel strike."""
-TOE_BEND_LIMIT = 40.0
+HEEL_RISE_KNOTS = ((0.0, 0.0), (0.5, 0.2), (1.0, 1.0))
+"""Heel rise: (fraction of heel rise to toe off, foot pitch / toe-off pitch)."""
+HEEL_RISE_END_SLOPE = 1.5
+SWING_FOOT_PITCH_KNOTS = ((0.0, 1.0), (0.08, 1.1), (0.21, 0.88), (0.34, 0.64), (0.47, 0.37),
+                          (0.6, 0.03), (0.74, -0.85), (0.87, -1.1), (1.0, -1.0))
+"""Swing: (fraction of the swing, foot pitch / toe-off pitch if > 0, else / heel-strike pitch)."""
+SWING_PROGRESS_KNOTS = ((0.0, 0.0), (0.26, 0.30), (0.5, 0.61), (0.8, 0.92), (1.0, 1.0))
+"""Swing: (fraction of the swing, fraction of the way from lift-off to landing)."""
+SWING_PROGRESS_END_SLOPE = 0.1
+SWING_RISE_KNOTS = ((0.0, 0.0), (0.25, 1.0), (0.55, 0.5), (0.8, 0.5), (1.0, 0.0))
+"""Swing: (fraction of the swing, ankle height above the lift-off-to-landing line)."""
+SWING_RISE_END_SLOPE = -2.5
+SWING_LANDING_SPEED = 0.5
+"""Forward speed of the foot at heel strike, as a fraction of the walking speed."""
+TOE_BEND_LIMIT = 60.0
 """Largest toe dorsiflexion in degrees."""
+STANCE_KNEE_KNOTS = ((0.0, 4.0), (0.15, 17.0), (0.42, 5.0), (0.62, 8.0), (1.0, 4.0))
+"""Least knee flexion (degrees) over the stance, which sets the pelvis height."""
+KNEE_FLEXION_LIMIT = 2.0
+"""Least knee flexion of any leg, in degrees (targets further away fall short)."""
+PELVIS_HEIGHT_HARMONICS = 6
+"""Harmonics per gait cycle in the pelvis height curve."""
 
 SOLE_BELOW_ANKLE = 1.25
 """Height of the ankle joint (``LeftFoot``) above the sole, in CMU units."""
@@ -150,9 +170,6 @@ class WalkStyle:
 
     Attributes
     ----------
-    pelvis_bob : float
-        Half the vertical travel of the pelvis (highest at midstance,
-        lowest in double support).
     pelvis_sway : float
         Lateral shift of the pelvis towards the stance foot.
     pelvis_rotation : float
@@ -171,9 +188,10 @@ class WalkStyle:
     toe_off_pitch : float
         How far the toes point down at toe off (the heel up).
     swing_lift : float
-        Extra ankle lift early in the swing.
-    min_knee_flexion : float
-        Knee flexion of the most extended stance leg (sets the pelvis height).
+        Scale of the ankle's rise above the lift-off-to-landing line in the swing.
+    stance_knee_scale : float
+        Scale of the stance knee flexion curve :data:`STANCE_KNEE_KNOTS`
+        (which sets the pelvis height).
     trunk_lean : float
         Forward lean of the spine.
     thorax_counter_rotation : float
@@ -192,22 +210,21 @@ class WalkStyle:
         Gait phase of the first frame (0 = left heel strike).
     """
 
-    pelvis_bob: float = 0.45
     pelvis_sway: float = 0.6
     pelvis_rotation: float = 4.0
     pelvis_list: float = 4.0
     pelvis_tilt: float = 1.0
     foot_half_width: float = 0.9
     toe_out: float = 6.0
-    heel_strike_pitch: float = 18.0
-    toe_off_pitch: float = 35.0
-    swing_lift: float = 0.5
-    min_knee_flexion: float = 4.0
+    heel_strike_pitch: float = 20.0
+    toe_off_pitch: float = 50.0
+    swing_lift: float = 1.0
+    stance_knee_scale: float = 1.0
     trunk_lean: float = 3.0
     thorax_counter_rotation: float = 0.7
     arm_swing: float = 15.0
     arm_swing_centre: float = 0.0
-    arm_lowering: float = 80.0
+    arm_lowering: float = 88.0
     elbow_flexion: float = 22.0
     elbow_swing: float = 8.0
     phase_offset: float = 0.0
@@ -219,7 +236,6 @@ def _random_style(style: WalkStyle, rng: np.random.Generator) -> WalkStyle:
         return float(x * rng.uniform(1.0 - spread, 1.0 + spread))
     return replace(
         style,
-        pelvis_bob=scaled(style.pelvis_bob, 0.2),
         pelvis_sway=scaled(style.pelvis_sway, 0.25),
         pelvis_rotation=scaled(style.pelvis_rotation, 0.25),
         pelvis_list=scaled(style.pelvis_list, 0.25),
@@ -229,7 +245,7 @@ def _random_style(style: WalkStyle, rng: np.random.Generator) -> WalkStyle:
         heel_strike_pitch=scaled(style.heel_strike_pitch, 0.15),
         toe_off_pitch=scaled(style.toe_off_pitch, 0.15),
         swing_lift=scaled(style.swing_lift, 0.3),
-        min_knee_flexion=scaled(style.min_knee_flexion, 0.3),
+        stance_knee_scale=scaled(style.stance_knee_scale, 0.15),
         trunk_lean=float(style.trunk_lean + rng.uniform(-2.0, 2.0)),
         thorax_counter_rotation=scaled(style.thorax_counter_rotation, 0.25),
         arm_swing=scaled(style.arm_swing, 0.25),
@@ -247,10 +263,32 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def _minimum_jerk(x: np.ndarray) -> np.ndarray:
-    """``10x^3 - 15x^4 + 6x^5`` on ``x`` clipped to [0, 1]."""
-    x = np.clip(x, 0.0, 1.0)
-    return x ** 3 * (10.0 + x * (-15.0 + 6.0 * x))
+def _hermite_curve(x: np.ndarray, knots, start_slope: float, end_slope: float) -> np.ndarray:
+    """C1 cubic through ``knots`` (Catmull-Rom tangents inside, given ones at the ends).
+
+    Parameters
+    ----------
+    x : (...,) float
+        Clipped to the knots' range.
+    knots : sequence of (x, value) pairs, x increasing
+    start_slope, end_slope : float
+
+    Returns
+    -------
+    values : (...,) float
+    """
+    kx = np.array([k[0] for k in knots], dtype=np.float64)
+    ky = np.array([k[1] for k in knots], dtype=np.float64)
+    slope = np.empty_like(ky)
+    slope[0], slope[-1] = start_slope, end_slope
+    slope[1:-1] = (ky[2:] - ky[:-2]) / (kx[2:] - kx[:-2])
+    x = np.clip(np.asarray(x, dtype=np.float64), kx[0], kx[-1])
+    i = np.clip(np.searchsorted(kx, x, side="right") - 1, 0, len(kx) - 2)
+    h = kx[i + 1] - kx[i]
+    s = (x - kx[i]) / h
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * ky[i] + (s3 - 2 * s2 + s) * h * slope[i]
+            + (-2 * s3 + 3 * s2) * ky[i + 1] + (s3 - s2) * h * slope[i + 1])
 
 
 def _zyx(z: np.ndarray, y: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -261,6 +299,11 @@ def _zyx(z: np.ndarray, y: np.ndarray, x: np.ndarray) -> np.ndarray:
 def _unit(v: np.ndarray) -> np.ndarray:
     """``v`` (..., 3) divided by its length."""
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _swing_pitch_start_slope() -> float:
+    """Foot pitch rate at toe off, in toe-off pitches per unit of swing."""
+    return HEEL_RISE_END_SLOPE * (1.0 - TOE_OFF_PHASE) / (TOE_OFF_PHASE - HEEL_RISE_PHASE)
 
 
 def _foot_pitch(cycle: np.ndarray, style: WalkStyle) -> tuple[np.ndarray, np.ndarray]:
@@ -282,13 +325,17 @@ def _foot_pitch(cycle: np.ndarray, style: WalkStyle) -> tuple[np.ndarray, np.nda
     """
     hs, to = style.heel_strike_pitch, style.toe_off_pitch
     rocker = -hs * (1.0 - np.clip(cycle / FOOT_FLAT_PHASE, 0.0, 1.0)) ** 2
-    rise = to * _smoothstep((cycle - HEEL_RISE_PHASE) / (TOE_OFF_PHASE - HEEL_RISE_PHASE))
+    rise = to * _hermite_curve((cycle - HEEL_RISE_PHASE) / (TOE_OFF_PHASE - HEEL_RISE_PHASE),
+                               HEEL_RISE_KNOTS, 0.0, HEEL_RISE_END_SLOPE)
     swing_part = (cycle - TOE_OFF_PHASE) / (1.0 - TOE_OFF_PHASE)
-    swing = to * (1.0 - _smoothstep(swing_part / 0.55)) - hs * _smoothstep((swing_part - 0.3) / 0.7)
+    swing = _hermite_curve(swing_part, SWING_FOOT_PITCH_KNOTS, _swing_pitch_start_slope(), 0.0)
+    swing = np.where(swing > 0, swing * to, swing * hs)
     in_swing = cycle >= TOE_OFF_PHASE
     pitch = np.where(cycle < FOOT_FLAT_PHASE, rocker, np.where(in_swing, swing, rise))
-    toe_bend = np.where(in_swing, min(to, TOE_BEND_LIMIT) * (1.0 - _smoothstep(swing_part / 0.3)),
-                        np.clip(rise, 0.0, TOE_BEND_LIMIT))
+    # The toes stay flat on the floor through the heel rise, and level for a
+    # moment after toe off, then straighten.
+    toe_bend = np.clip(pitch, 0.0, TOE_BEND_LIMIT) * np.where(
+        in_swing, 1.0 - _smoothstep(swing_part / 0.45), cycle >= HEEL_RISE_PHASE)
     return pitch, toe_bend
 
 
@@ -364,8 +411,26 @@ def _foot_targets(phase: np.ndarray, leg_lag: float, side_sign: float, stride: f
     landing = _ankle_on_footprint(flat_ankle(step + 1), heading,
                                   np.full(F, -style.heel_strike_pitch), ball)
     swing_part = np.clip((cycle - TOE_OFF_PHASE) / (1.0 - TOE_OFF_PHASE), 0.0, 1.0)
-    swing_ankle = lift_off + _minimum_jerk(swing_part)[:, None] * (landing - lift_off)
-    swing_ankle[:, 1] += style.swing_lift * 6.75 * swing_part * (1.0 - swing_part) ** 2
+    # The swing starts with the ankle velocity of the roll over the ball at
+    # toe off (per unit of swing), so the toes leave the floor smoothly.
+    roll_rate = np.radians(style.toe_off_pitch * _swing_pitch_start_slope())
+    roll = np.radians(style.toe_off_pitch)
+    rise_rate = (ball[1] * np.sin(roll) + ball[2] * np.cos(roll)) * roll_rate
+    forward_rate = (ball[2] * np.sin(roll) - ball[1] * np.cos(roll)) * roll_rate
+    distance = float(landing[0, 2] - lift_off[0, 2])
+    progress = _hermite_curve(swing_part, SWING_PROGRESS_KNOTS, forward_rate / distance,
+                              SWING_PROGRESS_END_SLOPE)
+    swing_ankle = lift_off + progress[:, None] * (landing - lift_off)
+    # Late in the swing the foot follows the hip towards its landing spot,
+    # arriving with SWING_LANDING_SPEED of the walking speed.
+    follow_hip = _smoothstep((swing_part - 0.45) / 0.55)
+    behind_landing = stride * (1.0 - cycle) * (1.0 - SWING_LANDING_SPEED)
+    swing_ankle[:, 2] -= follow_hip * (swing_ankle[:, 2] - landing[:, 2] + behind_landing)
+    lowering = _smoothstep(swing_part)
+    swing_ankle[:, 1] = ((1.0 - lowering) * lift_off[:, 1] + lowering * landing[:, 1]
+                         + rise_rate * swing_part * (1.0 - swing_part) ** 2
+                         + style.swing_lift * _hermite_curve(swing_part, SWING_RISE_KNOTS, 0.0,
+                                                             SWING_RISE_END_SLOPE))
     ankle = np.where((cycle >= TOE_OFF_PHASE)[:, None], swing_ankle, ankle)
     return ankle, heading @ axis_rotation("X", pitch), toe_bend
 
@@ -410,12 +475,21 @@ def _two_bone_ik(hip: np.ndarray, ankle: np.ndarray, knee_forward: np.ndarray,
 
 
 def _pelvis(phase: np.ndarray, stride: float, style: WalkStyle):
-    """Pelvis motion over the walk's phase (without its base height).
+    """Pelvis motion over the walk's phase, but for its height.
+
+    Parameters
+    ----------
+    phase : (F,) float
+        The walk's gait phase, unwrapped (0 = left heel strike).
+    stride : float
+        Distance covered per gait cycle.
+    style : WalkStyle
 
     Returns
     -------
     position : (F, 3) float
-        Root position: sway in x, bob about 0 in y, ``stride * phase`` in z.
+        Root position: sway in x, 0 in y (the legs set the height),
+        ``stride * phase`` in z.
     rotation : (F, 3, 3) float
         Root rotation (list, rotation, tilt).
     yaw, roll, pitch : (F,) float
@@ -426,25 +500,30 @@ def _pelvis(phase: np.ndarray, stride: float, style: WalkStyle):
     roll = style.pelvis_list * np.sin(two_pi * (phase + 0.03))
     pitch = style.pelvis_tilt * np.cos(2.0 * two_pi * (phase - 0.1))
     position = np.stack([style.pelvis_sway * np.sin(two_pi * (phase - 0.05)),
-                         style.pelvis_bob * np.cos(2.0 * two_pi * (phase - MIDSTANCE_PHASE)),
+                         np.zeros_like(phase),
                          stride * phase], axis=-1)
     return position, _zyx(roll, yaw, pitch), yaw, roll, pitch
+
+
+def _knee_reach(thigh_length: float, shank_length: float, knee_flexion: np.ndarray) -> np.ndarray:
+    """Hip-to-ankle distance of a leg with the knee bent ``knee_flexion`` degrees."""
+    bend = np.radians(knee_flexion)
+    return np.sqrt(thigh_length ** 2 + shank_length ** 2
+                   + 2.0 * thigh_length * shank_length * np.cos(bend))
 
 
 class _Legs:
     """Leg geometry of a skeleton from :func:`cmu_like_skeleton`."""
 
-    def __init__(self, skeleton: Skeleton, style: WalkStyle):
+    def __init__(self, skeleton: Skeleton):
         at = skeleton.index
         # LHipJoint / RHipJoint do not rotate: the hip joint hangs off the root.
         self.hip_offset = {side: skeleton.offsets[at(f"{side[0]}HipJoint")]
                            + skeleton.offsets[at(f"{side}UpLeg")] for side in ("Left", "Right")}
         self.thigh = float(np.linalg.norm(skeleton.offsets[at("LeftLeg")]))
         self.shank = float(np.linalg.norm(skeleton.offsets[at("LeftFoot")]))
-        self.ball = {s: skeleton.offsets[at(f"{s}ToeBase")] for s in ("Left", "Right")}
-        bend = np.radians(style.min_knee_flexion)
-        self.max_reach = float(np.sqrt(self.thigh ** 2 + self.shank ** 2
-                                       + 2.0 * self.thigh * self.shank * np.cos(bend)))
+        self.ball = {side: skeleton.offsets[at(f"{side}ToeBase")] for side in ("Left", "Right")}
+        self.max_reach = float(_knee_reach(self.thigh, self.shank, KNEE_FLEXION_LIMIT))
 
     def targets(self, phase: np.ndarray, stride: float, style: WalkStyle):
         """Per side: (ankle (F, 3), foot rotation (F, 3, 3), toe bend (F,))."""
@@ -452,26 +531,75 @@ class _Legs:
                                     float(self.hip_offset[side][2]))
                 for side, sign, lag in (("Left", 1.0, 0.0), ("Right", -1.0, 0.5))}
 
-    def base_height(self, stride: float, style: WalkStyle, samples: int = 240) -> float:
-        """Highest pelvis height at which every stance ankle stays within reach.
+    def stance_pelvis_height(self, phase: np.ndarray, position: np.ndarray,
+                             rotation: np.ndarray, targets, style: WalkStyle) -> np.ndarray:
+        """Highest root height keeping every stance knee bent as its curve says.
 
-        (Swing feet that cannot reach their target just fall short of it.)
+        Per stance leg, the root height at which it reaches its ankle target
+        with the knee bent as :data:`STANCE_KNEE_KNOTS` says; the lowest of
+        them (swing legs do not count).
+
+        Parameters
+        ----------
+        phase : (F,) float
+        position : (F, 3) float
+            Root positions (x and z used).
+        rotation : (F, 3, 3) float
+            Root rotations.
+        targets : dict
+            From :meth:`targets`.
+        style : WalkStyle
+
+        Returns
+        -------
+        height : (F,) float
+        """
+        height = np.full(len(phase), np.inf)
+        for (side, (ankle, _, _)), lag in zip(targets.items(), (0.0, 0.5)):
+            cycle = np.mod(phase + lag, 1.0)
+            knee = np.maximum(style.stance_knee_scale * _hermite_curve(
+                cycle, STANCE_KNEE_KNOTS, 0.0, 0.0), KNEE_FLEXION_LIMIT)
+            reach = _knee_reach(self.thigh, self.shank, knee)
+            hip_offset = rotation @ self.hip_offset[side]
+            horizontal = np.hypot(*(ankle - position - hip_offset)[:, [0, 2]].T)
+            if np.any(horizontal[cycle <= TOE_OFF_PHASE] >= reach[cycle <= TOE_OFF_PHASE]):
+                raise ValueError("the stride is too long for the legs: walk slower")
+            need = ankle[:, 1] - hip_offset[:, 1] + np.sqrt(np.maximum(reach ** 2 - horizontal ** 2,
+                                                                       0.0))
+            height = np.where(cycle <= TOE_OFF_PHASE, np.minimum(height, need), height)
+        return height
+
+    def pelvis_height_series(self, stride: float, style: WalkStyle, samples: int = 240,
+                             harmonics: int = PELVIS_HEIGHT_HARMONICS) -> np.ndarray:
+        """Smooth periodic root height under :meth:`stance_pelvis_height`.
+
+        A lower envelope of the stance limit over one gait cycle with no
+        more than ``harmonics`` harmonics, as Fourier coefficients for
+        :func:`_fourier_series`.
+
+        Returns
+        -------
+        coefficients : (harmonics + 1,) complex
         """
         phase = np.arange(samples) / samples
         position, rotation = _pelvis(phase, stride, style)[:2]
-        highest = np.inf
-        for (side, (ankle, _, _)), lag in zip(self.targets(phase, stride, style).items(),
-                                              (0.0, 0.5)):
-            stance = np.mod(phase + lag, 1.0) <= TOE_OFF_PHASE
-            hip = position[stance] + rotation[stance] @ self.hip_offset[side]
-            ankle = ankle[stance]
-            horizontal = np.hypot(*(ankle - hip)[:, [0, 2]].T)
-            if np.any(horizontal >= self.max_reach):
-                raise ValueError(f"stride {stride:.3g} is too long for legs of "
-                                 f"{self.thigh + self.shank:.3g} units: walk slower")
-            lift = ankle[:, 1] - hip[:, 1] + np.sqrt(self.max_reach ** 2 - horizontal ** 2)
-            highest = min(highest, float(np.min(lift)))
-        return highest
+        limit = self.stance_pelvis_height(phase, position, rotation,
+                                          self.targets(phase, stride, style), style)
+        height = limit.copy()
+        for _ in range(30):
+            spectrum = np.fft.rfft(np.minimum(height, limit))
+            spectrum[harmonics + 1:] = 0.0
+            height = np.fft.irfft(spectrum, samples)
+        spectrum = np.fft.rfft(height)[:harmonics + 1] / samples
+        spectrum[0] -= max(0.0, float(np.max(height - limit)))
+        return spectrum
+
+
+def _fourier_series(coefficients: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """Periodic function (period 1) from ``rfft / n`` coefficients (K,), at phases (F,)."""
+    k = np.arange(1, len(coefficients))
+    waves = np.exp(2j * np.pi * np.outer(phase, k))
+    return coefficients[0].real + 2.0 * (waves @ coefficients[1:]).real
 
 
 def _walk_rotations(skeleton: Skeleton, phase: np.ndarray, stride: float,
@@ -501,13 +629,14 @@ def _walk_rotations(skeleton: Skeleton, phase: np.ndarray, stride: float,
     at = skeleton.index
     two_pi = 2.0 * np.pi
 
-    legs = _Legs(skeleton, style)
+    legs = _Legs(skeleton)
     root, pelvis, pelvis_yaw, pelvis_roll, pelvis_pitch = _pelvis(phase, stride, style)
-    root[:, 1] += legs.base_height(stride, style)
+    targets = legs.targets(phase, stride, style)
+    root[:, 1] = _fourier_series(legs.pelvis_height_series(stride, style), phase)
     rotations[:, 0] = pelvis
-    for side, (ankle, foot, toe_bend) in legs.targets(phase, stride, style).items():
+    for side, (ankle, foot, toe_bend) in targets.items():
         hip = root + pelvis @ legs.hip_offset[side]
-        knee_forward = foot[:, :, 2]
+        knee_forward = foot[:, :, 2] * np.array([1.0, 0.0, 1.0])  # where the foot heads
         thigh, shank = _two_bone_ik(hip, ankle, knee_forward, legs.thigh, legs.shank,
                                     legs.max_reach)
         rotations[:, at(f"{side}UpLeg")] = np.swapaxes(pelvis, -1, -2) @ thigh
@@ -548,15 +677,16 @@ def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
                     style: WalkStyle | None = None) -> Motion:
     """A straight walk along +Z on :func:`cmu_like_skeleton`, feet planted.
 
-    The pelvis moves forward at ``speed`` with a bob, sway, turn, list and
-    tilt; each foot rolls heel-flat-ball on footprints one stride apart and
-    swings between them; hips, knees and ankles come from two-bone inverse
-    kinematics, so stance feet do not slide. The pelvis height is the
-    highest at which the most extended stance knee keeps
-    ``style.min_knee_flexion``; toes are at ``y = 0`` while flat. The spine
-    turns against the pelvis, the arms swing against the legs. Frame 0 is a
-    left heel strike (unless ``seed`` picks another phase); with the
-    defaults the clip is exactly three gait cycles (six steps).
+    The pelvis moves forward at ``speed`` with sway, turn, list and tilt;
+    each foot rolls heel-flat-ball on footprints one stride apart and swings
+    between them; hips, knees and ankles come from two-bone inverse
+    kinematics, so stance feet do not slide. The pelvis height is a smooth
+    periodic curve under the height at which each stance knee bends as
+    :data:`STANCE_KNEE_KNOTS` says, so the bob follows from the legs; the
+    toe joints of a flat foot are on the floor ``y = 0``. The
+    spine turns against the pelvis, the arms swing against the legs. Frame 0
+    is a left heel strike (unless ``seed`` picks another phase); with the
+    defaults the clip is exactly three gait cycles (six steps) and loops.
 
     Parameters
     ----------
@@ -581,8 +711,9 @@ def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
     -------
     Motion
         ``rotations`` (F, 38, 3, 3) local per joint, ``translations``
-        (F, 38, 3) the skeleton offsets except row 0 (the root position, which
-        starts at ``x = z = 0``), ``source_channels`` None. Y up, CMU units.
+        (F, 38, 3) the skeleton offsets except row 0 (the root position:
+        ``z`` starts at 0, ``x`` sways about 0), ``source_channels`` None. Y up,
+        CMU units.
 
     Raises
     ------
@@ -616,57 +747,3 @@ def procedural_walk(num_frames: int = 360, frame_time: float = 1.0 / 120.0,
     translations = np.broadcast_to(skeleton.offsets, (num_frames,) + skeleton.offsets.shape).copy()
     translations[:, 0] = root
     return Motion(skeleton, rotations, translations, float(frame_time), None)
-
-
-DEFAULT_FEET = {
-    "left": ("LeftFoot", "LeftToeBase", "LeftToeBase_End"),
-    "right": ("RightFoot", "RightToeBase", "RightToeBase_End"),
-}
-"""Joints of each foot of the CMU skeletons, for :func:`foot_skate`."""
-
-
-def foot_skate(motion: Motion, feet: dict[str, tuple[str, ...]] | None = None,
-               contact_height: float = 1.0, floor_height: float = 0.0,
-               up_axis: str = "+Y") -> dict[str, float]:
-    """Mean horizontal speed of each foot's lowest point while near the floor.
-
-    At each frame the lowest joint of the foot is taken; when its height
-    above ``floor_height`` is below ``contact_height``, its horizontal
-    displacement to the next frame counts (the same joint at both frames, so
-    a change of lowest joint is not a jump).
-
-    Parameters
-    ----------
-    motion : Motion
-    feet : dict of str to tuple of str, optional
-        Joint names per foot (default :data:`DEFAULT_FEET`).
-    contact_height : float
-        Height above the floor (motion units) under which a foot is in contact.
-    floor_height : float
-    up_axis : str
-        ``"+Y"``, ``"+Z"``...
-
-    Returns
-    -------
-    dict of str to float
-        Per foot, mean horizontal speed in motion units per second over the
-        contact frames (``nan`` when the foot is never in contact).
-    """
-    feet = DEFAULT_FEET if feet is None else feet
-    up = up_vector(up_axis)
-    P = motion.positions()
-    result = {}
-    for foot, names in feet.items():
-        joints = [motion.skeleton.index(n) for n in names]
-        points = P[:, joints]  # (F, K, 3)
-        height = points @ up - floor_height  # (F, K)
-        lowest = np.argmin(height, axis=1)
-        frames = np.arange(motion.num_frames - 1)
-        start = points[frames, lowest[:-1]]
-        end = points[frames + 1, lowest[:-1]]
-        step = end - start
-        step -= np.outer(step @ up, up)
-        speed = np.linalg.norm(step, axis=1) / motion.frame_time
-        contact = height[frames, lowest[:-1]] < contact_height
-        result[foot] = float(speed[contact].mean()) if contact.any() else float("nan")
-    return result
