@@ -230,6 +230,16 @@ def cmd_bench(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------- skin
+def cmd_skin(args) -> int:
+    try:
+        from skinning.cli import run_skin
+    except ImportError as e:  # the layer or its extras are missing
+        raise MotionlapError(f"`motionlap skin` needs the skinning extra ({e}): "
+                             "pip install 'motionlap[skinning]'") from None
+    return int(run_skin(args) or 0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="motionlap",
@@ -265,6 +275,20 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="fewer repetitions")
     q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench)
+
+    q = sub.add_parser("skin", help="bind a mesh to a skeleton and export it animated (.glb)")
+    q.add_argument("mesh", help="closed triangle mesh (OBJ, PLY, glTF/GLB)")
+    q.add_argument("--skeleton", required=True, help="SKELETON.json of the mesh's rest pose")
+    q.add_argument("--motion", required=True,
+                   help="BVH on that skeleton (same joint names; rest pose = the skeleton's)")
+    q.add_argument("-o", "--output", required=True, help="animated glTF binary (.glb)")
+    q.add_argument("--cache", help="per-frame point cache (.npz: vertices (F,V,3), faces)")
+    q.add_argument("--method", choices=["bbw", "biharmonic", "laplacian"], default="biharmonic",
+                   help="skinning weights / deformation (default biharmonic)")
+    q.add_argument("--sequence", help="also write one mesh per frame into this folder")
+    q.add_argument("--sequence-format", choices=["obj", "ply"], default="obj")
+    q.add_argument("--bind-cache", help="folder for cached bindings (default ~/.cache/motionlap)")
+    q.set_defaults(func=cmd_skin)
 
     q = sub.add_parser("demo", help="edit the bundled clip, write results under out/")
     q.add_argument("--clip", help="another clip instead of the bundled walk")
