@@ -230,6 +230,19 @@ def cmd_bench(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- evaluation
+def cmd_compare(args) -> int:
+    from .evaluation import cli_compare
+
+    return int(cli_compare(args) or 0)
+
+
+def cmd_evaluate(args) -> int:
+    from .evaluation import cli_evaluate
+
+    return int(cli_evaluate(args) or 0)
+
+
 # ---------------------------------------------------------------------- skin
 def cmd_skin(args) -> int:
     try:
@@ -275,6 +288,21 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="fewer repetitions")
     q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench)
+
+    q = sub.add_parser("compare", help="our method against the baselines on one edit: "
+                                       "table, summary.json, plots")
+    q.add_argument("clip")
+    q.add_argument("--edits", required=True, help="EDITS.json")
+    q.add_argument("-o", "--out", default="out/compare", help="output folder")
+    q.add_argument("--up", default="+Y")
+    q.set_defaults(func=cmd_compare)
+
+    q = sub.add_parser("evaluate", help="the paper's results on CMU clips: the edits, Table 1, "
+                                        "the alpha/beta sweep (one command)")
+    q.add_argument("-o", "--out", default="out/evaluation", help="output folder")
+    q.add_argument("--mocap", help="folder of the CMU clips (default ../shared/mocap)")
+    q.add_argument("--quick", action="store_true", help="smaller sweep")
+    q.set_defaults(func=cmd_evaluate)
 
     q = sub.add_parser("skin", help="bind a mesh to a skeleton and export it animated (.glb)")
     q.add_argument("mesh", help="closed triangle mesh (OBJ, PLY, glTF/GLB)")
