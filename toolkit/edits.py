@@ -414,10 +414,17 @@ def _edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton:
     return found
 
 
-def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None) -> EditOutcome:
-    """Edit a clip: build the graph of the chunk, solve, give back the whole clip.
+class EditSession:
+    """An edit that stays alive: change the constraints, solve again, fast.
 
-    At each end of the chunk:
+    The graph (chunk plus held neighbours) and the factor are kept while
+    the chunk, the settings, the distances and which edges are pinned stay
+    the same; new targets are back-substitution, a few added or removed
+    control vertices a low-rank update (see :class:`MotionLaplacianEditor`).
+    :func:`apply_edits` is one session solved once. The viewer keeps one
+    across drags.
+
+    Chunk edges:
 
     * if the edge frame is pinned as a whole (``fixed``, ``rotate``, or a
       constraint without ``joint``), the frames beyond it follow the rigid
@@ -433,45 +440,82 @@ def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = N
     spec : EditSpec
     positions : (F, J, 3) float, optional
         ``motion.positions()``, when already computed.
+    """
+
+    def __init__(self, motion: Motion, spec: EditSpec, positions: np.ndarray | None = None):
+        self.motion = motion
+        self.positions = motion.positions() if positions is None else positions
+        self.editor: MotionLaplacianEditor | None = None
+        self._layout = None
+        self.update(spec)
+
+    def _graph_layout(self, spec: EditSpec):
+        P, sk, F = self.positions, self.motion.skeleton, self.motion.num_frames
+        a, b = spec.frames
+        edges = (_edge_transform(spec, a, P, sk), _edge_transform(spec, b, P, sk))
+        g0 = a if edges[0] is not None else max(a - 1, 0)
+        g1 = b if edges[1] is not None else min(b + 1, F - 1)
+        return edges, (g0, g1)
+
+    def update(self, spec: EditSpec) -> None:
+        """Take a new spec; rebuilds the graph only when it must."""
+        edges, (g0, g1) = self._graph_layout(spec)
+        P, sk = self.positions, self.motion.skeleton
+        distances = [(fa - g0, ja, fb - g0, jb,
+                      float(np.linalg.norm(P[fa, ja] - P[fb, jb])) if L is None else L)
+                     for ja, fa, jb, fb, L in spec.distances]
+        layout = (spec.frames, (g0, g1), spec.settings, distances)
+        if self.editor is None or layout != self._layout:
+            self.editor = MotionLaplacianEditor(sk, P[g0:g1 + 1], spec.settings,
+                                                distances=distances or None)
+            self._layout = layout
+        self.spec, self.edges, self.graph_frames = spec, edges, (g0, g1)
+        editor = self.editor
+        verts, targets, weights, keys = constraint_rows(spec, editor, sk, g0)
+        self.user_vertices, self.user_targets = verts, targets
+        self.requested = targets - editor.original[verts] if len(verts) else np.zeros((0, 3))
+        a, b = spec.frames
+        Jg = editor.Jg
+        boundary_w = BOUNDARY_WEIGHT_FACTOR * spec.settings.position_weight
+        for f in [f for f in (g0, g1) if not a <= f <= b]:
+            vs = (f - g0) * Jg + np.arange(Jg)
+            verts = np.concatenate([verts, vs])
+            targets = np.concatenate([targets, editor.original[vs]])
+            weights = np.concatenate([weights, np.full(Jg, boundary_w)])
+            keys.setdefault(f - g0, np.eye(3))
+        editor.set_constraints(verts, targets, weights, key_rotations=keys)
+
+    def solve(self) -> EditOutcome:
+        """Solve with the current constraints; the whole clip comes back."""
+        P, F = self.positions, self.motion.num_frames
+        a, b = self.spec.frames
+        g0, g1 = self.graph_frames
+        result = self.editor.solve()
+        out = P.copy()
+        out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
+        # frames beyond a pinned edge move rigidly as that edge was asked to
+        for edge, rest in ((self.edges[0], slice(0, a)), (self.edges[1], slice(b + 1, F))):
+            if edge is None or rest.start == rest.stop:
+                continue
+            R, t = edge
+            if np.abs(R - np.eye(3)).max() > 0 or np.abs(t).max() > 0:
+                out[rest] = P[rest] @ R.T + t
+        return EditOutcome(out, P, self.editor, (a, b), (g0, g1), self.user_vertices,
+                           self.user_targets, self.requested, result)
+
+
+def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None) -> EditOutcome:
+    """Edit a clip once: see :class:`EditSession` for how chunks are handled.
+
+    Parameters
+    ----------
+    motion : Motion
+    spec : EditSpec
+    positions : (F, J, 3) float, optional
+        ``motion.positions()``, when already computed.
 
     Returns
     -------
     EditOutcome
     """
-    P = motion.positions() if positions is None else positions
-    F = motion.num_frames
-    a, b = spec.frames
-    sk = motion.skeleton
-    edge_a, edge_b = _edge_transform(spec, a, P, sk), _edge_transform(spec, b, P, sk)
-    pinned_a, pinned_b = edge_a is not None, edge_b is not None
-    g0 = a if pinned_a else max(a - 1, 0)
-    g1 = b if pinned_b else min(b + 1, F - 1)
-    distances = [(fa - g0, ja, fb - g0, jb,
-                  float(np.linalg.norm(P[fa, ja] - P[fb, jb])) if L is None else L)
-                 for ja, fa, jb, fb, L in spec.distances]
-    editor = MotionLaplacianEditor(sk, P[g0:g1 + 1], spec.settings, distances=distances or None)
-    verts, targets, weights, keys = constraint_rows(spec, editor, sk, g0)
-    user_verts, user_targets = verts, targets
-    requested = targets - editor.original[verts] if len(verts) else np.zeros((0, 3))
-    Jg = editor.Jg
-    boundary_w = BOUNDARY_WEIGHT_FACTOR * spec.settings.position_weight
-    pads = [f for f in (g0, g1) if not a <= f <= b]
-    for f in pads:
-        vs = (f - g0) * Jg + np.arange(Jg)
-        verts = np.concatenate([verts, vs])
-        targets = np.concatenate([targets, editor.original[vs]])
-        weights = np.concatenate([weights, np.full(Jg, boundary_w)])
-        keys.setdefault(f - g0, np.eye(3))
-    editor.set_constraints(verts, targets, weights, key_rotations=keys)
-    result = editor.solve()
-    out = P.copy()
-    out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
-    # frames beyond a pinned edge move rigidly as that edge was asked to
-    for edge, rest in ((edge_a, slice(0, a)), (edge_b, slice(b + 1, F))):
-        if edge is None or rest.start == rest.stop:
-            continue
-        R, t = edge
-        if np.abs(R - np.eye(3)).max() > 0 or np.abs(t).max() > 0:
-            out[rest] = P[rest] @ R.T + t
-    return EditOutcome(out, P, editor, (a, b), (g0, g1), user_verts, user_targets, requested,
-                       result)
+    return EditSession(motion, spec, positions).solve()
