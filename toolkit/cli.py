@@ -243,6 +243,24 @@ def cmd_evaluate(args) -> int:
     return int(cli_evaluate(args) or 0)
 
 
+# ------------------------------------------------------------- view, render
+def _viewer(name):
+    try:
+        import viewer.cli as vcli
+    except ImportError as e:
+        raise MotionlapError(f"`motionlap {name}` needs the viewer extra ({e}): "
+                             "pip install 'motionlap[viewer]'") from None
+    return vcli
+
+
+def cmd_view(args) -> int:
+    return int(_viewer("view").run_view(args) or 0)
+
+
+def cmd_render(args) -> int:
+    return int(_viewer("render").run_render(args) or 0)
+
+
 # ---------------------------------------------------------------------- skin
 def cmd_skin(args) -> int:
     try:
@@ -288,6 +306,33 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="fewer repetitions")
     q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench)
+
+    q = sub.add_parser("view", help="the interactive editor: pick and drag vertices of the "
+                                    "3D+t graph (Open3D window)")
+    q.add_argument("clip")
+    q.add_argument("--edits", help="start from this EDITS.json")
+    q.add_argument("--frames", help="edited chunk FIRST:LAST (default: --edits' or the clip)")
+    q.add_argument("--focus", help="JOINT@FRAME: open there, camera centred on that vertex")
+    q.add_argument("--out", help="save folder (default: beside the clip)")
+    q.add_argument("--mesh", help="a character mesh to deform with the edit (skinning extra)")
+    q.add_argument("--skeleton", help="SKELETON.json of --mesh")
+    q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
+                   help="an autosaved session newer than the last save: ask, restore, ignore")
+    q.add_argument("--ghosts", type=int, default=10, help="a ghost skeleton every N frames")
+    q.add_argument("--width", type=int, default=1280)
+    q.add_argument("--height", type=int, default=800)
+    q.add_argument("--bench-json", help=argparse.SUPPRESS)
+    q.set_defaults(func=cmd_view)
+
+    q = sub.add_parser("render", help="offscreen pictures: before/after PNG or an MP4")
+    q.add_argument("clip")
+    q.add_argument("--edits", help="EDITS.json to apply (else the clip alone)")
+    q.add_argument("-o", "--output", required=True, help="OUT.png or OUT.mp4")
+    q.add_argument("--frame", type=int, help="PNG: the highlighted frame (default: mid-chunk)")
+    q.add_argument("--ghosts", type=int, default=15, help="a ghost skeleton every N frames")
+    q.add_argument("--width", type=int, default=1280)
+    q.add_argument("--height", type=int, default=720)
+    q.set_defaults(func=cmd_render)
 
     q = sub.add_parser("compare", help="our method against the baselines on one edit: "
                                        "table, summary.json, plots")

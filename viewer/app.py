@@ -1,0 +1,657 @@
+"""The interactive editor window (Open3D GUI): pick and drag vertices of the 3D+t graph.
+
+Left-click on a vertex (a joint at a frame: on the current skeleton, a ghost
+or a trajectory) selects it; dragging it moves its target in the camera plane
+and the clip re-solves while the mouse moves. A click elsewhere turns the
+camera (Open3D's own controls: drag to orbit, wheel to zoom, right-drag to
+pan). Keys:
+
+=================  =========================================
+Space              play / pause
+Left / Right       previous / next frame (Shift: 10 frames)
+P                  pin / unpin the selected vertex (fixed)
+Delete, Backspace  remove the constraint on the selected vertex
+Ctrl+Z / Ctrl+Y    undo / redo
+Ctrl+S             save EDITS.json and the edited BVH
+G, T               ghosts, trajectories on / off
+Ctrl+Q, Escape     quit (the session is autosaved)
+=================  =========================================
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from . import scene as sc
+from ._open3d import import_open3d
+
+PICK_RADIUS_PX = 8
+
+
+def _guarded(fn, fallback=None):
+    """A GUI callback that reports an exception instead of taking the window down."""
+    def call(*args):
+        try:
+            return fn(*args)
+        except Exception:  # noqa: BLE001 - keep the user's session alive
+            import traceback
+            traceback.print_exc()
+            return fallback
+    return call
+
+
+class EditorWindow:
+    """One clip in one window.
+
+    Parameters
+    ----------
+    session : viewer.session.ViewerSession
+    focus : (int, str), optional
+        ``(frame, joint)``: open there, the camera centred on that vertex.
+    ghost_every : int
+        A ghost skeleton every this many frames.
+    mesh : object, optional
+        Something with ``deform(positions (J,3)) -> (V,3)`` and ``faces``
+        (the skinning layer), drawn at the current frame.
+    width, height : int
+        Window size in pixels.
+    offer_restore : dict, optional
+        An autosaved EDITS document to offer back in a dialog.
+    bench : str, optional
+        Write playback and drag timings (JSON) to this path, then quit.
+    """
+
+    def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
+                 width: int = 1280, height: int = 800, offer_restore=None, bench=None):
+        o3d = import_open3d(window=True)
+        self.o3d = o3d
+        self.gui = o3d.visualization.gui
+        self.rendering = o3d.visualization.rendering
+        self.session = session
+        self.mesh = mesh
+        self.ghost_every = ghost_every
+        self.bench_path = bench
+        self.show_ghosts = True
+        self.show_trajectories = True
+        F = session.motion.num_frames
+        self.frame = int(focus[0]) if focus else int(session.frames[0])
+        self.playing = False
+        self.play_clock = None
+        self.dirty = 0
+        self.selected: tuple[int, int] | None = None   # (frame, local vertex)
+        self.drag = None
+        self.ctrl = self.shift = False
+        self.fps = 1.0 / session.motion.frame_time
+        self.num_frames = F
+
+        app = self.gui.Application.instance
+        app.initialize()
+        self.app = app
+        self.window = app.create_window(f"motionlap - {session.clip.name}", width, height)
+        w = self.window
+        self.widget = self.gui.SceneWidget()
+        self.widget.scene = self.rendering.Open3DScene(w.renderer)
+        self.widget.scene.set_background([1.0, 1.0, 1.0, 1.0])
+        self.widget.scene.view.set_post_processing(False)
+        self.widget.scene.show_axes(False)
+        w.add_child(self.widget)
+        self._build_materials()
+        self._build_panel()
+        self._build_timeline()
+        w.set_on_layout(self._on_layout)
+        self.widget.set_on_mouse(_guarded(self._on_mouse,
+                                          self.gui.Widget.EventCallbackResult.CONSUMED))
+        w.set_on_key(_guarded(self._on_key, True))
+        w.set_on_tick_event(_guarded(self._on_tick, False))
+        self._static_original()
+        self._refresh_solution()
+        self._refresh_frame()
+        self._setup_camera(focus)
+        if offer_restore is not None:
+            self._offer_restore(offer_restore)
+        if bench:
+            self._bench_state = {"phase": "warmup", "t0": time.perf_counter(), "n": 0}
+
+    # --------------------------------------------------------------- layout
+    def _build_materials(self):
+        R = self.rendering
+
+        def line(width):
+            m = R.MaterialRecord()
+            m.shader = "unlitLine"
+            m.line_width = width
+            return m
+
+        def points(size):
+            m = R.MaterialRecord()
+            m.shader = "defaultUnlit"
+            m.point_size = size
+            return m
+
+        self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(4.0),
+                    "orig_current": line(2.5), "joints": points(7.0), "controls": points(13.0),
+                    "selected": points(18.0)}
+        m = R.MaterialRecord()
+        m.shader = "defaultLit"
+        m.base_color = [0.85, 0.72, 0.62, 1.0]
+        self.mat["mesh"] = m
+
+    def _build_panel(self):
+        gui = self.gui
+        em = self.window.theme.font_size
+        self.em = em
+        panel = gui.Vert(0.3 * em, gui.Margins(0.6 * em, 0.6 * em, 0.6 * em, 0.6 * em))
+        self.panel = panel
+        self.status = gui.Label("")
+        panel.add_child(gui.Label("3D+t motion Laplacian"))
+        panel.add_child(self.status)
+        s = self.session.settings
+
+        def number(label, path, value, integer=False, lo=0.0, hi=1e6):
+            row = gui.Horiz(0.3 * em)
+            row.add_child(gui.Label(label))
+            edit = gui.NumberEdit(gui.NumberEdit.INT if integer else gui.NumberEdit.DOUBLE)
+            edit.set_limits(lo, hi)
+            edit.set_value(value)
+            edit.set_on_value_changed(
+                lambda v, p=path, i=integer: self._set_setting(p, int(v) if i else float(v)))
+            row.add_child(edit)
+            panel.add_child(row)
+
+        number("laplacian w", ("weights", "laplacian"), s["weights"]["laplacian"], lo=1e-6)
+        number("position w", ("weights", "position"), s["weights"]["position"], lo=1e-6)
+        number("distance w", ("weights", "distance"), s["weights"]["distance"], lo=1e-6)
+        number("alpha", ("temporal", "alpha"), s["temporal"]["alpha"])
+        number("beta", ("temporal", "beta"), s["temporal"]["beta"])
+        number("iterations", ("iterations",), s["iterations"], integer=True, hi=1000)
+        uniform = gui.Checkbox("uniform temporal weights")
+        uniform.checked = bool(s["temporal"].get("uniform", False))
+        uniform.set_on_checked(lambda c: self._set_setting(("temporal", "uniform"), bool(c)))
+        panel.add_child(uniform)
+        row = gui.Horiz(0.3 * em)
+        row.add_child(gui.Label("rotation"))
+        combo = gui.Combobox()
+        for mode in ("none", "slerp", "fit"):
+            combo.add_item(mode)
+        combo.selected_text = s["rotation"]
+        combo.set_on_selection_changed(lambda text, i: self._set_setting(("rotation",), text))
+        row.add_child(combo)
+        panel.add_child(row)
+        boxes = []
+        for text, fn in (("ghosts (G)", self._toggle_ghosts),
+                         ("trajectories (T)", self._toggle_trajectories)):
+            cb = gui.Checkbox(text)
+            cb.checked = True
+            cb.set_on_checked(lambda c, f=fn: f(bool(c)))
+            panel.add_child(cb)
+            boxes.append(cb)
+        self.ghost_box, self.traj_box = boxes
+        buttons = gui.Horiz(0.3 * em)
+        for text, fn in (("Pin (P)", self._pin_selected), ("Remove", self._remove_selected),
+                         ("Undo", self._undo), ("Redo", self._redo), ("Save", self._save)):
+            b = gui.Button(text)
+            b.horizontal_padding_em = 0.3
+            b.set_on_clicked(fn)
+            buttons.add_child(b)
+        panel.add_child(buttons)
+        panel.add_child(gui.Label("constraints"))
+        self.constraint_list = gui.ListView()
+        self.constraint_list.set_max_visible_items(8)
+        self.constraint_list.set_on_selection_changed(self._on_list_select)
+        panel.add_child(self.constraint_list)
+        panel.add_child(gui.Label("click a vertex, drag it; Space play,\n"
+                                  "P pin, Del remove, Ctrl+Z/Y, Ctrl+S"))
+        self.window.add_child(panel)
+
+    def _build_timeline(self):
+        gui = self.gui
+        em = self.em
+        bar = gui.Horiz(0.4 * em, gui.Margins(0.5 * em, 0.3 * em, 0.5 * em, 0.3 * em))
+        self.play_button = gui.Button("Play")
+        self.play_button.set_on_clicked(self._toggle_play)
+        bar.add_child(self.play_button)
+        for text, step in (("<", -1), (">", 1)):
+            b = gui.Button(text)
+            b.set_on_clicked(lambda s=step: self._step(s))
+            bar.add_child(b)
+        self.slider = gui.Slider(gui.Slider.INT)
+        self.slider.set_limits(0, self.num_frames - 1)
+        self.slider.int_value = self.frame
+        self.slider.set_on_value_changed(lambda v: self._goto(int(v)))
+        bar.add_child(self.slider)
+        self.frame_label = gui.Label(f"frame {self.frame:5d}")
+        bar.add_child(self.frame_label)
+        self.timeline = bar
+        self.window.add_child(bar)
+
+    def _on_layout(self, ctx):
+        r = self.window.content_rect
+        # the scene fills the window (its centre is the window's centre: --focus relies on
+        # it); the panel and the timeline are drawn over it
+        self.widget.frame = r
+        pw = int(22 * self.em)
+        ph = min(self.panel.calc_preferred_size(ctx, self.gui.Widget.Constraints()).height,
+                 r.height)
+        self.panel.frame = self.gui.Rect(r.get_right() - pw, r.y, pw, ph)
+        th = int(2.6 * self.em)
+        self.timeline.frame = self.gui.Rect(r.x, r.get_bottom() - th, r.width - pw, th)
+
+    # ------------------------------------------------------------- geometry
+    def _lineset(self, points, lines, color):
+        o3d = self.o3d
+        ls = o3d.geometry.LineSet(o3d.utility.Vector3dVector(points),
+                                  o3d.utility.Vector2iVector(np.asarray(lines, dtype=np.int32)))
+        ls.paint_uniform_color(color)
+        return ls
+
+    def _points(self, points, colors):
+        o3d = self.o3d
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
+        pc.colors = o3d.utility.Vector3dVector(np.array(np.broadcast_to(colors, (len(points), 3))))
+        return pc
+
+    def _put(self, name, geometry, material, visible=True):
+        scene = self.widget.scene
+        if scene.has_geometry(name):
+            scene.remove_geometry(name)
+        if geometry is not None and (not hasattr(geometry, "is_empty") or not geometry.is_empty()):
+            scene.add_geometry(name, geometry, self.mat[material])
+            scene.show_geometry(name, visible)
+
+    def _vertices(self, positions):
+        """(F, Jg, 3) graph vertices of (F, J, 3) joint positions."""
+        return positions[:, self.session.editor.graph.vertex_joint]
+
+    def _static_original(self):
+        s = self.session
+        bones = s.editor.graph.bones
+        V = self._vertices(s.positions)
+        a, b = s.frames
+        ghosts = sc.ghost_frames(a, b, self.ghost_every)
+        self._put("orig_ghosts", self._lineset(*sc.skeleton_lines(V[ghosts], bones),
+                                               sc.ORIGINAL_GHOST), "ghost", self.show_ghosts)
+        self._put("orig_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1]), sc.ORIGINAL_GHOST),
+                  "traj", self.show_trajectories)
+
+    def _refresh_solution(self):
+        """Geometry that depends on the solution (after every solve)."""
+        s = self.session
+        out = s.outcome
+        bones = s.editor.graph.bones
+        V = self._vertices(out.positions)
+        self.edited_vertices = V
+        a, b = s.frames
+        ghosts = sc.ghost_frames(a, b, self.ghost_every)
+        self._put("edit_ghosts", self._lineset(*sc.skeleton_lines(V[ghosts], bones),
+                                               sc.EDITED_GHOST), "ghost", self.show_ghosts)
+        self._put("edit_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1]), sc.TRAJECTORY),
+                  "traj", self.show_trajectories)
+        controls = s.control_points()
+        if controls:
+            pts = np.array([V[f, v] for f, v, _ in controls])
+            cols = np.array([sc.MOVING if moving else sc.FIXED for _, _, moving in controls])
+            self._put("controls", self._points(pts, cols), "controls")
+        else:
+            self._put("controls", None, "controls")
+        res = out.result
+        self.status.text = (f"{out.editor.n} vertices, {res.iterations} iterations\n"
+                            f"RDE {res.rde_history[-1]:.2e}   solve {1e3 * s.last_solve_s:.1f} ms")
+        self.constraint_list.set_items([self._describe(c) for c in s.constraints] or ["(none)"])
+
+    @staticmethod
+    def _describe(c):
+        where = c.get("joint", "all joints") + " @ " + (
+            str(c["frame"]) if "frame" in c else f"{c['frames'][0]}-{c['frames'][1]}")
+        if "offset" in c:
+            return where + "  offset " + " ".join(f"{x:.2f}" for x in c["offset"])
+        if "position" in c:
+            return where + "  position"
+        if "rotate" in c:
+            return where + f"  rotate {c['rotate'].get('degrees')}"
+        return where + "  fixed"
+
+    def _refresh_frame(self):
+        """Geometry of the current frame (every playback step)."""
+        s = self.session
+        f = self.frame
+        bones = s.editor.graph.bones
+        V0 = self._vertices(s.positions[f:f + 1])
+        V = self.edited_vertices[f:f + 1]
+        self._put("orig_current", self._lineset(*sc.skeleton_lines(V0, bones), sc.ORIGINAL),
+                  "orig_current")
+        self._put("edit_current", self._lineset(*sc.skeleton_lines(V, bones), sc.EDITED),
+                  "current")
+        self._put("edit_joints", self._points(V[0], sc.EDITED), "joints")
+        if self.selected is not None:
+            sf, sv = self.selected
+            self._put("selected", self._points(self.edited_vertices[sf, sv][None], sc.SELECTED),
+                      "selected")
+        else:
+            self._put("selected", None, "selected")
+        if self.mesh is not None:
+            verts = self.mesh.deform(s.outcome.positions[f])
+            m = self.o3d.geometry.TriangleMesh(self.o3d.utility.Vector3dVector(verts),
+                                               self.o3d.utility.Vector3iVector(self.mesh.faces))
+            m.compute_vertex_normals()
+            self._put("mesh", m, "mesh")
+        self.frame_label.text = f"frame {f:5d}"
+        if self.slider.int_value != f:
+            self.slider.int_value = f
+
+    # --------------------------------------------------------------- camera
+    def _setup_camera(self, focus):
+        s = self.session
+        a, b = s.frames
+        V = self.edited_vertices[a:b + 1].reshape(-1, 3)
+        lo, hi = V.min(0), V.max(0)
+        height = s.motion.skeleton.height()
+        if focus:
+            center = self.edited_vertices[focus[0], s.editor.graph.joint_vertex[
+                s.motion.skeleton.index(focus[1])]]
+            dist = 3.2 * height
+        else:
+            center = self.edited_vertices[self.frame].mean(0)
+            dist = 1.2 * max(np.linalg.norm(hi - lo), 1.5 * height)
+        # from the side of the walk, a little above
+        heading = V.reshape(-1, self.session.editor.Jg, 3)[-1, 0] - V.reshape(
+            -1, self.session.editor.Jg, 3)[0, 0]
+        heading[1] = 0
+        side = np.cross([0.0, 1.0, 0.0], heading) if np.linalg.norm(heading) > 1e-9 \
+            else np.array([1.0, 0.0, 0.0])
+        side = side / max(np.linalg.norm(side), 1e-12)
+        eye = center + dist * (0.93 * side + 0.3 * np.array([0.0, 1.0, 0.0]) +
+                               0.2 * heading / max(np.linalg.norm(heading), 1e-12))
+        bbox = self.o3d.geometry.AxisAlignedBoundingBox(lo - height, hi + height)
+        self.widget.setup_camera(50.0, bbox, center)
+        self.widget.look_at(center, eye, [0.0, 1.0, 0.0])
+        self.camera_center = center
+
+    def camera_matrices(self):
+        cam = self.widget.scene.camera
+        return np.asarray(cam.get_view_matrix()), np.asarray(cam.get_projection_matrix())
+
+    def view_state(self) -> dict:
+        view, proj = self.camera_matrices()
+        r = self.widget.frame
+        return {"view_matrix": view.tolist(), "projection_matrix": proj.tolist(),
+                "viewport": [r.x, r.y, r.width, r.height], "frame": self.frame,
+                "camera_right": view[0, :3].tolist(), "camera_up": view[1, :3].tolist()}
+
+    # ------------------------------------------------------------- picking
+    def pick_at(self, x: float, y: float):
+        """(frame, local vertex) under window pixel (x, y), or None."""
+        r = self.widget.frame
+        view, proj = self.camera_matrices()
+        s = self.session
+        a, b = s.frames
+        V = self.edited_vertices[a:b + 1]
+        Jg = V.shape[1]
+        px, z = sc.project(V.reshape(-1, 3), view, proj, r.width, r.height)
+        preferred = np.zeros(len(px), bool)
+        if a <= self.frame <= b:
+            preferred[(self.frame - a) * Jg:(self.frame - a + 1) * Jg] = True
+        i = sc.pick(px, z, (x - r.x, y - r.y), PICK_RADIUS_PX, preferred)
+        if i is None:
+            return None
+        return a + i // Jg, i % Jg
+
+    def _on_mouse(self, e):
+        gui = self.gui
+        T = gui.MouseEvent.Type
+        if e.type == T.BUTTON_DOWN and e.is_button_down(gui.MouseButton.LEFT):
+            hit = self.pick_at(e.x, e.y)
+            if hit is None:
+                return gui.Widget.EventCallbackResult.IGNORED
+            self.selected = hit
+            f, v = hit
+            view, proj = self.camera_matrices()
+            r = self.widget.frame
+            p = self.edited_vertices[f, v]
+            px, z = sc.project(p[None], view, proj, r.width, r.height)
+            joint = self.session.joint_name_of_vertex(v)
+            i = self.session.find(f, joint)
+            c = self.session.constraints[i] if i is not None else None
+            start = np.array(c["offset"]) if c is not None and "offset" in c else \
+                p - self.session.editor.original[self.session.vertex_of(f, joint)]
+            self.drag = {"frame": f, "vertex": v, "joint": joint, "z": float(z[0]),
+                         "grab": p - sc.unproject((e.x - r.x, e.y - r.y), float(z[0]), view,
+                                                  proj, r.width, r.height),
+                         "start_offset": start, "moved": False}
+            if self.frame != f:
+                self.frame = f
+            self._refresh_frame()
+            self._redraw()
+            return gui.Widget.EventCallbackResult.CONSUMED
+        if e.type == T.DRAG and self.drag is not None:
+            self._drag_to(e.x, e.y)
+            return gui.Widget.EventCallbackResult.CONSUMED
+        if e.type == T.BUTTON_UP and self.drag is not None:
+            if self.drag["moved"]:
+                self._drag_to(e.x, e.y)
+                self.session.autosave()
+            self.drag = None
+            return gui.Widget.EventCallbackResult.CONSUMED
+        return gui.Widget.EventCallbackResult.IGNORED
+
+    def _drag_to(self, x, y):
+        d = self.drag
+        r = self.widget.frame
+        view, proj = self.camera_matrices()
+        world = sc.unproject((x - r.x, y - r.y), d["z"], view, proj, r.width, r.height) + d["grab"]
+        s = self.session
+        original = s.editor.original[s.vertex_of(d["frame"], d["joint"])]
+        if not d["moved"]:
+            s.checkpoint()
+            d["moved"] = True
+        s.set_offset(d["frame"], d["joint"], world - original)
+        self._refresh_solution()
+        self._refresh_frame()
+        self._redraw()
+
+    # ---------------------------------------------------------- keyboard
+    def _on_key(self, e):
+        gui = self.gui
+        K = gui.KeyName
+        down = e.type == gui.KeyEvent.Type.DOWN
+        if e.key in (K.LEFT_CONTROL, K.RIGHT_CONTROL):
+            self.ctrl = down
+            return True
+        if e.key in (K.LEFT_SHIFT, K.RIGHT_SHIFT):
+            self.shift = down
+            return True
+        if not down:
+            return False
+        if self.ctrl:
+            action = {K.S: self._save, K.Z: self._undo, K.Y: self._redo, K.Q: self._quit}.get(e.key)
+        else:
+            action = {K.SPACE: self._toggle_play, K.P: self._pin_selected,
+                      K.DELETE: self._remove_selected, K.BACKSPACE: self._remove_selected,
+                      K.G: lambda: self._toggle_ghosts(not self.show_ghosts),
+                      K.T: lambda: self._toggle_trajectories(not self.show_trajectories),
+                      K.ESCAPE: self._quit,
+                      K.LEFT: lambda: self._step(-10 if self.shift else -1),
+                      K.RIGHT: lambda: self._step(10 if self.shift else 1)}.get(e.key)
+        if action is None:
+            return False
+        action()
+        return True
+
+    # ------------------------------------------------------------ actions
+    def _set_setting(self, path, value):
+        self.session.set_setting(path, value)
+        self._refresh_solution()
+        self._refresh_frame()
+
+    def _toggle_ghosts(self, on):
+        self.show_ghosts = on
+        self.ghost_box.checked = on
+        for name in ("orig_ghosts", "edit_ghosts"):
+            if self.widget.scene.has_geometry(name):
+                self.widget.scene.show_geometry(name, on)
+        self._redraw()
+
+    def _toggle_trajectories(self, on):
+        self.show_trajectories = on
+        self.traj_box.checked = on
+        for name in ("orig_traj", "edit_traj"):
+            if self.widget.scene.has_geometry(name):
+                self.widget.scene.show_geometry(name, on)
+        self._redraw()
+
+    def _selected_joint(self):
+        if self.selected is None:
+            return None
+        f, v = self.selected
+        return f, self.session.joint_name_of_vertex(v)
+
+    def _pin_selected(self):
+        sel = self._selected_joint()
+        if sel:
+            self.session.toggle_pin(*sel)
+            self._after_edit()
+
+    def _remove_selected(self):
+        sel = self._selected_joint()
+        if sel and self.session.remove(*sel):
+            self._after_edit()
+
+    def _undo(self):
+        if self.session.undo():
+            self._after_edit()
+
+    def _redo(self):
+        if self.session.redo():
+            self._after_edit()
+
+    def _after_edit(self):
+        self._refresh_solution()
+        self._refresh_frame()
+        self._redraw()
+
+    def _save(self):
+        paths = self.session.save(self.view_state())
+        print(f"saved {paths['edits']} and {paths['bvh']}", file=sys.stderr, flush=True)
+
+    def _quit(self):
+        self.session.autosave()
+        self.window.close()
+
+    def _on_list_select(self, text, double):
+        for c in self.session.constraints:
+            if self._describe(c) == text and "joint" in c:
+                f = c.get("frame", c.get("frames", [self.frame])[0])
+                self.selected = (f, int(self.session.editor.graph.joint_vertex[
+                    self.session.motion.skeleton.index(c["joint"])]))
+                self._goto(f)
+                return
+
+    def _goto(self, f):
+        self.frame = int(np.clip(f, 0, self.num_frames - 1))
+        self._refresh_frame()
+        self._redraw()
+
+    def _step(self, k):
+        self.playing = False
+        self.play_button.text = "Play"
+        self._goto(self.frame + k)
+
+    def _toggle_play(self):
+        self.playing = not self.playing
+        self.play_button.text = "Pause" if self.playing else "Play"
+        self.play_clock = (time.perf_counter(), self.frame)
+
+    def _on_tick(self):
+        if self.bench_path:
+            return self._bench_tick()
+        # the renderer presents a frame or more late (swapchain of 4 images): after a
+        # change keep redrawing a few ticks so the screen shows the latest geometry
+        redraw = self.dirty > 0
+        self.dirty = max(self.dirty - 1, 0)
+        if not self.playing:
+            return redraw
+        t0, f0 = self.play_clock
+        a, b = self.session.frames
+        span = b - a + 1
+        f = a + (f0 - a + int((time.perf_counter() - t0) * self.fps)) % span
+        if f != self.frame:
+            self.frame = f
+            self._refresh_frame()
+            return True
+        return redraw
+
+    def _offer_restore(self, document):
+        gui = self.gui
+        dlg = gui.Dialog("Restore")
+        em = self.em
+        box = gui.Vert(em, gui.Margins(em, em, em, em))
+        box.add_child(gui.Label(f"An autosaved session of {self.session.clip.name} "
+                                f"({len(document.get('constraints', []))} constraints) "
+                                "is newer than the last save.\nRestore it?"))
+        row = gui.Horiz(em)
+        yes, no = gui.Button("Restore"), gui.Button("Discard")
+
+        def restore():
+            self.window.close_dialog()
+            self.session.checkpoint()
+            self.session.constraints = list(document.get("constraints", []))
+            self.session.solve()
+            self._after_edit()
+
+        yes.set_on_clicked(restore)
+        no.set_on_clicked(self.window.close_dialog)
+        row.add_child(yes)
+        row.add_child(no)
+        box.add_child(row)
+        dlg.add_child(box)
+        self.window.show_dialog(dlg)
+
+    # -------------------------------------------------------------- bench
+    def _bench_tick(self):
+        st = self._bench_state
+        now = time.perf_counter()
+        if st["phase"] == "warmup":
+            if now - st["t0"] > 1.0:
+                st.update(phase="play", t0=now, n=0)
+            return True
+        if st["phase"] == "play":
+            a, b = self.session.frames
+            self.frame = a + (self.frame - a + 1) % (b - a + 1)
+            self._refresh_frame()
+            st["n"] += 1
+            if st["n"] >= 240:
+                st["play_fps"] = st["n"] / (now - st["t0"])
+                st.update(phase="drag", n=0, drag_ms=[])
+            return True
+        if st["phase"] == "drag":
+            s = self.session
+            f = (s.frames[0] + s.frames[1]) // 2
+            joint = s.motion.skeleton.names[s.motion.skeleton.index("RightFoot")]
+            h = s.motion.skeleton.height()
+            t = time.perf_counter()
+            s.set_offset(f, joint, [0.0, 0.002 * h * st["n"], 0.001 * h * st["n"]])
+            self._refresh_solution()
+            self._refresh_frame()
+            st["drag_ms"].append(1e3 * (time.perf_counter() - t))
+            st["n"] += 1
+            if st["n"] >= 30:
+                result = {"play_fps": st["play_fps"], "drag_step_ms_median":
+                          float(np.median(st["drag_ms"][1:])), "drag_step_ms_max":
+                          float(np.max(st["drag_ms"][1:])), "vertices": s.editor.n,
+                          "frames": s.frames[1] - s.frames[0] + 1,
+                          "joints": s.motion.skeleton.num_joints,
+                          "ghost_every": self.ghost_every}
+                from toolkit.atomic import write_text_atomic
+                write_text_atomic(self.bench_path, json.dumps(result, indent=1) + "\n")
+                self.window.close()
+            return True
+        return False
+
+    def _redraw(self):
+        self.dirty = 3
+        self.window.post_redraw()
+
+    def run(self):
+        self.app.run()

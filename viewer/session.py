@@ -1,0 +1,234 @@
+"""The state of an interactive editing session, without any window.
+
+Constraints are kept as EDITS.json entries (the format ``motionlap edit``
+replays); every change re-solves through one :class:`toolkit.edits.EditSession`
+that stays alive, so a drag is back-substitution. Undo/redo keep snapshots of
+the constraint list; every committed change is autosaved.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from toolkit.atomic import write_text_atomic
+from toolkit.edits import EditSession, parse_edits
+from toolkit.skeleton import Motion
+
+DEFAULT_SETTINGS = {"weights": {"laplacian": 1.0, "position": 10.0, "distance": 20.0},
+                    "temporal": {"alpha": 10.0, "beta": 5.0, "uniform": False},
+                    "rotation": "slerp", "iterations": 10}
+
+
+def output_paths(clip: str | os.PathLike, out_dir: str | os.PathLike | None) -> dict[str, Path]:
+    """Where a session saves: ``NAME.edits.json``, ``NAME.edited.bvh`` (and autosave)."""
+    clip = Path(clip)
+    out = Path(out_dir) if out_dir else clip.parent
+    stem = clip.stem
+    return {"edits": out / f"{stem}.edits.json", "bvh": out / f"{stem}.edited.bvh",
+            "autosave": out / f"{stem}.autosave.json", "view": out / f"{stem}.view.json"}
+
+
+class ViewerSession:
+    """Constraints, solving, undo/redo, autosave and save for one clip.
+
+    Parameters
+    ----------
+    clip : path
+        The BVH being edited (names the output files).
+    motion : Motion
+    edits : dict, optional
+        An EDITS.json document to start from (``frames`` and settings are
+        taken from it too).
+    frames : (int, int), optional
+        The edited chunk (default: ``edits["frames"]`` or the whole clip).
+    out_dir : path, optional
+        Where to save (default: beside the clip).
+    """
+
+    def __init__(self, clip, motion: Motion, edits: dict | None = None,
+                 frames: tuple[int, int] | None = None, out_dir=None):
+        self.clip = Path(clip)
+        self.motion = motion
+        self.positions = motion.positions()
+        self.paths = output_paths(clip, out_dir)
+        doc = copy.deepcopy(edits) if edits else {}
+        self.settings = {k: copy.deepcopy(doc.get(k, v)) for k, v in DEFAULT_SETTINGS.items()}
+        for k in ("tolerance",):
+            if k in doc:
+                self.settings[k] = doc[k]
+        F = motion.num_frames
+        self.frames = tuple(frames or doc.get("frames") or (0, F - 1))
+        self.constraints: list[dict] = list(doc.get("constraints", []))
+        self.distances: list[dict] = list(doc.get("distances", []))
+        self.undo_stack: list[list[dict]] = []
+        self.redo_stack: list[list[dict]] = []
+        self.session: EditSession | None = None
+        self.outcome = None
+        self.last_solve_s = 0.0
+        self.solve()
+
+    # ----------------------------------------------------------- documents
+    def document(self) -> dict:
+        """The session as an EDITS.json document."""
+        doc = {"frames": [int(self.frames[0]), int(self.frames[1])]}
+        doc.update(copy.deepcopy(self.settings))
+        doc["constraints"] = copy.deepcopy(self.constraints)
+        if self.distances:
+            doc["distances"] = copy.deepcopy(self.distances)
+        return doc
+
+    def solve(self):
+        """Re-solve with the current constraints; returns the EditOutcome."""
+        t0 = time.perf_counter()
+        spec = parse_edits(self.document(), self.motion.skeleton, self.motion.num_frames)
+        if self.session is None:
+            self.session = EditSession(self.motion, spec, self.positions)
+        else:
+            self.session.update(spec)
+        self.outcome = self.session.solve()
+        self.last_solve_s = time.perf_counter() - t0
+        return self.outcome
+
+    # --------------------------------------------------------- constraints
+    @property
+    def editor(self):
+        return self.session.editor
+
+    def vertex_of(self, frame: int, joint: str) -> int:
+        """Global graph vertex of (frame, joint) in the current editor."""
+        return self.editor.vertex(frame - self.session.graph_frames[0], joint)
+
+    def joint_name_of_vertex(self, local_vertex: int) -> str:
+        """The joint a graph vertex (within a frame) is saved as."""
+        return self.motion.skeleton.names[int(self.editor.graph.vertex_joint[local_vertex])]
+
+    def find(self, frame: int, joint: str) -> int | None:
+        """Index of the single-frame constraint on (frame, joint), if any."""
+        sk = self.motion.skeleton
+        j = sk.index(joint)
+        v = self.editor.graph.joint_vertex
+        for i, c in enumerate(self.constraints):
+            if c.get("frame") == frame and "joint" in c and \
+                    v[sk.index(c["joint"])] == v[j] and ("offset" in c or "fixed" in c
+                                                         or "position" in c):
+                return i
+        return None
+
+    def checkpoint(self) -> None:
+        """Remember the constraints before a change (for undo)."""
+        self.undo_stack.append(copy.deepcopy(self.constraints))
+        self.redo_stack.clear()
+
+    def set_offset(self, frame: int, joint: str, offset, commit: bool = False) -> None:
+        """Create or move the constraint on (frame, joint) to ``offset`` from the original."""
+        i = self.find(frame, joint)
+        entry = {"joint": joint, "frame": int(frame), "offset": [float(x) for x in offset]}
+        if i is None:
+            self.constraints.append(entry)
+        else:
+            self.constraints[i] = entry
+        self.solve()
+        if commit:
+            self.autosave()
+
+    def toggle_pin(self, frame: int, joint: str) -> None:
+        """Pin (fixed) an unconstrained vertex; unpin a constrained one."""
+        self.checkpoint()
+        i = self.find(frame, joint)
+        if i is None:
+            self.constraints.append({"joint": joint, "frame": int(frame), "fixed": True})
+        else:
+            del self.constraints[i]
+        self.solve()
+        self.autosave()
+
+    def remove(self, frame: int, joint: str) -> bool:
+        """Remove the constraint on (frame, joint); False if there was none."""
+        i = self.find(frame, joint)
+        if i is None:
+            return False
+        self.checkpoint()
+        del self.constraints[i]
+        self.solve()
+        self.autosave()
+        return True
+
+    def undo(self) -> bool:
+        if not self.undo_stack:
+            return False
+        self.redo_stack.append(copy.deepcopy(self.constraints))
+        self.constraints = self.undo_stack.pop()
+        self.solve()
+        self.autosave()
+        return True
+
+    def redo(self) -> bool:
+        if not self.redo_stack:
+            return False
+        self.undo_stack.append(copy.deepcopy(self.constraints))
+        self.constraints = self.redo_stack.pop()
+        self.solve()
+        self.autosave()
+        return True
+
+    def set_setting(self, path: tuple[str, ...], value) -> None:
+        """Change a setting (``("weights", "position")``, ``("rotation",)``...) and re-solve."""
+        target = self.settings
+        for k in path[:-1]:
+            target = target[k]
+        target[path[-1]] = value
+        self.solve()
+        self.autosave()
+
+    def control_points(self) -> list[tuple[int, int, bool]]:
+        """(frame, local vertex, moving) of every single-joint constraint."""
+        out = []
+        sk = self.motion.skeleton
+        v = self.editor.graph.joint_vertex
+        for c in self.constraints:
+            if "joint" not in c:
+                continue
+            frames = [c["frame"]] if "frame" in c else range(c["frames"][0], c["frames"][1] + 1)
+            moving = ("offset" in c and any(abs(x) > 0 for x in c["offset"])) or "position" in c
+            for f in frames:
+                out.append((int(f), int(v[sk.index(c["joint"])]), bool(moving)))
+        return out
+
+    # ---------------------------------------------------------- saving
+    def autosave(self) -> None:
+        """Write the session to ``NAME.autosave.json`` (every committed change)."""
+        write_text_atomic(self.paths["autosave"], json.dumps(self.document(), indent=1) + "\n")
+
+    def save(self, view: dict | None = None) -> dict[str, Path]:
+        """Save EDITS.json and the edited BVH (and the camera), atomically."""
+        from toolkit.cli import dumps, write_outputs
+        from toolkit.fitting import motion_from_positions
+
+        out = self.outcome
+        changed = np.flatnonzero(np.any(out.positions != out.original, axis=(1, 2)))
+        written = motion_from_positions(self.motion, out.positions, changed)
+        files = [(os.fspath(self.paths["edits"]), dumps(self.document())),
+                 (os.fspath(self.paths["bvh"]), written)]
+        if view is not None:
+            files.append((os.fspath(self.paths["view"]), dumps(view)))
+        write_outputs(files)
+        return self.paths
+
+
+def autosaved_document(clip, out_dir=None) -> dict | None:
+    """The autosaved session of a clip when it is newer than its last save, else None."""
+    paths = output_paths(clip, out_dir)
+    auto = paths["autosave"]
+    if not auto.exists():
+        return None
+    if paths["edits"].exists() and paths["edits"].stat().st_mtime >= auto.stat().st_mtime:
+        return None
+    try:
+        return json.loads(auto.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
