@@ -56,7 +56,6 @@ def test_temporal_weights_formula(walk):
 
 
 def _edit(ed, frame, joint, offset, extra_fixed=(0,)):
-    F = ed.num_frames
     fixed = np.array([k * ed.Jg + i for k in extra_fixed for i in range(ed.Jg)], dtype=int)
     v = ed.vertex(frame, joint)
     verts = np.concatenate([fixed, [v]])

@@ -51,7 +51,6 @@ def _tile(positions: np.ndarray, frames: int) -> np.ndarray:
 
 def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) -> dict:
     """Measure one graph size built from ``motion`` (tiled to the size)."""
-    import scipy.sparse as sp
     from scipy.sparse.linalg import spsolve
 
     from .graph import skeleton_graph
@@ -159,7 +158,61 @@ def bench_bvh_load(path: Path, repeats: int) -> dict:
     return out
 
 
-def run_bench(quick: bool = False, clip: str | None = None, progress: bool = True) -> dict:
+def _free_display() -> int:
+    for n in range(150, 250):
+        if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"):
+            return n
+    raise RuntimeError("no free X display number")
+
+
+def run_viewer_bench(clip: Path, log) -> dict:
+    """Playback rate and drag-step time of the real viewer window.
+
+    Runs ``motionlap view --bench-json`` (a 1,000-frame chunk with ghosts and
+    trajectories for playback; a ~10,000-vertex chunk for the drag), on the
+    current display or on a private Xvfb when there is none.
+    """
+    import json
+    import shutil
+    import subprocess
+    import tempfile
+
+    env = dict(os.environ)
+    xvfb = None
+    if not env.get("DISPLAY"):
+        if shutil.which("Xvfb") is None:
+            return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
+        n = _free_display()
+        xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1400x900x24", "-nolisten",
+                                 "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        for _ in range(100):
+            if os.path.exists(f"/tmp/.X11-unix/X{n}"):
+                break
+            time.sleep(0.05)
+        env["DISPLAY"] = f":{n}"
+    results = {}
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for name, frames in (("playback_1000_frames", "0:999"), ("drag_10000_vertices", "0:356")):
+                log(f"  viewer: {name}")
+                out = Path(tmp) / f"{name}.json"
+                r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", os.fspath(clip),
+                                    "--frames", frames, "--restore", "no", "--out", tmp,
+                                    "--bench-json", os.fspath(out)], env=env,
+                                   capture_output=True, text=True, timeout=600)
+                if r.returncode != 0 or not out.exists():
+                    results[name] = {"error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
+                    continue
+                results[name] = json.loads(out.read_text())
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait(timeout=10)
+    return results
+
+
+def run_bench(quick: bool = False, clip: str | None = None, progress: bool = True,
+              viewer: bool = False) -> dict:
     """Run every measurement; returns the JSON-ready dictionary."""
     from .bvh import read_bvh
     from .errors import MotionlapError
@@ -194,6 +247,11 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     big = SHARED_MOCAP / "cmu_131_02_start_walk_stop.bvh"
     log("BVH load")
     results["bvh_load"] = bench_bvh_load(big if big.exists() else clip, repeats)
+    if viewer:
+        long_clip = SHARED_MOCAP / "cmu_131_02_start_walk_stop.bvh"
+        log("viewer (Open3D window)")
+        results["viewer"] = run_viewer_bench(long_clip if long_clip.exists() else clip, log)
+        results["targets"]["viewer"] = {"play_fps": 30.0, "drag_step_ms": 50.0}
     met = {}
     for size in ("paper_size", "large"):
         r, t = results[size], results["targets"][size]

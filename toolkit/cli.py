@@ -167,8 +167,6 @@ def cmd_edit(args) -> int:
 # ---------------------------------------------------------------------- demo
 def demo_edits(motion) -> dict:
     """The demo's edit: lift and push the right foot at mid-clip by 10% of the height."""
-    from .metrics import foot_joints  # noqa: F401  (documented alternative joints)
-
     F = motion.num_frames
     h = motion.skeleton.height()
     mid = F // 2
@@ -222,7 +220,8 @@ def cmd_bench(args) -> int:
     from .bench import run_bench
 
     _check_output(args.json, "--json")
-    results = run_bench(quick=args.quick, clip=args.clip, progress=not args.quiet)
+    results = run_bench(quick=args.quick, clip=args.clip, progress=not args.quiet,
+                        viewer=args.viewer)
     if args.json:
         write_outputs([(args.json, dumps(results))])
     else:
@@ -304,6 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--clip", help="BVH clip to benchmark on (default: a CMU walk when "
                                   "../shared is present, else the bundled walk)")
     q.add_argument("--quick", action="store_true", help="fewer repetitions")
+    q.add_argument("--viewer", action="store_true",
+                   help="also time the viewer window (playback, drag; uses Xvfb if no display)")
     q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench)
 

@@ -440,10 +440,18 @@ class EditSession:
     spec : EditSpec
     positions : (F, J, 3) float, optional
         ``motion.positions()``, when already computed.
+    editor_factory : callable, optional
+        ``(skeleton, positions, settings, distances) -> editor`` with the
+        :class:`MotionLaplacianEditor` interface (the evaluation's baselines
+        plug in here); default :class:`MotionLaplacianEditor`.
     """
 
-    def __init__(self, motion: Motion, spec: EditSpec, positions: np.ndarray | None = None):
+    def __init__(self, motion: Motion, spec: EditSpec, positions: np.ndarray | None = None,
+                 editor_factory=None):
         self.motion = motion
+        self.editor_factory = editor_factory or (
+            lambda sk, P, settings, distances: MotionLaplacianEditor(sk, P, settings,
+                                                                     distances=distances))
         self.positions = motion.positions() if positions is None else positions
         self.editor: MotionLaplacianEditor | None = None
         self._layout = None
@@ -466,8 +474,8 @@ class EditSession:
                      for ja, fa, jb, fb, L in spec.distances]
         layout = (spec.frames, (g0, g1), spec.settings, distances)
         if self.editor is None or layout != self._layout:
-            self.editor = MotionLaplacianEditor(sk, P[g0:g1 + 1], spec.settings,
-                                                distances=distances or None)
+            self.editor = self.editor_factory(sk, P[g0:g1 + 1], spec.settings,
+                                              distances or None)
             self._layout = layout
         self.spec, self.edges, self.graph_frames = spec, edges, (g0, g1)
         editor = self.editor
@@ -485,12 +493,12 @@ class EditSession:
             keys.setdefault(f - g0, np.eye(3))
         editor.set_constraints(verts, targets, weights, key_rotations=keys)
 
-    def solve(self) -> EditOutcome:
+    def solve(self, track_energy: bool = False) -> EditOutcome:
         """Solve with the current constraints; the whole clip comes back."""
         P, F = self.positions, self.motion.num_frames
         a, b = self.spec.frames
         g0, g1 = self.graph_frames
-        result = self.editor.solve()
+        result = self.editor.solve(track_energy=track_energy)
         out = P.copy()
         out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
         # frames beyond a pinned edge move rigidly as that edge was asked to

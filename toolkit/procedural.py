@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .rotations import axis_rotation, euler_to_matrix
-from .skeleton import Motion, Skeleton, up_vector
+from .skeleton import Motion, Skeleton
 
 CMU_UNIT_METRES = 0.056444
 """Length of one CMU unit in metres (1/0.45 inch)."""

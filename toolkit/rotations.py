@@ -11,8 +11,6 @@ Conventions (stated once for the whole package)
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 _AXIS = {"X": 0, "Y": 1, "Z": 2}

@@ -23,7 +23,7 @@ compromise. ``dual=False`` gives the paper's plain alternation.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
