@@ -3,7 +3,7 @@
 #   make venv EXTRAS=all PYTHON=python3   (re-run: rm .venv/.stamp, or make -B venv)
 
 PYTHON ?= python3
-EXTRAS ?= test
+EXTRAS ?= all
 PYTEST_ARGS ?=
 VENV := .venv
 PY := $(VENV)/bin/python
