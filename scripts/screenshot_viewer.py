@@ -1,0 +1,81 @@
+"""Make the README's viewer screenshot: the real window, on a virtual screen.
+
+    python scripts/screenshot_viewer.py [CLIP] [--out docs/viewer.png]
+
+Starts Xvfb, opens ``motionlap view`` on the clip (default: the bundled walk)
+focused on the right foot mid-clip, pins the first frame's foot, drags the
+foot up with xdotool (first and last frames and the left foot's contact pinned), and saves a screenshot. Needs xvfb, xdotool, imagemagick.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("clip", nargs="?", default=str(REPO / "data" / "walk.bvh"))
+    p.add_argument("--out", default=str(REPO / "docs" / "viewer.png"))
+    p.add_argument("--frame", type=int, default=None)
+    args = p.parse_args()
+    sys.path.insert(0, str(REPO))
+    from toolkit.bvh import read_bvh
+
+    m = read_bvh(args.clip)
+    frame = args.frame if args.frame is not None else m.num_frames // 2
+    n = next(k for k in range(160, 260) if not os.path.exists(f"/tmp/.X11-unix/X{k}"))
+    xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {**os.environ, "DISPLAY": f":{n}"}
+
+    def x(*a):
+        return subprocess.run(["xdotool", *map(str, a)], env=env, capture_output=True,
+                              text=True).stdout.strip()
+
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            edits = Path(tmp) / "start.json"
+            last = m.num_frames - 1
+            edits.write_text(json.dumps({"constraints": [
+                {"frames": [0, 0], "fixed": True}, {"frames": [last, last], "fixed": True},
+                {"joint": "LeftFoot", "frames": [frame - 25, frame + 25], "fixed": True}]}))
+            view = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "view", args.clip,
+                                     "--edits", str(edits),
+                                     "--focus", f"RightFoot@{frame}", "--out", tmp,
+                                     "--restore", "no", "--ghosts", "12"], env=env, cwd=REPO,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            wid = ""
+            for _ in range(120):
+                wid = x("search", "--name", "motionlap - ").split("\n")[0]
+                if wid:
+                    break
+                time.sleep(0.25)
+            x("windowmove", wid, 0, 0)
+            time.sleep(3)
+            x("mousemove", "--window", wid, 640, 400)
+            time.sleep(0.3)
+            x("mousedown", 1)
+            for i in range(1, 9):
+                time.sleep(0.2)
+                x("mousemove", "--window", wid, 640 + 5 * i, 400 - 10 * i)
+            x("mouseup", 1)
+            time.sleep(4)
+            subprocess.run(["import", "-window", "root", args.out], env=env, check=True)
+            x("key", "--window", wid, "ctrl+q")
+            view.wait(timeout=20)
+    finally:
+        xvfb.terminate()
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
