@@ -20,12 +20,13 @@ EXTRAS=${MOTIONLAP_EXTRAS:-test}
 # Debian packages the project needs on the machine, beyond python3 itself.
 #   python3-venv: Debian ships ensurepip (used by `python3 -m venv`) separately; it is
 #                 only required when "$PYTHON" has no ensurepip (skipped otherwise).
-#   libusb-1.0-0: the Open3D wheel links to it (import fails without it).
+#   libusb-1.0-0 libegl1 libgl1 libgomp1: the Open3D wheel links to them (import
+#                 fails without them; a minimal Debian has none).
 #   libvulkan1 mesa-vulkan-drivers: Open3D renders through Vulkan; without a GPU,
 #                 Mesa's lavapipe (software) does it, offscreen or in a window.
 #   xvfb xdotool imagemagick: the viewer's tests run a real window on a virtual
 #                 screen, drive it with xdotool and take screenshots (`import`).
-DEBIAN_PACKAGES=(python3-venv libusb-1.0-0 libvulkan1 mesa-vulkan-drivers xvfb xdotool imagemagick)
+DEBIAN_PACKAGES=(python3-venv libusb-1.0-0 libegl1 libgl1 libgomp1 libvulkan1 mesa-vulkan-drivers xvfb xdotool imagemagick)
 
 say() { echo "bootstrap: $*" >&2; }
 
