@@ -115,6 +115,14 @@ def check_closed_manifold(V: np.ndarray, F: np.ndarray, path: str | None = None)
         raise MotionlapError(f"{int(degenerate.sum())} degenerate triangles (repeated vertex), "
                              f"first face {int(np.flatnonzero(degenerate)[0])}; " + REPAIR_HINT,
                              path)
+    diag2 = float(np.sum(np.ptp(V, axis=0) ** 2)) or 1.0
+    area2 = np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    flat = area2 <= 1e-14 * diag2
+    if flat.any():
+        k = int(np.flatnonzero(flat)[0])
+        raise MotionlapError(f"{int(flat.sum())} zero-area triangles, first face {k} near "
+                             f"{np.round(V[F[k]].mean(0), 4).tolist()} (TetGen rejects them); "
+                             + REPAIR_HINT, path)
     E, counts = _edges(F)
     open_edges = E[counts == 1]
     if len(open_edges):

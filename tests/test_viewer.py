@@ -97,6 +97,12 @@ class Viewer:
         x(display, "windowmove", self.wid, 0, 0)
         time.sleep(2.5)  # first frames under lavapipe
 
+    def origin(self):
+        """Where the window's content is on the screen (screenshots are of the screen)."""
+        geo = x(self.display, "getwindowgeometry", "--shell", self.wid)
+        vals = dict(line.split("=") for line in geo.splitlines() if "=" in line)
+        return int(vals["X"]), int(vals["Y"])
+
     def drag(self, dx, dy, steps=6, shot=None):
         cx, cy = W // 2, H // 2
         x(self.display, "mousemove", "--window", self.wid, cx, cy)
@@ -132,6 +138,7 @@ def test_drag_a_foot_save_and_see_it(display, cmu_clip, tmp_path):
                "--frames", f"{CHUNK[0]}:{CHUNK[1]}", "--restore", "no")
     before = settle(display, tmp_path / "before.png")
     v.drag(60, 0, shot=tmp_path / "during.png")
+    ox, oy = v.origin()
     v.key("ctrl+s")
     log = v.close()
     stem = Path(CLIP).stem
@@ -161,7 +168,7 @@ def test_drag_a_foot_save_and_see_it(display, cmu_clip, tmp_path):
     yellow = (img[..., 0] > 220) & (img[..., 1] > 170) & (img[..., 1] < 230) & (img[..., 2] < 60)
     ys, xs = np.nonzero(yellow)
     assert len(xs) > 30, "no highlighted vertex on screen"
-    assert abs(xs.mean() - (W // 2 + 60)) < 25 and abs(ys.mean() - H // 2) < 25
+    assert abs(xs.mean() - ox - (W // 2 + 60)) < 25 and abs(ys.mean() - oy - H // 2) < 25
     assert not ((pixels(before)[..., 2] < 60) & (pixels(before)[..., 0] > 220)).sum() > 30
 
 

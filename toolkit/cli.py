@@ -229,6 +229,85 @@ def cmd_bench(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ retarget
+def load_target_skeleton(path: str):
+    """A target rest pose: SKELETON.json, or a BVH's hierarchy (zero rotations)."""
+    from .skeleton_json import read_skeleton_json
+
+    if path.lower().endswith(".json"):
+        return read_skeleton_json(path)[0]
+    from .io import load_motion
+    return load_motion(path).skeleton
+
+
+def cmd_retarget(args) -> int:
+    from .retarget import Character, retarget
+
+    clips = args.clips
+    if len(args.to) != len(clips):
+        raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(args.to)} --to")
+    bvh_out = [o for o in args.output if o.lower().endswith(".bvh")]
+    glb_out = [o for o in args.output if o.lower().endswith(".glb")]
+    other = [o for o in args.output if o not in bvh_out + glb_out]
+    if other:
+        raise MotionlapError("-o: expected .bvh (one per clip) or .glb (one per --mesh) files",
+                             other[0])
+    if len(bvh_out) != len(clips):
+        raise MotionlapError(f"give one -o OUT.bvh per clip ({len(clips)})")
+    if len(glb_out) != len(args.mesh or []):
+        raise MotionlapError("give one -o OUT.glb per --mesh")
+    for o in args.output + ([args.report] if args.report else []):
+        _check_output(o, "-o")
+    mapping = None
+    if args.map:
+        try:
+            mapping = json.loads(Path(args.map).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise MotionlapError(f"cannot read the joint map: {e}", args.map) from None
+        if not isinstance(mapping, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                                    for k, v in mapping.items()):
+            raise MotionlapError('expected {"target joint": "source joint", ...}', args.map)
+    chars = []
+    for clip, to in zip(clips, args.to):
+        source = load_clip(clip)
+        target = load_target_skeleton(to)
+        ratio = source.skeleton.height() * args.scale / target.height()
+        if not 1 / 2.5 < ratio < 2.5:
+            raise MotionlapError(
+                f"the source is {ratio:.3g} times the target's height after --scale "
+                f"{args.scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
+                clip)
+        chars.append(Character(source, target, args.scale, mapping))
+    result = retarget(chars, up_axis=args.up)
+    outputs = [(o, m) for o, m in zip(bvh_out, result.motions)]
+    if args.report:
+        outputs.append((args.report, dumps(result.report)))
+    write_outputs(outputs)
+    if args.mesh:
+        try:
+            from skinning.cli import export_glb
+        except ImportError as e:
+            raise MotionlapError(f"--mesh needs the skinning extra ({e})") from None
+        for mesh, glb, to, motion in zip(args.mesh, glb_out, args.to, result.motions):
+            export_glb(mesh, to, motion, glb)
+    r = result.report
+    print(f"retargeted {len(clips)} clip(s): {r['frames']} frames, {r['vertices']} vertices, "
+          f"RDE {r['rde']:.2e} after {r['iterations']} iterations, "
+          f"solve {1e3 * r['timings']['solve_s']:.0f} ms")
+    for clip, c in zip(clips, r["characters"]):
+        for side, m in c["contacts"].items():
+            print(f"  {Path(clip).name} {side} foot ({m['contact_frames']} contact frames): "
+                  f"travel {m['retargeted']['travel']:.3f} (source scaled "
+                  f"{m['source_scaled']['travel']:.3f}, naive copy {m['naive']['travel']:.3f}); "
+                  f"height {m['retargeted']['height_mean']:.3f} (source "
+                  f"{m['source_scaled']['height_mean']:.3f}, naive {m['naive']['height_mean']:.3f})")
+    if "interactions" in r:
+        i = r["interactions"]
+        print(f"  interactions: {i['pairs']} close pairs in {i['frames']} frames, distance error "
+              f"max {i['error_max']:.3f} (naive copy {i['naive_error_max']:.3f})")
+    return 0
+
+
 # ---------------------------------------------------------------- evaluation
 def cmd_compare(args) -> int:
     from .evaluation import cli_compare
@@ -334,6 +413,21 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--width", type=int, default=1280)
     q.add_argument("--height", type=int, default=720)
     q.set_defaults(func=cmd_render)
+
+    q = sub.add_parser("retarget", help="retarget clips to other skeletons, contacts and "
+                                        "interactions kept (one 3D+t graph for all)")
+    q.add_argument("clips", nargs="+", help="BVH clip(s): two for a two-person take")
+    q.add_argument("--to", action="append", required=True,
+                   help="target SKELETON.json or BVH, one per clip")
+    q.add_argument("-o", "--output", action="append", required=True,
+                   help="OUT.bvh per clip, and OUT.glb per --mesh")
+    q.add_argument("--mesh", action="append", help="target mesh (with -o OUT.glb)")
+    q.add_argument("--map", help="joint map JSON {target: source} (default: CMU names)")
+    q.add_argument("--scale", type=float, default=1.0,
+                   help="source units to target units (CMU units to metres: 0.056444)")
+    q.add_argument("--up", default="+Y")
+    q.add_argument("--report", help="write the measurements (JSON) here")
+    q.set_defaults(func=cmd_retarget)
 
     q = sub.add_parser("compare", help="our method against the baselines on one edit: "
                                        "table, summary.json, plots")

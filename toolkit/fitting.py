@@ -80,7 +80,7 @@ def motion_from_positions(original: Motion, positions: np.ndarray,
     P = positions[sel]
     lengths = np.linalg.norm(T0, axis=2).max(axis=0)
     zero = lengths < 1e-9 * max(sk.height(), 1e-12)
-    zero[0] = False
+    zero[sk.parents < 0] = False
     drivers = _driving_descendants(sk, zero)
     G = np.empty_like(R0g)
     for j in range(J):

@@ -68,12 +68,12 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
     if zero_tolerance is None:
         zero_tolerance = 1e-6 * max(skeleton.height(), 1e-12)
     lengths = np.linalg.norm(skeleton.offsets, axis=1)
+    has_parent = skeleton.parents >= 0
     if positions is not None and len(positions):
         # joints with position channels may move away from their parent
-        seg = positions[:, 1:] - positions[:, skeleton.parents[1:]]
-        lengths = np.concatenate([[0.0], np.linalg.norm(seg, axis=2).max(axis=0)])
-    merged = np.zeros(J, dtype=bool)
-    merged[1:] = lengths[1:] < zero_tolerance
+        seg = positions - positions[:, np.maximum(skeleton.parents, 0)]
+        lengths = np.linalg.norm(seg, axis=2).max(axis=0)
+    merged = has_parent & (lengths < zero_tolerance)
     joint_vertex = np.empty(J, dtype=np.int64)
     vertex_joint = []
     for j in range(J):
@@ -82,8 +82,7 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
         else:
             joint_vertex[j] = len(vertex_joint)
             vertex_joint.append(j)
-    child_joints = np.flatnonzero(~merged)[1:] if J else np.zeros(0, int)
-    child_joints = child_joints[child_joints > 0]
+    child_joints = np.flatnonzero(~merged & has_parent)
     bones = np.stack([joint_vertex[skeleton.parents[child_joints]],
                       joint_vertex[child_joints]], axis=1) if len(child_joints) else \
         np.zeros((0, 2), dtype=np.int64)

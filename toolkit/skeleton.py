@@ -73,9 +73,9 @@ class Skeleton:
         if not (self.parents.shape == (J,) and self.offsets.shape == (J, 3)
                 and len(self.channels) == J and self.end_site.shape == (J,)):
             raise ValueError("Skeleton arrays disagree on the number of joints")
-        if J and (self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, J))
-                  or np.any(self.parents[1:] < 0)):
-            raise ValueError("parents must be in topological order with a single root at 0")
+        if J and (self.parents[0] != -1 or np.any(self.parents >= np.arange(J))
+                  or np.any(self.parents < -1)):
+            raise ValueError("parents must be in topological order, a root at 0")
         self._index = {n: i for i, n in enumerate(self.names)}
 
     @property
@@ -123,8 +123,30 @@ class Skeleton:
     def bone_lengths(self) -> np.ndarray:
         """Length of the offset of each joint from its parent: (J,) float (root: 0)."""
         L = np.linalg.norm(self.offsets, axis=1)
-        L[0] = 0.0
+        L[self.parents < 0] = 0.0
         return L
+
+    @property
+    def roots(self) -> np.ndarray:
+        """Joints without a parent: the root, and one per extra character when combined."""
+        return np.flatnonzero(self.parents < 0)
+
+    @staticmethod
+    def combine(skeletons: list["Skeleton"], prefixes: list[str]) -> "Skeleton":
+        """Several characters as one forest (for one 3D+t graph with all of them).
+
+        Joint ``n`` of character ``i`` is named ``prefixes[i] + n``.
+        """
+        names, parents, offsets, channels, end = [], [], [], [], []
+        for sk, prefix in zip(skeletons, prefixes):
+            base = len(names)
+            names += [prefix + n for n in sk.names]
+            parents += [-1 if p < 0 else p + base for p in sk.parents]
+            offsets.append(sk.offsets)
+            channels += list(sk.channels)
+            end += list(sk.end_site)
+        return Skeleton(names, np.array(parents), np.concatenate(offsets), channels,
+                        np.array(end))
 
     def height(self, up_axis: str = "+Y") -> float:
         """Extent of the rest pose along the up axis (the skeleton's height)."""
@@ -184,10 +206,12 @@ class Motion:
         F, J = self.rotations.shape[:2]
         R = np.empty((F, J, 3, 3))
         P = np.empty((F, J, 3))
-        R[:, 0] = self.rotations[:, 0]
-        P[:, 0] = self.translations[:, 0]
-        for j in range(1, J):
+        for j in range(J):
             p = parents[j]
+            if p < 0:
+                R[:, j] = self.rotations[:, j]
+                P[:, j] = self.translations[:, j]
+                continue
             R[:, j] = R[:, p] @ self.rotations[:, j]
             P[:, j] = P[:, p] + np.einsum("fab,fb->fa", R[:, p], self.translations[:, j])
         return R, P

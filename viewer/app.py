@@ -106,6 +106,7 @@ class EditorWindow:
                                           self.gui.Widget.EventCallbackResult.CONSUMED))
         w.set_on_key(_guarded(self._on_key, True))
         w.set_on_tick_event(_guarded(self._on_tick, False))
+        w.set_on_close(self._on_close)
         self._static_original()
         self._refresh_solution()
         self._refresh_frame()
@@ -536,8 +537,21 @@ class EditorWindow:
         print(f"saved {paths['edits']} and {paths['bvh']}", file=sys.stderr, flush=True)
 
     def _quit(self):
+        """Leave, the session autosaved.
+
+        Open3D 0.20 can crash while it tears its renderer down after a window
+        closes; everything is saved by now, so the process ends here instead.
+        """
+        import os
+
         self.session.autosave()
-        self.window.close()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+
+    def _on_close(self):
+        self._quit()
+        return True
 
     def _on_list_select(self, text, double):
         for c in self.session.constraints:
@@ -645,7 +659,7 @@ class EditorWindow:
                           "ghost_every": self.ghost_every}
                 from toolkit.atomic import write_text_atomic
                 write_text_atomic(self.bench_path, json.dumps(result, indent=1) + "\n")
-                self.window.close()
+                self._quit()
             return True
         return False
 

@@ -1,0 +1,441 @@
+"""Retargeting to other morphologies (paper sec. 6.2), contacts and interactions kept.
+
+Two steps:
+
+1. **Rotation transfer with rest-pose compensation** (the start, and the
+   "naive copy" reported beside the result). For every target joint, the
+   world rotation the source applies to the corresponding bones (relative to
+   the source's rest pose, a T-pose for CMU) is applied to the target's rest
+   bones after aligning the target's rest pose (an A-pose for MakeHuman) to
+   the source's. The root path is scaled by the leg-length ratio.
+2. **The 3D+t Laplacian** on the target: the differential coordinates of the
+   start keep the motion's dynamics, the distance rows impose the target's
+   bone lengths, and position constraints keep what matters: during the foot
+   contacts detected on the source, each target foot moves as the source's
+   foot did, scaled (no skating, floating or sinking); close distances the
+   source had (hands together, hand on hip; between two characters: what
+   touched) are kept by distance rows.
+
+Joint names are matched through :meth:`Skeleton.index` (exact, case,
+synonyms of the CMU conversions) unless a map ``{target: source}`` is given.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MotionlapError
+from .fitting import motion_from_positions
+from .metrics import detect_contacts, foot_joints
+from .rotations import kabsch, swing_rotation
+from .skeleton import Motion, Skeleton, up_vector
+from .solver import MotionLaplacianEditor, SolverSettings
+
+CLOSE_FRACTION = 0.08   # a distance below this share of the height is a "contact"
+BODY_PARTS = ("Hips", "Spine", "Spine1", "Head", "LeftUpLeg", "RightUpLeg")
+HANDS = ("LeftHand", "RightHand")
+
+
+def joint_map(source: Skeleton, target: Skeleton, mapping: dict | None = None) -> np.ndarray:
+    """Source joint of every target joint, -1 when it has none: (Jt,) int.
+
+    Parameters
+    ----------
+    source, target : Skeleton
+    mapping : dict target name -> source name, optional
+        Overrides; other names are matched by :meth:`Skeleton.index`.
+    """
+    out = np.full(target.num_joints, -1, dtype=np.int64)
+    mapping = mapping or {}
+    for j, name in enumerate(target.names):
+        src = mapping.get(name, name)
+        try:
+            out[j] = source.index(src)
+        except KeyError:
+            if name in mapping:
+                raise MotionlapError(f"joint map: source joint {src!r} (for {name!r}) is not "
+                                     "in the clip") from None
+    if out[0] < 0:
+        raise MotionlapError(f"the target root {target.names[0]!r} has no joint in the source: "
+                             "give a joint map (--map MAP.json)")
+    return out
+
+
+def leg_length(skeleton: Skeleton) -> float:
+    """Thigh + shin of the left leg (hip to ankle), from the rest offsets."""
+    try:
+        knee, ankle = skeleton.index("LeftLeg"), skeleton.index("LeftFoot")
+    except KeyError:
+        return skeleton.height() * 0.5
+    return float(np.linalg.norm(skeleton.offsets[knee]) + np.linalg.norm(skeleton.offsets[ankle]))
+
+
+def _children(sk: Skeleton) -> list[list[int]]:
+    kids = [[] for _ in range(sk.num_joints)]
+    for j, p in enumerate(sk.parents):
+        if p >= 0:
+            kids[p].append(j)
+    return kids
+
+
+def _source_segment(source: Skeleton, rest: np.ndarray, a: int, b: int, tol: float):
+    """A source segment (a', b') with a non-zero rest length standing for a..b.
+
+    CMU puts LowerBack, Neck, the shoulders on their parent; an anatomical target
+    does not. A zero source segment is replaced by the next one down the chain.
+    """
+    kids = _children(source)
+    while np.linalg.norm(rest[b] - rest[a]) < tol:
+        nxt = [c for c in kids[b]]
+        if not nxt:
+            return None
+        a, b = b, nxt[0]
+    return a, b
+
+
+def transfer_rotations(source: Motion, target: Skeleton, jmap: np.ndarray, scale: float = 1.0,
+                       up_axis: str = "+Y") -> Motion:
+    """Rotation transfer with rest-pose compensation: the start on the target skeleton.
+
+    Parameters
+    ----------
+    source : Motion
+    target : Skeleton
+        Rest pose = zero rotations (as read from SKELETON.json or a BVH).
+    jmap : (Jt,) int
+        :func:`joint_map`.
+    scale : float
+        Source units to target units (CMU units to metres: 0.056444).
+    up_axis : str
+
+    Returns
+    -------
+    Motion
+        On ``target``, same frames and frame time; root path = source root
+        path x ``scale`` x leg-length ratio.
+    """
+    Gs, Ps = source.global_transforms()
+    rest_s = source.skeleton.rest_positions()
+    rest_t = target.rest_positions()
+    F, Jt = source.num_frames, target.num_joints
+    tol_s = 1e-6 * source.skeleton.height()
+    tol_t = 1e-6 * target.height()
+    kids_t = _children(target)
+    G = np.empty((F, Jt, 3, 3))
+    for j in range(Jt):
+        p = target.parents[j]
+        parent_G = G[:, p] if p >= 0 else np.broadcast_to(np.eye(3), (F, 3, 3))
+        segs, tvecs = [], []
+        if jmap[j] >= 0:
+            for c in kids_t[j]:
+                tv = rest_t[c] - rest_t[j]
+                if np.linalg.norm(tv) < tol_t or jmap[c] < 0:
+                    continue
+                seg = _source_segment(source.skeleton, rest_s, jmap[j], jmap[c], tol_s)
+                if seg is not None:
+                    segs.append(seg)
+                    tvecs.append(tv)
+        if not segs:
+            G[:, j] = parent_G  # nothing to follow: keep the rest pose relative to the parent
+            continue
+        a = np.array([s[0] for s in segs])
+        b = np.array([s[1] for s in segs])
+        svec_rest = rest_s[b] - rest_s[a]
+        svec = Ps[:, b] - Ps[:, a]
+        tvecs = np.array(tvecs)
+        if len(segs) == 1:
+            # one bone: the source's own rotation of it carries the twist
+            driver = source.skeleton.parents[b[0]]
+            align = swing_rotation(tvecs[0], svec_rest[0])
+            G[:, j] = Gs[:, driver] @ align
+            # the driver's rest frame is the identity for a BVH rest pose; correct any
+            # remaining swing so the bone follows the source direction exactly
+            now = np.einsum("fab,b->fa", G[:, j], tvecs[0])
+            G[:, j] = swing_rotation(now, svec[:, 0]) @ G[:, j]
+        else:
+            align = kabsch(tvecs, svec_rest, center=False)
+            motion_rot = kabsch(np.broadcast_to(svec_rest, svec.shape), svec, center=False)
+            G[:, j] = motion_rot @ align
+    local = np.empty_like(G)
+    par = target.parents
+    roots = par < 0
+    local[:, roots] = G[:, roots]
+    nr = np.flatnonzero(~roots)
+    local[:, nr] = np.swapaxes(G[:, par[nr]], 2, 3) @ G[:, nr]
+    ratio = leg_length(target) / max(leg_length(source.skeleton) * scale, 1e-12)
+    translations = np.broadcast_to(target.offsets, (F, Jt, 3)).copy()
+    up = up_vector(up_axis)
+    root_src = Ps[:, jmap[0]] * scale * ratio
+    # the target's hips stand as high above its own feet as the source's, scaled
+    translations[:, 0] = root_src
+    motion = Motion(target, local, translations, source.frame_time)
+    P = motion.positions()
+    floor_src = _floor(Ps, source.skeleton, up) * scale * ratio
+    floor_t = _floor(P, target, up)
+    translations[:, 0] += (floor_src - floor_t) * up
+    return Motion(target, local, translations, source.frame_time)
+
+
+def _floor(P: np.ndarray, sk: Skeleton, up: np.ndarray) -> float:
+    """Ground height: the 2nd percentile of the feet's lowest points."""
+    feet = foot_joints(sk)
+    joints = np.concatenate(list(feet.values())) if feet else np.arange(sk.num_joints)
+    return float(np.percentile((P[:, joints] @ up).min(axis=1), 2))
+
+
+@dataclass
+class Character:
+    """One retargeting job: a source clip onto a target skeleton."""
+
+    source: Motion
+    target: Skeleton
+    scale: float = 1.0
+    mapping: dict | None = None
+    jmap: np.ndarray = field(init=False)
+    ratio: float = field(init=False)
+
+    def __post_init__(self):
+        self.jmap = joint_map(self.source.skeleton, self.target, self.mapping)
+        self.ratio = leg_length(self.target) / max(leg_length(self.source.skeleton)
+                                                   * self.scale, 1e-12)
+
+
+@dataclass
+class RetargetResult:
+    """What :func:`retarget` returns (one entry per character)."""
+
+    motions: list[Motion]           # on the target skeletons, rotations fitted
+    positions: list[np.ndarray]     # (F, Jt, 3) solved positions
+    naive: list[Motion]             # the rotation copy (the start)
+    report: dict
+
+
+def _contact_rows(ch: Character, start_P: np.ndarray, up: np.ndarray, frame_time: float):
+    """Position targets for the target's feet during the source's contacts."""
+    src = ch.source
+    Ps = src.positions()
+    sk_s = src.skeleton
+    height_s = sk_s.height()
+    floor_s = _floor(Ps, sk_s, up)
+    floor_t = floor_s * ch.scale * ch.ratio
+    rows = []       # (frame, target joint, target position)
+    contacts = {}
+    feet_t = foot_joints(ch.target)
+    for side, joints_s in foot_joints(sk_s).items():
+        if side not in feet_t:
+            continue
+        contact = detect_contacts(Ps, joints_s, frame_time, height=height_s, ground=floor_s)
+        contacts[side] = contact
+        joints_t = feet_t[side]
+        # the source foot's motion during contact, scaled: its mean point's horizontal
+        # path and its lowest point's height above the ground
+        s_mean = Ps[:, joints_s].mean(axis=1) * ch.scale * ch.ratio
+        s_low = (Ps[:, joints_s] @ up).min(axis=1) - floor_s
+        t_mean = start_P[:, joints_t].mean(axis=1)
+        t_low = (start_P[:, joints_t] @ up).min(axis=1) - floor_t
+        frames = np.flatnonzero(contact)
+        for run in np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1):
+            if not len(run):
+                continue
+            f0 = run[0]
+            for f in run:
+                horiz = (s_mean[f] - s_mean[f0]) - (t_mean[f] - t_mean[f0])
+                horiz -= (horiz @ up) * up
+                lift = (s_low[f] * ch.scale * ch.ratio - t_low[f]) * up
+                for j in joints_t:
+                    rows.append((int(f), int(j), start_P[f, j] + horiz + lift))
+    return rows, contacts
+
+
+def _close_pairs(P: np.ndarray, sk: Skeleton, threshold: float, names_a, names_b):
+    """(frame, joint a, joint b, distance) where two named joints come closer than threshold."""
+    out = []
+    idx = lambda names: [sk.index(n) for n in names if _has(sk, n)]  # noqa: E731
+    A, B = idx(names_a), idx(names_b)
+    for a in A:
+        for b in B:
+            if a == b:
+                continue
+            d = np.linalg.norm(P[:, a] - P[:, b], axis=1)
+            for f in np.flatnonzero(d < threshold):
+                out.append((int(f), a, b, float(d[f])))
+    return out
+
+
+def _has(sk: Skeleton, name: str) -> bool:
+    try:
+        sk.index(name)
+        return True
+    except KeyError:
+        return False
+
+
+def retarget(characters: list[Character], settings: SolverSettings | None = None,
+             up_axis: str = "+Y", interaction_threshold: float | None = None) -> RetargetResult:
+    """Retarget one or several characters (one 3D+t graph for all of them).
+
+    Parameters
+    ----------
+    characters : list of Character
+        Clips of equal frame count and frame time when there are several
+        (a two-person take): interaction distances between them are kept.
+    settings : SolverSettings, optional
+    up_axis : str
+    interaction_threshold : float, optional
+        Two joints of different characters closer than this in the source
+        (target units) keep their distance (default 0.1 x the mean height).
+
+    Returns
+    -------
+    RetargetResult
+    """
+    settings = settings or SolverSettings(iterations=200)
+    up = up_vector(up_axis)
+    F = characters[0].source.num_frames
+    for ch in characters[1:]:
+        if ch.source.num_frames != F:
+            raise MotionlapError("the characters' clips have different frame counts")
+    naive = [transfer_rotations(ch.source, ch.target, ch.jmap, ch.scale, up_axis)
+             for ch in characters]
+    starts = [m.positions() for m in naive]
+    prefixes = [f"{i}:" for i in range(len(characters))] if len(characters) > 1 else [""]
+    sk = Skeleton.combine([ch.target for ch in characters], prefixes) if len(characters) > 1 \
+        else characters[0].target
+    base = np.cumsum([0] + [ch.target.num_joints for ch in characters])
+    P_all = np.concatenate(starts, axis=1)
+    distances = []
+    rows = []
+    contacts_all = []
+    for i, ch in enumerate(characters):
+        r, contacts = _contact_rows(ch, starts[i], up, ch.source.frame_time)
+        rows += [(f, base[i] + j, t) for f, j, t in r]
+        contacts_all.append(contacts)
+        # close distances within the body: hands together, hand on hip, ...
+        Ps = ch.source.positions()
+        thr = CLOSE_FRACTION * ch.source.skeleton.height()
+        for f, a, b, d in _close_pairs(Ps, ch.source.skeleton, thr, HANDS, HANDS + BODY_PARTS):
+            ta = _target_of(ch, a)
+            tb = _target_of(ch, b)
+            if ta is not None and tb is not None:
+                distances.append((f, base[i] + ta, f, base[i] + tb, d * ch.scale * ch.ratio))
+    interactions = []
+    if len(characters) > 1:
+        heights = np.mean([ch.target.height() for ch in characters])
+        thr = interaction_threshold or 0.1 * heights
+        for i in range(len(characters)):
+            for k in range(i + 1, len(characters)):
+                interactions += _interaction_pairs(characters[i], characters[k], base[i], base[k],
+                                                   thr)
+        distances += [(f, a, f, b, d) for f, a, b, d in interactions]
+    editor = MotionLaplacianEditor(sk, P_all, settings, distances=distances or None)
+    verts = np.array([editor.vertex(f, j) for f, j, _ in rows], dtype=np.int64)
+    targets = np.array([t for _, _, t in rows]).reshape(-1, 3)
+    if not len(verts):  # nothing planted: hold the start's root path
+        verts = np.array([editor.vertex(f, int(base[i])) for i in range(len(characters))
+                          for f in range(F)])
+        targets = editor.original[verts]
+    editor.set_constraints(verts, targets)
+    result = editor.solve()
+    solved = [result.positions[:, base[i]:base[i + 1]] for i in range(len(characters))]
+    motions = [motion_from_positions(naive[i], solved[i]) for i in range(len(characters))]
+    report = {
+        "frames": F, "frame_time": characters[0].source.frame_time,
+        "vertices": editor.n, "iterations": result.iterations,
+        "rde_history": [float(x) for x in result.rde_history], "rde": result.rde_history[-1],
+        "timings": {"build_s": editor.build_s, "factor_s": editor.factor_s,
+                    "solve_s": result.solve_s},
+        "characters": [],
+    }
+    for i, ch in enumerate(characters):
+        report["characters"].append({
+            "target_height": ch.target.height(), "leg_ratio": ch.ratio, "scale": ch.scale,
+            "unmapped_target_joints": [ch.target.names[j] for j in np.flatnonzero(ch.jmap < 0)],
+            "contacts": contact_report(ch, contacts_all[i], solved[i], starts[i], up),
+        })
+    if interactions:
+        report["interactions"] = interaction_report(interactions, result.positions,
+                                                    P_all)
+    return RetargetResult(motions, solved, naive, report)
+
+
+def _target_of(ch: Character, source_joint: int):
+    hits = np.flatnonzero(ch.jmap == source_joint)
+    return int(hits[0]) if len(hits) else None
+
+
+def _interaction_pairs(a: Character, b: Character, base_a: int, base_b: int, threshold: float):
+    """(frame, joint of a, joint of b, distance in target units) where a and b touched."""
+    Pa = a.source.positions() * a.scale
+    Pb = b.source.positions() * b.scale
+    out = []
+    hands_a = [a.source.skeleton.index(n) for n in HANDS if _has(a.source.skeleton, n)]
+    hands_b = [b.source.skeleton.index(n) for n in HANDS if _has(b.source.skeleton, n)]
+    for ja in hands_a:
+        d = np.linalg.norm(Pb - Pa[:, ja:ja + 1], axis=2)  # (F, Jb)
+        for f, jb in zip(*np.nonzero(d < threshold)):
+            ta, tb = _target_of(a, ja), _target_of(b, int(jb))
+            if ta is not None and tb is not None:
+                out.append((int(f), base_a + ta, base_b + tb, float(d[f, jb])))
+    for jb in hands_b:
+        d = np.linalg.norm(Pa - Pb[:, jb:jb + 1], axis=2)
+        for f, ja in zip(*np.nonzero(d < threshold)):
+            ta, tb = _target_of(a, int(ja)), _target_of(b, jb)
+            if ta is not None and tb is not None and (int(f), base_a + ta, base_b + tb) not in \
+                    {(x[0], x[1], x[2]) for x in out}:
+                out.append((int(f), base_a + ta, base_b + tb, float(d[f, ja])))
+    # keep the closest pair per (frame, joint of a) to avoid over-constraining
+    best = {}
+    for f, ja, jb, d in out:
+        key = (f, ja)
+        if key not in best or d < best[key][3]:
+            best[key] = (f, ja, jb, d)
+    return sorted(best.values())
+
+
+def foot_contact_metrics(P: np.ndarray, joints: np.ndarray, contact: np.ndarray,
+                         up: np.ndarray, floor: float) -> dict:
+    """Horizontal travel and height above the ground of a foot over its contact frames."""
+    m = P[:, joints].mean(axis=1)
+    m = m - np.outer(m @ up, up)
+    both = contact[1:] & contact[:-1]
+    travel = float(np.linalg.norm(np.diff(m, axis=0), axis=1)[both].sum())
+    low = (P[:, joints] @ up).min(axis=1) - floor
+    return {"travel": travel, "height_mean": float(low[contact].mean()) if contact.any() else 0.0,
+            "height_max": float(low[contact].max()) if contact.any() else 0.0,
+            "height_min": float(low[contact].min()) if contact.any() else 0.0}
+
+
+def contact_report(ch: Character, contacts: dict, solved: np.ndarray, naive: np.ndarray,
+                   up: np.ndarray) -> dict:
+    """Per foot: the source's own contact metrics (scaled), ours, and the naive copy's."""
+    Ps = ch.source.positions()
+    floor_s = _floor(Ps, ch.source.skeleton, up)
+    floor_t = floor_s * ch.scale * ch.ratio
+    feet_s, feet_t = foot_joints(ch.source.skeleton), foot_joints(ch.target)
+    out = {}
+    k = ch.scale * ch.ratio
+    for side, contact in contacts.items():
+        src = foot_contact_metrics(Ps, feet_s[side], contact, up, floor_s)
+        out[side] = {
+            "contact_frames": int(contact.sum()),
+            "source_scaled": {key: v * k for key, v in src.items()},
+            "retargeted": foot_contact_metrics(solved, feet_t[side], contact, up, floor_t),
+            "naive": foot_contact_metrics(naive, feet_t[side], contact, up, floor_t),
+        }
+    return out
+
+
+def interaction_report(pairs, solved: np.ndarray, naive: np.ndarray) -> dict:
+    """Distances at the source's contact frames: wanted, ours, the naive copy's."""
+    f = np.array([p[0] for p in pairs])
+    a = np.array([p[1] for p in pairs])
+    b = np.array([p[2] for p in pairs])
+    want = np.array([p[3] for p in pairs])
+    ours = np.linalg.norm(solved[f, a] - solved[f, b], axis=1)
+    copy = np.linalg.norm(naive[f, a] - naive[f, b], axis=1)
+    return {"pairs": len(pairs), "frames": int(len(np.unique(f))),
+            "error_max": float(np.abs(ours - want).max()),
+            "error_mean": float(np.abs(ours - want).mean()),
+            "naive_error_max": float(np.abs(copy - want).max()),
+            "naive_error_mean": float(np.abs(copy - want).mean())}
