@@ -26,7 +26,9 @@ EXTRAS=${MOTIONLAP_EXTRAS:-test}
 #                 Mesa's lavapipe (software) does it, offscreen or in a window.
 #   xvfb xdotool imagemagick: the viewer's tests run a real window on a virtual
 #                 screen, drive it with xdotool and take screenshots (`import`).
-DEBIAN_PACKAGES=(python3-venv libusb-1.0-0 libegl1 libgl1 libgomp1 libvulkan1 mesa-vulkan-drivers xvfb xdotool imagemagick)
+#   nodejs npm:   the Khronos glTF validator (npm package) checks the exported .glb;
+#                 skipped when node and npm are already on the PATH.
+DEBIAN_PACKAGES=(python3-venv libusb-1.0-0 libegl1 libgl1 libgomp1 libvulkan1 mesa-vulkan-drivers xvfb xdotool imagemagick nodejs npm)
 
 say() { echo "bootstrap: $*" >&2; }
 
@@ -56,6 +58,8 @@ command -v "$PYTHON" >/dev/null 2>&1 || { say "'$PYTHON' not found; install Pyth
 needed=()
 for pkg in "${DEBIAN_PACKAGES[@]}"; do
   if [ "$pkg" = python3-venv ] && has_ensurepip; then continue; fi
+  if [ "$pkg" = nodejs ] && command -v node >/dev/null 2>&1; then continue; fi
+  if [ "$pkg" = npm ] && command -v npm >/dev/null 2>&1; then continue; fi
   needed+=("$pkg")
 done
 [ ${#needed[@]} -eq 0 ] || apt_install "${needed[@]}"

@@ -13,7 +13,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 
 EXTRAS = {
     "viewer": {"open3d>=0.18", "imageio-ffmpeg"},
-    "skinning": {"libigl>=2.5", "trimesh>=4"},
+    "skinning": {"libigl>=2.6.3", "trimesh>=4"},
     "fast": {"threadpoolctl>=3"},
     "bench": {"bvhio", "threadpoolctl>=3"},
     "test": {"pytest>=7", "bvhio", "threadpoolctl>=3"},

@@ -283,13 +283,11 @@ def cmd_retarget(args) -> int:
     if args.report:
         outputs.append((args.report, dumps(result.report)))
     write_outputs(outputs)
-    if args.mesh:
-        try:
-            from skinning.cli import export_glb
-        except ImportError as e:
-            raise MotionlapError(f"--mesh needs the skinning extra ({e})") from None
-        for mesh, glb, to, motion in zip(args.mesh, glb_out, args.to, result.motions):
-            export_glb(mesh, to, motion, glb)
+    for mesh, glb, to, bvh in zip(args.mesh or [], glb_out, args.to, bvh_out):
+        # the retargeted BVH is on the target skeleton: skin it like `motionlap skin`
+        cmd_skin(argparse.Namespace(mesh=mesh, skeleton=to, motion=bvh, output=glb, cache=None,
+                                    method=args.method, sequence=None, sequence_format="obj",
+                                    bind_cache=None, quiet=False))
     r = result.report
     print(f"retargeted {len(clips)} clip(s): {r['frames']} frames, {r['vertices']} vertices, "
           f"RDE {r['rde']:.2e} after {r['iterations']} iterations, "
@@ -422,6 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("-o", "--output", action="append", required=True,
                    help="OUT.bvh per clip, and OUT.glb per --mesh")
     q.add_argument("--mesh", action="append", help="target mesh (with -o OUT.glb)")
+    q.add_argument("--method", choices=["bbw", "biharmonic", "laplacian"], default="bbw",
+                   help="skinning of --mesh (default bbw: its .glb skin is exact)")
     q.add_argument("--map", help="joint map JSON {target: source} (default: CMU names)")
     q.add_argument("--scale", type=float, default=1.0,
                    help="source units to target units (CMU units to metres: 0.056444)")

@@ -32,7 +32,9 @@ from .rotations import kabsch, swing_rotation
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import MotionLaplacianEditor, SolverSettings
 
-CLOSE_FRACTION = 0.08   # a distance below this share of the height is a "contact"
+CLOSE_FRACTION = 0.08        # within a body: closer than this share of the height is a contact
+INTERACTION_FRACTION = 0.06  # between two bodies
+CONTACT_WEIGHT_FACTOR = 5.0
 BODY_PARTS = ("Hips", "Spine", "Spine1", "Head", "LeftUpLeg", "RightUpLeg")
 HANDS = ("LeftHand", "RightHand")
 
@@ -284,7 +286,9 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
     up_axis : str
     interaction_threshold : float, optional
         Two joints of different characters closer than this in the source
-        (target units) keep their distance (default 0.1 x the mean height).
+        (target units) keep their distance (default 0.06 x the mean height:
+        joints that touch; looser thresholds hold distances that two bodies of
+        different sizes cannot all keep at once, and the bone lengths suffer).
 
     Returns
     -------
@@ -322,7 +326,7 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
     interactions = []
     if len(characters) > 1:
         heights = np.mean([ch.target.height() for ch in characters])
-        thr = interaction_threshold or 0.1 * heights
+        thr = interaction_threshold or INTERACTION_FRACTION * heights
         for i in range(len(characters)):
             for k in range(i + 1, len(characters)):
                 interactions += _interaction_pairs(characters[i], characters[k], base[i], base[k],
@@ -335,7 +339,10 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
         verts = np.array([editor.vertex(f, int(base[i])) for i in range(len(characters))
                           for f in range(F)])
         targets = editor.original[verts]
-    editor.set_constraints(verts, targets)
+    # contacts are reachable by construction: held firmer than an edit's targets, so
+    # the residual does not add a jitter to the planted feet (bones still win: dual rows)
+    editor.set_constraints(verts, targets, np.full(len(verts), CONTACT_WEIGHT_FACTOR
+                                                   * settings.position_weight))
     result = editor.solve()
     solved = [result.positions[:, base[i]:base[i + 1]] for i in range(len(characters))]
     motions = [motion_from_positions(naive[i], solved[i]) for i in range(len(characters))]

@@ -1,0 +1,82 @@
+"""Retargeting CMU clips onto the MakeHuman adult and child (issue 5's properties)."""
+import json
+
+import numpy as np
+import pytest
+
+from toolkit.bvh import read_bvh
+from toolkit.cli import load_target_skeleton, main
+from toolkit.metrics import relative_distance_error
+from toolkit.retarget import Character, joint_map, retarget
+
+CMU_TO_M = 0.056444
+SLACK = 0.01  # metres
+
+
+@pytest.fixture(scope="module")
+def targets(meshes_dir):
+    return {n: load_target_skeleton(str(meshes_dir / f"mh_{n}_skeleton.json"))
+            for n in ("adult_male", "child")}
+
+
+def check_contacts(report_char):
+    for side, m in report_char["contacts"].items():
+        src, ours = m["source_scaled"], m["retargeted"]
+        assert m["contact_frames"] > 20, side
+        assert ours["travel"] <= src["travel"] + SLACK, (side, m)
+        assert ours["height_max"] <= src["height_max"] + SLACK, (side, m)    # no floating
+        assert ours["height_min"] >= src["height_min"] - SLACK, (side, m)    # no sinking
+
+
+@pytest.mark.parametrize("clip", ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh"])
+@pytest.mark.parametrize("who", ["adult_male", "child"])
+def test_walk_onto_makehuman(cmu_clip, targets, clip, who, tmp_path):
+    src = read_bvh(cmu_clip(clip))
+    tgt = targets[who]
+    result = retarget([Character(src, tgt, CMU_TO_M)])
+    r = result.report
+    assert r["rde"] <= 1e-4
+    motion = result.motions[0]
+    assert motion.num_frames == src.num_frames and motion.frame_time == src.frame_time
+    # the rotations really reproduce the solved positions, bones at the target's lengths
+    P = motion.positions()
+    assert relative_distance_error(P, tgt) < 1e-9
+    assert np.abs(P - result.positions[0]).max() < 0.01
+    check_contacts(r["characters"][0])
+    # the naive copy, measured the same way, is there beside it
+    assert all("naive" in m for m in r["characters"][0]["contacts"].values())
+
+
+def test_names_differ_between_conversions(cmu_clip, targets):
+    src = read_bvh(cmu_clip("cmu_131_01_start_walk_stop.bvh"))  # 3dsMax naming
+    jmap = joint_map(src.skeleton, targets["adult_male"])
+    names = {t: src.skeleton.names[s] for t, s in zip(targets["adult_male"].names, jmap) if s >= 0}
+    assert names["RightFoot"] == "RightAnkle" and names["LeftForeArm"] == "LeftElbow"
+
+
+def test_two_person_take_keeps_what_touched(cmu_clip, targets):
+    a = read_bvh(cmu_clip("cmu_20_03_link_arms_walk_subjA.bvh"))
+    b = read_bvh(cmu_clip("cmu_21_03_link_arms_walk_subjB.bvh"))
+    result = retarget([Character(a, targets["child"], CMU_TO_M),
+                       Character(b, targets["adult_male"], CMU_TO_M)])
+    r = result.report
+    assert r["rde"] <= 1e-4
+    i = r["interactions"]
+    assert i["pairs"] > 0
+    assert i["error_max"] <= 0.02
+    assert i["naive_error_max"] > 0.05  # the copy alone loses the contact
+    for c in r["characters"]:
+        check_contacts(c)
+
+
+def test_cli_writes_bvh_report_and_rejects_unit_mismatch(cmu_clip, meshes_dir, tmp_path, capsys):
+    clip = cmu_clip("cmu_02_03_run_jog.bvh")
+    to = meshes_dir / "mh_child_skeleton.json"
+    out, rep = tmp_path / "o.bvh", tmp_path / "r.json"
+    assert main(["retarget", str(clip), "--to", str(to), "-o", str(out)]) == 2
+    assert "--scale" in capsys.readouterr().err and not out.exists()
+    assert main(["retarget", str(clip), "--to", str(to), "-o", str(out), "--scale",
+                 str(CMU_TO_M), "--report", str(rep)]) == 0
+    m = read_bvh(out)
+    assert m.skeleton.names == load_target_skeleton(str(to)).names
+    assert json.loads(rep.read_text())["rde"] <= 1e-4
