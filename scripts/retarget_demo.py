@@ -95,7 +95,7 @@ def main() -> int:
             bvh = out / (f"walk_{w}_0_{w}.bvh" if name == "walk" else f"pair_{i}_{w}.bvh")
             m = read_bvh(bvh)
             live = LiveMesh(meshes / f"{people[w]}.obj", meshes / f"{people[w]}_skeleton.json",
-                            m.skeleton, method="biharmonic", quiet=True)
+                            m.skeleton, method=args.method, quiet=True)
             f = min(frame, m.num_frames - 1)
             P = m.positions()[f]
             origin = P[0] * [1, 0, 1] if name == "walk" else pair_origin(out)

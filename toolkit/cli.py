@@ -166,20 +166,73 @@ def cmd_edit(args) -> int:
 
 # ---------------------------------------------------------------------- demo
 def demo_edits(motion) -> dict:
-    """The demo's edit: lift and push the right foot at mid-clip by 10% of the height."""
+    """The demo's edit: lift the swinging right foot near mid-clip by 10% of the height.
+
+    The first and last frames are fixed, and so is the left foot over its
+    ground contact around that frame (found on the clip), so the leg lifts
+    higher instead of the whole body rising.
+    """
+    from .metrics import detect_contacts, foot_joints
+
     F = motion.num_frames
-    h = motion.skeleton.height()
+    sk = motion.skeleton
+    h = sk.height()
     mid = F // 2
-    return {
-        "frames": [0, F - 1],
-        "rotation": "slerp",
-        "iterations": 20,
-        "constraints": [
-            {"frames": [0, 0], "fixed": True},
-            {"frames": [F - 1, F - 1], "fixed": True},
-            {"joint": "RightFoot", "frame": mid, "offset": [0.0, 0.1 * h, 0.0]},
-        ],
-    }
+    constraints = [{"frames": [0, 0], "fixed": True}, {"frames": [F - 1, F - 1], "fixed": True}]
+    feet = foot_joints(sk)
+    if {"left", "right"} <= set(feet):
+        P = motion.positions()
+        contact = detect_contacts(P, feet["left"], motion.frame_time, height=h)
+        swing = ~detect_contacts(P, feet["right"], motion.frame_time, height=h)
+        single = np.flatnonzero(contact & swing)
+        if len(single):  # mid-swing of the right foot, the left one planted
+            mid = int(single[np.argmin(abs(single - F // 2))])
+        frames = np.flatnonzero(contact)
+        if len(frames):
+            runs = np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1)
+            run = min(runs, key=lambda r: min(abs(r - mid)))
+            for j in feet["left"]:
+                if not sk.end_site[j]:
+                    constraints.append({"joint": sk.names[j],
+                                        "frames": [int(run[0]), int(run[-1])], "fixed": True})
+    # held firmer than the pins: the lift bends the leg against the stance side
+    constraints.append({"joint": "RightFoot", "frame": mid, "offset": [0.0, 0.1 * h, 0.0],
+                        "weight": 100.0})
+    return {"frames": [0, F - 1], "rotation": "slerp", "iterations": 20,
+            "constraints": constraints}
+
+
+def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Path) -> list[str]:
+    """With the upper layers installed: the skinned character (.glb) and a render."""
+    made = []
+    character = REPO_ROOT / "data" / f"{stem}_character.obj"
+    skeleton = REPO_ROOT / "data" / f"{stem}_character_skeleton.json"
+    if character.exists() and skeleton.exists():
+        try:
+            import skinning.cli  # noqa: F401
+        except ImportError:
+            print("  (skinning extra not installed: no .glb)")
+        else:
+            glb = out / f"{stem}.edited.glb"
+            cmd_skin(argparse.Namespace(mesh=os.fspath(character), skeleton=os.fspath(skeleton),
+                                        motion=os.fspath(bvh_path), output=os.fspath(glb),
+                                        cache=None, method="bbw", sequence=None,
+                                        sequence_format="obj", bind_cache=None, quiet=True))
+            made.append(os.fspath(glb))
+    try:
+        import viewer.render as vr
+    except ImportError:
+        print("  (viewer extra not installed: no render)")
+        return made
+    from .edits import load_json_with_lines
+    png = out / f"{stem}.edited.png"
+    try:
+        vr.render_clip(load_clip(clip), load_json_with_lines(edits_path.read_text()),
+                       os.fspath(png))
+        made.append(os.fspath(png))
+    except MotionlapError as e:  # no Vulkan driver: the rest of the demo still stands
+        print(f"  (no render: {e.format()})")
+    return made
 
 
 def cmd_demo(args) -> int:
@@ -199,10 +252,10 @@ def cmd_demo(args) -> int:
         (os.fspath(out / f"{stem}.edited.bvh"), written),
         (os.fspath(out / f"{stem}.report.json"), dumps(report)),
     ])
+    lift = edits["constraints"][-1]
     print(f"demo: {clip} -> {out}/{stem}.edited.bvh")
-    print(f"  right foot at frame {edits['constraints'][2]['frame']} lifted by "
-          f"{edits['constraints'][2]['offset'][1]:.3g} (10% of the height); "
-          f"first and last frames fixed")
+    print(f"  right foot at frame {lift['frame']} lifted by {lift['offset'][1]:.3g} (10% of the "
+          f"height); first and last frames and the left foot's contact fixed")
     print(f"  RDE {report['rde']:.2e} after {report['iterations']} iterations "
           f"(history {', '.join(f'{x:.1e}' for x in report['rde_history'][:5])}...)")
     print(f"  target error {100 * report['target_error_relative_max']:.3f}% of the displacement"
@@ -212,6 +265,9 @@ def cmd_demo(args) -> int:
           f"factor {1e3 * t['factor_s']:.1f} ms, update {1e3 * t['solve_s']:.1f} ms")
     print(f"  replay: motionlap edit {clip} --edits {out}/{stem}.edits.json -o edited.bvh "
           f"--report report.json")
+    for path in _demo_extras(clip, out, stem, out / f"{stem}.edits.json",
+                             out / f"{stem}.edited.bvh"):
+        print(f"  wrote {path}")
     return 0
 
 
@@ -222,6 +278,12 @@ def cmd_bench(args) -> int:
     _check_output(args.json, "--json")
     results = run_bench(quick=args.quick, clip=args.clip, progress=not args.quiet,
                         viewer=args.viewer)
+    if args.skin:
+        try:
+            from skinning.bench import run_skin_bench
+        except ImportError as e:
+            raise MotionlapError(f"--skin needs the skinning extra ({e})") from None
+        results["skinning"] = run_skin_bench(args.quick)
     if args.json:
         write_outputs([(args.json, dumps(results))])
     else:
@@ -380,6 +442,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--clip", help="BVH clip to benchmark on (default: a CMU walk when "
                                   "../shared is present, else the bundled walk)")
     q.add_argument("--quick", action="store_true", help="fewer repetitions")
+    q.add_argument("--skin", action="store_true",
+                   help="also time binding and deformation on the MakeHuman adult (skinning extra)")
     q.add_argument("--viewer", action="store_true",
                    help="also time the viewer window (playback, drag; uses Xvfb if no display)")
     q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
