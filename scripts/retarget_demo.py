@@ -31,6 +31,9 @@ def render(meshes, out_png, width=1600, height=800):
     R = o3d.visualization.rendering
     r = R.OffscreenRenderer(width, height)
     r.scene.set_background([1, 1, 1, 1])
+    # software rendering (lavapipe): shadows and post-processing cost minutes a picture
+    r.scene.view.set_shadowing(False)
+    r.scene.view.set_post_processing(False)
     lo = np.min([v.min(0) for v, _, _ in meshes], axis=0)
     hi = np.max([v.max(0) for v, _, _ in meshes], axis=0)
     for i, (v, f, colour) in enumerate(meshes):

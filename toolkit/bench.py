@@ -193,17 +193,27 @@ def run_viewer_bench(clip: Path, log) -> dict:
     results = {}
     try:
         with tempfile.TemporaryDirectory() as tmp:
+            # software rendering stalls now and then for about a second: three runs each,
+            # the median reported and every run kept
             for name, frames in (("playback_1000_frames", "0:999"), ("drag_10000_vertices", "0:356")):
-                log(f"  viewer: {name}")
-                out = Path(tmp) / f"{name}.json"
-                r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", os.fspath(clip),
-                                    "--frames", frames, "--restore", "no", "--out", tmp,
-                                    "--bench-json", os.fspath(out)], env=env,
-                                   capture_output=True, text=True, timeout=600)
-                if r.returncode != 0 or not out.exists():
-                    results[name] = {"error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
-                    continue
-                results[name] = json.loads(out.read_text())
+                runs = []
+                for k in range(3):
+                    log(f"  viewer: {name} (run {k + 1}/3)")
+                    out = Path(tmp) / f"{name}{k}.json"
+                    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view",
+                                        os.fspath(clip), "--frames", frames, "--restore", "no",
+                                        "--out", tmp, "--bench-json", os.fspath(out)], env=env,
+                                       capture_output=True, text=True, timeout=600)
+                    if r.returncode != 0 or not out.exists():
+                        runs.append({"error": (r.stderr or r.stdout).strip().splitlines()[-1:]})
+                        continue
+                    runs.append(json.loads(out.read_text()))
+                ok = [x for x in runs if "error" not in x]
+                results[name] = {"runs": runs}
+                if ok:
+                    for key in ("play_fps", "drag_step_ms_median", "drag_step_ms_max"):
+                        results[name][key] = float(np.median([x[key] for x in ok]))
+                    results[name]["vertices"] = ok[0]["vertices"]
     finally:
         if xvfb is not None:
             xvfb.terminate()

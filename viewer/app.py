@@ -29,6 +29,7 @@ from . import scene as sc
 from ._open3d import import_open3d
 
 PICK_RADIUS_PX = 8
+BENCH_PLAY_FRAMES = 600
 
 
 def _guarded(fn, fallback=None):
@@ -81,6 +82,7 @@ class EditorWindow:
         self.playing = False
         self.play_clock = None
         self.dirty = 0
+        self._live: dict[str, int] = {}
         self.selected: tuple[int, int] | None = None   # (frame, local vertex)
         self.drag = None
         self.ctrl = self.shift = False
@@ -133,7 +135,7 @@ class EditorWindow:
             return m
 
         self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(4.0),
-                    "orig_current": line(2.5), "joints": points(7.0), "controls": points(13.0),
+                    "orig_current": line(2.5), "joints": points(8.0), "controls": points(13.0),
                     "selected": points(18.0)}
         m = R.MaterialRecord()
         m.shader = "defaultLit"
@@ -262,6 +264,36 @@ class EditorWindow:
             scene.add_geometry(name, geometry, self.mat[material])
             scene.show_geometry(name, visible)
 
+    def _posed_skeleton(self, name, V, bones, color, bone_mat, joint_mat=None):
+        """A skeleton moved by per-bone transforms (nothing is rebuilt or re-uploaded).
+
+        Each bone is a unit segment along z and each joint a point at the origin,
+        created once; a frame only sets their transforms. Rebuilding or updating
+        geometry every frame makes the renderer stall for a second now and then
+        under software rendering; moving it does not.
+        """
+        o3d = self.o3d
+        scene = self.widget.scene
+        a, b = V[bones[:, 0]], V[bones[:, 1]]
+        if name not in self._live:
+            seg = o3d.geometry.LineSet(o3d.utility.Vector3dVector([[0, 0, 0], [0, 0, 1.0]]),
+                                       o3d.utility.Vector2iVector([[0, 1]]))
+            seg.paint_uniform_color(color)
+            for i in range(len(bones)):
+                scene.add_geometry(f"{name}/b{i}", seg, self.mat[bone_mat])
+            if joint_mat:
+                dot = self._points(np.zeros((1, 3)), color)
+                for k in range(len(V)):
+                    scene.add_geometry(f"{name}/j{k}", dot, self.mat[joint_mat])
+            self._live[name] = len(bones)
+        for i, M in enumerate(sc.segment_transforms(a, b)):
+            scene.set_geometry_transform(f"{name}/b{i}", M)
+        if joint_mat:
+            M = np.eye(4)
+            for k, p in enumerate(V):
+                M[:3, 3] = p
+                scene.set_geometry_transform(f"{name}/j{k}", M)
+
     def _vertices(self, positions):
         """(F, Jg, 3) graph vertices of (F, J, 3) joint positions."""
         return positions[:, self.session.editor.graph.vertex_joint]
@@ -319,19 +351,20 @@ class EditorWindow:
         s = self.session
         f = self.frame
         bones = s.editor.graph.bones
-        V0 = self._vertices(s.positions[f:f + 1])
-        V = self.edited_vertices[f:f + 1]
-        self._put("orig_current", self._lineset(*sc.skeleton_lines(V0, bones), sc.ORIGINAL),
-                  "orig_current")
-        self._put("edit_current", self._lineset(*sc.skeleton_lines(V, bones), sc.EDITED),
-                  "current")
-        self._put("edit_joints", self._points(V[0], sc.EDITED), "joints")
+        V0 = self._vertices(s.positions[f:f + 1])[0]
+        V = self.edited_vertices[f]
+        self._posed_skeleton("orig_current", V0, bones, sc.ORIGINAL, "orig_current")
+        self._posed_skeleton("edit_current", V, bones, sc.EDITED, "current", "joints")
+        scene = self.widget.scene
+        if not scene.has_geometry("selected"):
+            scene.add_geometry("selected", self._points(np.zeros((1, 3)), sc.SELECTED),
+                               self.mat["selected"])
         if self.selected is not None:
             sf, sv = self.selected
-            self._put("selected", self._points(self.edited_vertices[sf, sv][None], sc.SELECTED),
-                      "selected")
-        else:
-            self._put("selected", None, "selected")
+            M = np.eye(4)
+            M[:3, 3] = self.edited_vertices[sf, sv]
+            scene.set_geometry_transform("selected", M)
+        scene.show_geometry("selected", self.selected is not None)
         if self.mesh is not None:
             verts = self.mesh.deform(s.outcome.positions[f])
             m = self.o3d.geometry.TriangleMesh(self.o3d.utility.Vector3dVector(verts),
@@ -635,7 +668,7 @@ class EditorWindow:
             self.frame = a + (self.frame - a + 1) % (b - a + 1)
             self._refresh_frame()
             st["n"] += 1
-            if st["n"] >= 240:
+            if st["n"] >= BENCH_PLAY_FRAMES:
                 st["play_fps"] = st["n"] / (now - st["t0"])
                 st.update(phase="drag", n=0, drag_ms=[])
             return True

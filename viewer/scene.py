@@ -37,6 +37,32 @@ def skeleton_lines(positions: np.ndarray, bones: np.ndarray) -> tuple[np.ndarray
     return positions.reshape(-1, 3), lines
 
 
+def segment_transforms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Transforms carrying the unit segment (0,0,0)-(0,0,1) onto segments a-b.
+
+    Parameters
+    ----------
+    a, b : (E, 3) float
+
+    Returns
+    -------
+    M : (E, 4, 4) float
+        Column 2 is ``b - a`` (length included), columns 0, 1 a unit basis
+        perpendicular to it, column 3 the translation ``a``.
+    """
+    d = b - a
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    z = d / np.where(n > 0, n, 1.0)
+    helper = np.where(np.abs(z[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    x = np.cross(helper, z)
+    x /= np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+    y = np.cross(z, x)
+    M = np.zeros((len(a), 4, 4))
+    M[:, :3, 0], M[:, :3, 1], M[:, :3, 2], M[:, :3, 3] = x, y, d, a
+    M[:, 3, 3] = 1.0
+    return M
+
+
 def trajectory_lines(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The temporal edges: each vertex's path over the frames.
 
