@@ -211,7 +211,8 @@ def run_viewer_bench(clip: Path, log) -> dict:
                 ok = [x for x in runs if "error" not in x]
                 results[name] = {"runs": runs}
                 if ok:
-                    for key in ("play_fps", "drag_step_ms_median", "drag_step_ms_max"):
+                    for key in ("play_fps", "frame_ms_median", "stalls_over_100ms",
+                                "drag_step_ms_median", "drag_step_ms_max"):
                         results[name][key] = float(np.median([x[key] for x in ok]))
                     results[name]["vertices"] = ok[0]["vertices"]
     finally:

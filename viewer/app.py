@@ -661,15 +661,19 @@ class EditorWindow:
         now = time.perf_counter()
         if st["phase"] == "warmup":
             if now - st["t0"] > 1.0:
-                st.update(phase="play", t0=now, n=0)
+                st.update(phase="play", t0=now, n=0, stamps=[now])
             return True
         if st["phase"] == "play":
             a, b = self.session.frames
             self.frame = a + (self.frame - a + 1) % (b - a + 1)
             self._refresh_frame()
             st["n"] += 1
+            st["stamps"].append(time.perf_counter())
             if st["n"] >= BENCH_PLAY_FRAMES:
                 st["play_fps"] = st["n"] / (now - st["t0"])
+                gaps = np.diff(st["stamps"])
+                st["frame_ms_median"] = float(1e3 * np.median(gaps))
+                st["stalls_over_100ms"] = int((gaps > 0.1).sum())
                 st.update(phase="drag", n=0, drag_ms=[])
             return True
         if st["phase"] == "drag":
@@ -684,7 +688,9 @@ class EditorWindow:
             st["drag_ms"].append(1e3 * (time.perf_counter() - t))
             st["n"] += 1
             if st["n"] >= 30:
-                result = {"play_fps": st["play_fps"], "drag_step_ms_median":
+                result = {"play_fps": st["play_fps"], "frame_ms_median": st["frame_ms_median"],
+                          "stalls_over_100ms": st["stalls_over_100ms"],
+                          "drag_step_ms_median":
                           float(np.median(st["drag_ms"][1:])), "drag_step_ms_max":
                           float(np.max(st["drag_ms"][1:])), "vertices": s.editor.n,
                           "frames": s.frames[1] - s.frames[0] + 1,
