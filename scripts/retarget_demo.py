@@ -83,8 +83,6 @@ def main() -> int:
         if cli(argv) != 0:
             return 1
     # side by side: the two walkers at a contact frame, and the pair
-    import numpy as np
-
     from skinning.live import LiveMesh
     from toolkit.bvh import read_bvh
 

@@ -31,6 +31,16 @@ def _trimesh():
     return trimesh
 
 
+def _mesh_format(path) -> tuple[str, str]:
+    """``(path, extension)``, the extension one trimesh reads and writes."""
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in MESH_FORMATS:
+        raise MotionlapError(f"unsupported mesh format {ext!r}: expected one of "
+                             f"{', '.join(MESH_FORMATS)}", path)
+    return path, ext
+
+
 def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Read a triangle mesh, keeping the file's vertex order.
 
@@ -46,11 +56,7 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     F : (m, 3) int64
     """
     trimesh = _trimesh()
-    path = os.fspath(path)
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in MESH_FORMATS:
-        raise MotionlapError(f"unsupported mesh format {ext!r}: expected one of "
-                             f"{', '.join(MESH_FORMATS)}", path)
+    path, ext = _mesh_format(path)
     if not os.path.isfile(path):
         raise MotionlapError("mesh file not found", path)
     try:
@@ -81,11 +87,7 @@ def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray) -> None:
     F : (m, 3) int
     """
     trimesh = _trimesh()
-    path = os.fspath(path)
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in MESH_FORMATS:
-        raise MotionlapError(f"unsupported mesh format {ext!r}: expected one of "
-                             f"{', '.join(MESH_FORMATS)}", path)
+    path, ext = _mesh_format(path)
     mesh = trimesh.Trimesh(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64),
                            process=False)
     with atomic_path(path) as tmp:

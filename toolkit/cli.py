@@ -209,7 +209,8 @@ def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Pa
     skeleton = REPO_ROOT / "data" / f"{stem}_character_skeleton.json"
     if character.exists() and skeleton.exists():
         try:
-            import skinning.cli  # noqa: F401
+            import skinning.cli as _skin_layer  # the extra may be absent
+            del _skin_layer
         except ImportError:
             print("  (skinning extra not installed: no .glb)")
         else:
