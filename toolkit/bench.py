@@ -183,7 +183,9 @@ def run_viewer_bench(clip: Path, log) -> dict:
         if shutil.which("Xvfb") is None:
             return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
         n = _free_display()
-        xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1400x900x24", "-nolisten",
+        # the screen the size of the window: on a larger virtual screen lavapipe's
+        # presentation stalls several times more often (measured: 4-13 vs 29-45 fps)
+        xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten",
                                  "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         for _ in range(100):
             if os.path.exists(f"/tmp/.X11-unix/X{n}"):
