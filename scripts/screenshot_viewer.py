@@ -31,9 +31,12 @@ def main() -> int:
 
     m = read_bvh(args.clip)
     frame = args.frame if args.frame is not None else m.num_frames // 2
-    n = next(k for k in range(160, 260) if not os.path.exists(f"/tmp/.X11-unix/X{k}"))
+    from toolkit.bench import free_display, wait_for_display
+
+    n = free_display(160)
     xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wait_for_display(n)
     env = {**os.environ, "DISPLAY": f":{n}"}
 
     def x(*a):

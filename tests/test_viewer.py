@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from toolkit.bench import free_display, wait_for_display
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
 
@@ -28,16 +29,11 @@ W, H = 1280, 800
 def display():
     if MISSING:
         pytest.skip(f"missing {MISSING}")
-    for n in range(90, 140):
-        if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"):
-            break
+    n = free_display(90)
     proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", f"{W + 100}x{H + 100}x24",
                              "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    for _ in range(100):
-        if os.path.exists(f"/tmp/.X11-unix/X{n}"):
-            break
-        time.sleep(0.05)
+    wait_for_display(n)
     yield f":{n}"
     proc.terminate()
     proc.wait(timeout=10)

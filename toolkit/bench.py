@@ -158,11 +158,24 @@ def bench_bvh_load(path: Path, repeats: int) -> dict:
     return out
 
 
-def _free_display() -> int:
-    for n in range(150, 250):
-        if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"):
+# X servers put their sockets and lock files here (fixed by X11, not configurable)
+X11_SOCKETS = Path("/tmp") / ".X11-unix"
+X11_LOCKS = Path("/tmp")
+
+
+def free_display(first: int = 150) -> int:
+    """A display number no X server uses (no socket, no lock file)."""
+    for n in range(first, first + 100):
+        if not (X11_SOCKETS / f"X{n}").exists() and not (X11_LOCKS / f".X{n}-lock").exists():
             return n
     raise RuntimeError("no free X display number")
+
+
+def wait_for_display(n: int, timeout: float = 5.0) -> None:
+    """Until the X server of display ``n`` has made its socket."""
+    end = time.time() + timeout
+    while not (X11_SOCKETS / f"X{n}").exists() and time.time() < end:
+        time.sleep(0.05)
 
 
 def run_viewer_bench(clip: Path, log) -> dict:
@@ -182,15 +195,12 @@ def run_viewer_bench(clip: Path, log) -> dict:
     if not env.get("DISPLAY"):
         if shutil.which("Xvfb") is None:
             return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
-        n = _free_display()
+        n = free_display()
         # the screen the size of the window: on a larger virtual screen lavapipe's
         # presentation stalls several times more often (measured: 4-13 vs 29-45 fps)
         xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten",
                                  "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        for _ in range(100):
-            if os.path.exists(f"/tmp/.X11-unix/X{n}"):
-                break
-            time.sleep(0.05)
+        wait_for_display(n)
         env["DISPLAY"] = f":{n}"
     results = {}
     try:
