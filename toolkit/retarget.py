@@ -81,18 +81,16 @@ def _children(sk: Skeleton) -> list[list[int]]:
     return kids
 
 
-def _source_segment(source: Skeleton, rest: np.ndarray, a: int, b: int, tol: float):
+def _source_segment(kids: list[list[int]], rest: np.ndarray, a: int, b: int, tol: float):
     """A source segment (a', b') with a non-zero rest length standing for a..b.
 
     CMU puts LowerBack, Neck, the shoulders on their parent; an anatomical target
     does not. A zero source segment is replaced by the next one down the chain.
     """
-    kids = _children(source)
     while np.linalg.norm(rest[b] - rest[a]) < tol:
-        nxt = [c for c in kids[b]]
-        if not nxt:
+        if not kids[b]:
             return None
-        a, b = b, nxt[0]
+        a, b = b, kids[b][0]
     return a, b
 
 
@@ -124,6 +122,7 @@ def transfer_rotations(source: Motion, target: Skeleton, jmap: np.ndarray, scale
     tol_s = 1e-6 * source.skeleton.height()
     tol_t = 1e-6 * target.height()
     kids_t = _children(target)
+    kids_s = _children(source.skeleton)
     G = np.empty((F, Jt, 3, 3))
     for j in range(Jt):
         p = target.parents[j]
@@ -134,7 +133,7 @@ def transfer_rotations(source: Motion, target: Skeleton, jmap: np.ndarray, scale
                 tv = rest_t[c] - rest_t[j]
                 if np.linalg.norm(tv) < tol_t or jmap[c] < 0:
                     continue
-                seg = _source_segment(source.skeleton, rest_s, jmap[j], jmap[c], tol_s)
+                seg = _source_segment(kids_s, rest_s, jmap[j], jmap[c], tol_s)
                 if seg is not None:
                     segs.append(seg)
                     tvecs.append(tv)
@@ -388,8 +387,7 @@ def _interaction_pairs(a: Character, b: Character, base_a: int, base_b: int, thr
         d = np.linalg.norm(Pa - Pb[:, jb:jb + 1], axis=2)
         for f, ja in zip(*np.nonzero(d < threshold)):
             ta, tb = _target_of(a, int(ja)), _target_of(b, jb)
-            if ta is not None and tb is not None and (int(f), base_a + ta, base_b + tb) not in \
-                    {(x[0], x[1], x[2]) for x in out}:
+            if ta is not None and tb is not None:
                 out.append((int(f), base_a + ta, base_b + tb, float(d[f, ja])))
     # keep the closest pair per (frame, joint of a) to avoid over-constraining
     best = {}

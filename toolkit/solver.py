@@ -106,19 +106,6 @@ class SolveResult:
     iterations: int = 0
 
 
-def bone_rde(vectors: np.ndarray, lengths: np.ndarray) -> float:
-    """Mean relative bone length deviation ``mean | |v| / d - 1 |`` (paper eq. 11).
-
-    Parameters
-    ----------
-    vectors : (E, 3) float
-    lengths : (E,) float, positive
-    """
-    if not len(lengths):
-        return 0.0
-    return float(np.mean(np.abs(np.linalg.norm(vectors, axis=1) / lengths - 1.0)))
-
-
 def _project_lengths(x: np.ndarray, lengths: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """The closest vectors of the given lengths; collapsed ones keep ``fallback``'s direction."""
     norm = np.sqrt(np.einsum("ij,ij->i", x, x))

@@ -519,21 +519,20 @@ class EditorWindow:
         self._refresh_solution()
         self._refresh_frame()
 
-    def _toggle_ghosts(self, on):
-        self.show_ghosts = on
-        self.ghost_box.checked = on
-        for name in ("orig_ghosts", "edit_ghosts"):
+    def _show(self, names, on, box):
+        box.checked = on
+        for name in names:
             if self.widget.scene.has_geometry(name):
                 self.widget.scene.show_geometry(name, on)
         self._redraw()
 
+    def _toggle_ghosts(self, on):
+        self.show_ghosts = on
+        self._show(("orig_ghosts", "edit_ghosts"), on, self.ghost_box)
+
     def _toggle_trajectories(self, on):
         self.show_trajectories = on
-        self.traj_box.checked = on
-        for name in ("orig_traj", "edit_traj"):
-            if self.widget.scene.has_geometry(name):
-                self.widget.scene.show_geometry(name, on)
-        self._redraw()
+        self._show(("orig_traj", "edit_traj"), on, self.traj_box)
 
     def _selected_joint(self):
         if self.selected is None:

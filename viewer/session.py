@@ -158,23 +158,21 @@ class ViewerSession:
         self.autosave()
         return True
 
-    def undo(self) -> bool:
-        if not self.undo_stack:
+    def _step_history(self, source: list, target: list) -> bool:
+        """Take the constraints from ``source``, keeping the current ones on ``target``."""
+        if not source:
             return False
-        self.redo_stack.append(copy.deepcopy(self.constraints))
-        self.constraints = self.undo_stack.pop()
+        target.append(copy.deepcopy(self.constraints))
+        self.constraints = source.pop()
         self.solve()
         self.autosave()
         return True
 
+    def undo(self) -> bool:
+        return self._step_history(self.undo_stack, self.redo_stack)
+
     def redo(self) -> bool:
-        if not self.redo_stack:
-            return False
-        self.undo_stack.append(copy.deepcopy(self.constraints))
-        self.constraints = self.redo_stack.pop()
-        self.solve()
-        self.autosave()
-        return True
+        return self._step_history(self.redo_stack, self.undo_stack)
 
     def set_setting(self, path: tuple[str, ...], value) -> None:
         """Change a setting (``("weights", "position")``, ``("rotation",)``...) and re-solve."""
