@@ -22,13 +22,15 @@ EXTRAS=${MOTIONLAP_EXTRAS:-test}
 #                 only required when "$PYTHON" has no ensurepip (skipped otherwise).
 #   libusb-1.0-0 libegl1 libgl1 libgomp1: the Open3D wheel links to them (import
 #                 fails without them; a minimal Debian has none).
-#   libvulkan1 mesa-vulkan-drivers: Open3D renders through Vulkan; without a GPU,
-#                 Mesa's lavapipe (software) does it, offscreen or in a window.
+#   libvulkan1 mesa-vulkan-drivers: offscreen renders (`motionlap render`) go through
+#                 Vulkan; without a GPU, Mesa's lavapipe (software) does it.
+#   libgl1-mesa-dri: the viewer's window draws with OpenGL; without a GPU, Mesa's
+#                 llvmpipe (software) does it.
 #   xvfb xdotool imagemagick: the viewer's tests run a real window on a virtual
 #                 screen, drive it with xdotool and take screenshots (`import`).
 #   nodejs npm:   the Khronos glTF validator (npm package) checks the exported .glb;
 #                 skipped when node and npm are already on the PATH.
-DEBIAN_PACKAGES=(python3-venv libusb-1.0-0 libegl1 libgl1 libgomp1 libvulkan1 mesa-vulkan-drivers xvfb xdotool imagemagick nodejs npm)
+DEBIAN_PACKAGES=(python3-venv libusb-1.0-0 libegl1 libgl1 libgomp1 libvulkan1 mesa-vulkan-drivers libgl1-mesa-dri xvfb xdotool imagemagick nodejs npm)
 
 say() { echo "bootstrap: $*" >&2; }
 

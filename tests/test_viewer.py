@@ -194,6 +194,28 @@ def test_no_display_is_a_clear_error(cmu_clip):
     assert "xvfb" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_no_opengl_driver_is_a_clear_error_or_falls_back_to_vulkan(display, cmu_clip,
+                                                                   monkeypatch):
+    import open3d
+
+    import viewer._open3d as o
+
+    broken = {**os.environ, "DISPLAY": display, "LIBGL_DRIVERS_PATH": "/nonexistent",
+              o.BACKEND_ENV: "opengl"}
+    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", str(cmu_clip(CLIP))],
+                       env=broken, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "libgl1-mesa-dri" in r.stderr and "Traceback" not in r.stderr
+    # not asked for by name: the window falls back to Open3D's Vulkan backend
+    monkeypatch.setenv("DISPLAY", display)
+    monkeypatch.setenv("LIBGL_DRIVERS_PATH", "/nonexistent")
+    monkeypatch.delenv(o.BACKEND_ENV, raising=False)
+    assert not o.glx_context_works()
+    assert o.start_window_backend(open3d) == "vulkan"
+    monkeypatch.delenv("LIBGL_DRIVERS_PATH")
+    assert o.glx_context_works()
+
+
 def test_no_vulkan_driver_is_a_clear_error(cmu_clip, tmp_path, monkeypatch, capsys):
     import viewer._open3d as o
 

@@ -178,12 +178,22 @@ def wait_for_display(n: int, timeout: float = 5.0) -> None:
         time.sleep(0.05)
 
 
-def run_viewer_bench(clip: Path, log) -> dict:
-    """Playback rate and drag-step time of the real viewer window.
+VIEWER_RUNS = (  # name, frames of the chunk, window size
+    ("playback_1000_frames", "0:999", (1280, 800)),
+    ("playback_1000_frames_640x400", "0:999", (640, 400)),
+    ("drag_10000_vertices", "0:356", (1280, 800)),
+)
+
+
+def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
+    """Presented frame rate and drag-step time of the real viewer window.
 
     Runs ``motionlap view --bench-json`` (a 1,000-frame chunk with ghosts and
-    trajectories for playback; a ~10,000-vertex chunk for the drag), on the
-    current display or on a private Xvfb when there is none.
+    trajectories for playback, at the default window size and a small one; a
+    ~10,000-vertex chunk for the drag), on the current display or on a private
+    Xvfb when there is none. Frames on screen are counted by Mesa
+    (``GALLIUM_HUD`` for OpenGL, the ``VK_LAYER_MESA_overlay`` layer for
+    Vulkan): a tick that asks for a redraw is not a presented frame.
     """
     import json
     import shutil
@@ -196,8 +206,6 @@ def run_viewer_bench(clip: Path, log) -> dict:
         if shutil.which("Xvfb") is None:
             return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
         n = free_display()
-        # the screen the size of the window: on a larger virtual screen lavapipe's
-        # presentation stalls several times more often (measured: 4-13 vs 29-45 fps)
         xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten",
                                  "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wait_for_display(n)
@@ -205,28 +213,38 @@ def run_viewer_bench(clip: Path, log) -> dict:
     results = {}
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            # software rendering stalls now and then for about a second: three runs each,
-            # the median reported and every run kept
-            for name, frames in (("playback_1000_frames", "0:999"), ("drag_10000_vertices", "0:356")):
-                runs = []
-                for k in range(3):
-                    log(f"  viewer: {name} (run {k + 1}/3)")
+            for name, frames, (width, height) in VIEWER_RUNS:
+                done = []
+                for k in range(runs):
+                    log(f"  viewer: {name} (run {k + 1}/{runs})")
                     out = Path(tmp) / f"{name}{k}.json"
+                    counts = Path(tmp) / f"{name}{k}"
+                    counts.mkdir()
+                    run_env = dict(env, GALLIUM_HUD="fps", GALLIUM_HUD_PERIOD="0.5",
+                                   GALLIUM_HUD_VISIBLE="false",
+                                   GALLIUM_HUD_DUMP_DIR=os.fspath(counts),
+                                   VK_INSTANCE_LAYERS="VK_LAYER_MESA_overlay",
+                                   VK_LAYER_MESA_OVERLAY_CONFIG="no_display,fps,"
+                                   "fps_sampling_period=500,output_file="
+                                   + os.fspath(counts / "overlay.csv"))
                     r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view",
                                         os.fspath(clip), "--frames", frames, "--restore", "no",
-                                        "--out", tmp, "--bench-json", os.fspath(out)], env=env,
-                                       capture_output=True, text=True, timeout=600)
+                                        "--width", str(width), "--height", str(height),
+                                        "--out", tmp, "--bench-json", os.fspath(out)],
+                                       env=run_env, capture_output=True, text=True, timeout=600)
                     if r.returncode != 0 or not out.exists():
-                        runs.append({"error": (r.stderr or r.stdout).strip().splitlines()[-1:]})
+                        done.append({"error": (r.stderr or r.stdout).strip().splitlines()[-1:]})
                         continue
-                    runs.append(json.loads(out.read_text()))
-                ok = [x for x in runs if "error" not in x]
-                results[name] = {"runs": runs}
+                    done.append(json.loads(out.read_text()))
+                ok = [x for x in done if "error" not in x]
+                results[name] = {"runs": done}
                 if ok:
-                    for key in ("play_fps", "frame_ms_median", "stalls_over_100ms",
+                    for key in ("present_fps", "present_fps_min", "tick_fps",
                                 "drag_step_ms_median", "drag_step_ms_max"):
-                        results[name][key] = float(np.median([x[key] for x in ok]))
-                    results[name]["vertices"] = ok[0]["vertices"]
+                        values = [x[key] for x in ok if x.get(key) is not None]
+                        results[name][key] = float(np.median(values)) if values else None
+                    for key in ("vertices", "window", "backend"):
+                        results[name][key] = ok[0][key]
     finally:
         if xvfb is not None:
             xvfb.terminate()
@@ -274,10 +292,18 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
         long_clip = SHARED_MOCAP / "cmu_131_02_start_walk_stop.bvh"
         log("viewer (Open3D window)")
         results["viewer"] = run_viewer_bench(long_clip if long_clip.exists() else clip, log)
-        results["targets"]["viewer"] = {"play_fps": 30.0, "drag_step_ms": 50.0}
+        results["targets"]["viewer"] = {"present_fps": 30.0, "drag_step_ms": 50.0}
     met = {}
     for size in ("paper_size", "large"):
         r, t = results[size], results["targets"][size]
         met[size] = {k: bool(r[k] <= v) for k, v in t.items()}
+    if viewer:
+        v, t = results["viewer"], results["targets"]["viewer"]
+        play, drag = v.get("playback_1000_frames", {}), v.get("drag_10000_vertices", {})
+        met["viewer"] = {
+            "present_fps": bool((play.get("present_fps") or 0) >= t["present_fps"]),
+            "present_fps_640x400": bool((v.get("playback_1000_frames_640x400", {})
+                                         .get("present_fps") or 0) >= t["present_fps"]),
+            "drag_step_ms": bool((drag.get("drag_step_ms_median") or 1e9) <= t["drag_step_ms"])}
     results["targets_met"] = met
     return results

@@ -30,11 +30,118 @@ def check_display() -> None:
                              "view ...; `motionlap render` needs no display")
 
 
+# Open3D's EngineInstance::SelectBackend(RenderingType), exported by libOpen3D but
+# not bound in Python; RenderingType is {kDefault, kOpenGL, kVulkan, kMetal}
+_SELECT_BACKEND = "_ZN6open3d13visualization9rendering14EngineInstance13SelectBackendENS1_13RenderingTypeE"
+_OPENGL = 1
+BACKEND_ENV = "MOTIONLAP_VIEWER_BACKEND"
+
+
+def window_backend() -> str:
+    """The renderer the window asks Filament for: ``opengl`` unless the environment says ``vulkan``.
+
+    Open3D 0.20 defaults to Vulkan. Under Mesa's software rasterisers the
+    OpenGL path presents about a third more frames per second (16.5 against
+    12.6 at 1280x800, 41.5 against 30.1 at 640x400, alternating runs of the
+    viewer bench); Open3D's development branch makes the same choice on
+    software Vulkan devices.
+    """
+    choice = os.environ.get(BACKEND_ENV, "opengl").strip().lower()
+    if choice not in ("opengl", "vulkan"):
+        raise MotionlapError(f"{BACKEND_ENV}={choice!r}: expected 'opengl' or 'vulkan'")
+    return choice
+
+
+def check_opengl() -> None:
+    """A window needs libGL and a GLX driver that can make a context on the display."""
+    if ctypes.util.find_library("GL") is None:
+        raise MotionlapError("no OpenGL library (libGL.so.1): apt-get install libgl1 "
+                             f"libgl1-mesa-dri, or set {BACKEND_ENV}=vulkan")
+    if os.environ.get("DISPLAY") and not glx_context_works():
+        raise MotionlapError(f"OpenGL cannot make a context on display {os.environ['DISPLAY']} "
+                             "(no GLX driver): apt-get install libgl1-mesa-dri (software "
+                             f"rendering, llvmpipe), or set {BACKEND_ENV}=vulkan")
+
+
+def glx_context_works() -> bool:
+    """Whether GLX makes a context on $DISPLAY (the driver loads at context creation).
+
+    Filament aborts the process when it cannot; asking first turns that into
+    a message.
+    """
+    x11_name, gl_name = ctypes.util.find_library("X11"), ctypes.util.find_library("GL")
+    if x11_name is None or gl_name is None:
+        return False
+    x11, gl = ctypes.CDLL(x11_name), ctypes.CDLL(gl_name)
+    x11.XOpenDisplay.restype = ctypes.c_void_p
+    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    x11.XDefaultScreen.argtypes = x11.XCloseDisplay.argtypes = x11.XFree.argtypes = [ctypes.c_void_p]
+    gl.glXChooseFBConfig.restype = ctypes.POINTER(ctypes.c_void_p)
+    gl.glXChooseFBConfig.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_int),
+                                     ctypes.POINTER(ctypes.c_int)]
+    gl.glXCreateNewContext.restype = ctypes.c_void_p
+    gl.glXCreateNewContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
+                                       ctypes.c_void_p, ctypes.c_int]
+    gl.glXDestroyContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    x11.XSync.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    errors = []
+    # Xlib's default handler exits the process on a protocol error (a missing
+    # driver makes GLX fall back to the server, which refuses the context)
+    handler_type = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+    on_error = handler_type(lambda display, event: errors.append(1) or 0)
+    x11.XSetErrorHandler.restype = ctypes.c_void_p
+    x11.XSetErrorHandler.argtypes = [handler_type]
+    dpy = x11.XOpenDisplay(None)
+    if not dpy:
+        return False
+    previous = x11.XSetErrorHandler(on_error)
+    try:
+        count = ctypes.c_int(0)
+        no_attributes = (ctypes.c_int * 1)(0)
+        configs = gl.glXChooseFBConfig(dpy, x11.XDefaultScreen(dpy), no_attributes,
+                                       ctypes.byref(count))
+        if not configs or count.value == 0:
+            return False
+        glx_rgba_type = 0x8014
+        ctx = gl.glXCreateNewContext(dpy, configs[0], glx_rgba_type, None, 1)
+        x11.XSync(dpy, 0)
+        x11.XFree(configs)
+        if ctx:
+            gl.glXDestroyContext(dpy, ctx)
+            x11.XSync(dpy, 0)
+        return bool(ctx) and not errors
+    finally:
+        x11.XSetErrorHandler(ctypes.cast(previous, handler_type) if previous else handler_type())
+        x11.XCloseDisplay(dpy)
+
+
+def select_opengl(open3d) -> bool:
+    """Ask Open3D's Filament engine for its OpenGL backend (before the app starts).
+
+    Returns False, leaving Open3D's default, where the library does not export
+    the selector (other Open3D builds).
+    """
+    libs = glob.glob(os.path.join(os.path.dirname(open3d.__file__), "libOpen3D.so*"))
+    if not libs:
+        return False
+    try:
+        select = getattr(ctypes.CDLL(libs[0]), _SELECT_BACKEND)
+    except (OSError, AttributeError):
+        return False
+    select.argtypes, select.restype = [ctypes.c_int], None
+    select(_OPENGL)
+    return True
+
+
 def import_open3d(window: bool = False):
-    """``open3d``, after checking the display (for windows) and the Vulkan driver."""
+    """``open3d``, after checking the display (windows) or the Vulkan driver (offscreen).
+
+    A window's renderer is checked and chosen by :func:`start_window_backend`.
+    """
     if window:
         check_display()
-    check_vulkan()
+    else:
+        check_vulkan()
     try:
         import open3d
     except ImportError as e:
@@ -45,3 +152,28 @@ def import_open3d(window: bool = False):
         lib = "libusb-1.0-0" if "libusb" in str(e) else "the library it names"
         raise MotionlapError(f"Open3D cannot load ({e}): apt-get install {lib}") from None
     return open3d
+
+
+def start_window_backend(open3d) -> str:
+    """Choose the window's renderer before the application starts: ``opengl`` or ``vulkan``.
+
+    OpenGL when it can make a context (see :func:`window_backend`), else Open3D's
+    default, Vulkan, unless OpenGL was asked for by name. Raises a one-line
+    :class:`MotionlapError` naming the package when neither can render.
+    """
+    choice = window_backend()
+    if choice == "opengl":
+        try:
+            check_opengl()
+        except MotionlapError as no_gl:
+            if BACKEND_ENV in os.environ:
+                raise
+            try:
+                check_vulkan()
+            except MotionlapError:
+                raise no_gl from None
+            return "vulkan"
+        if select_opengl(open3d):
+            return "opengl"
+    check_vulkan()
+    return "vulkan"

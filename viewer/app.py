@@ -20,16 +20,55 @@ Ctrl+Q, Escape     quit (the session is autosaved)
 from __future__ import annotations
 
 import json
+import os
+import re
 import sys
 import time
 
 import numpy as np
 
 from . import scene as sc
-from ._open3d import import_open3d
+from ._open3d import import_open3d, start_window_backend
 
 PICK_RADIUS_PX = 8
-BENCH_PLAY_FRAMES = 600
+# drawn paths may leave the graph by this fraction of the body height (under a
+# pixel whenever the whole body is in view)
+DRAW_TOLERANCE = 1e-3
+BENCH_WARMUP_SECONDS = 1.5
+BENCH_PLAY_SECONDS = 10.0
+
+
+def presented_rows() -> list[float] | None:
+    """Frames per second Mesa has reported so far, one value per sampling period.
+
+    The viewer cannot see when the renderer presents a frame (a tick that asks
+    for a redraw is not a frame on screen: a busy software renderer drops
+    most of them). Mesa counts presents when asked: ``GALLIUM_HUD=fps`` with
+    ``GALLIUM_HUD_DUMP_DIR`` (OpenGL), or the ``VK_LAYER_MESA_overlay`` layer
+    with an ``output_file`` (Vulkan). Both write a row per period as it ends.
+    None when neither is set up, [] before the first row.
+    """
+    candidates = []   # (path, column of the frames per second)
+    if os.environ.get("GALLIUM_HUD_DUMP_DIR"):
+        candidates.append((os.path.join(os.environ["GALLIUM_HUD_DUMP_DIR"], "fps"), 0))
+    overlay = re.search(r"output_file=([^,]+)", os.environ.get("VK_LAYER_MESA_OVERLAY_CONFIG", ""))
+    if overlay and "VK_LAYER_MESA_overlay" in os.environ.get("VK_INSTANCE_LAYERS", ""):
+        candidates.append((overlay.group(1), 2))
+    if not candidates:
+        return None
+    # only the backend in use writes its file
+    path, column = next(((p, c) for p, c in candidates if os.path.exists(p)), candidates[0])
+    rows = []
+    try:
+        with open(path) as fh:
+            for line in fh:
+                try:
+                    rows.append(float(line.split(",")[column]))
+                except (ValueError, IndexError):   # the header
+                    pass
+    except OSError:
+        return []
+    return rows
 
 
 def _guarded(fn, fallback=None):
@@ -68,6 +107,7 @@ class EditorWindow:
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
                  width: int = 1280, height: int = 800, offer_restore=None, bench=None):
         o3d = import_open3d(window=True)
+        self.backend = start_window_backend(o3d)
         self.o3d = o3d
         self.gui = o3d.visualization.gui
         self.rendering = o3d.visualization.rendering
@@ -97,8 +137,8 @@ class EditorWindow:
         self.widget = self.gui.SceneWidget()
         self.widget.scene = self.rendering.Open3DScene(w.renderer)
         self.widget.scene.set_background([1.0, 1.0, 1.0, 1.0])
-        self.widget.scene.view.set_post_processing(False)
         self.widget.scene.show_axes(False)
+        self._configure_view(lit=mesh is not None)
         w.add_child(self.widget)
         self._build_materials()
         self._build_panel()
@@ -118,6 +158,24 @@ class EditorWindow:
         if bench:
             self._bench_state = {"phase": "warmup", "t0": time.perf_counter(), "n": 0}
 
+    def _configure_view(self, lit):
+        """Only the passes lines and points need.
+
+        A software rasteriser pays per pixel for every pass: with Filament's
+        defaults (MSAA, FXAA, SSAO, shadow maps, post-processing) the viewer
+        presented under 1 frame/s at 1280x800 through lavapipe, without them
+        about 8 (Vulkan) and 13 (OpenGL), counted by Mesa
+        (``motionlap bench --viewer``). Lights only matter for the skinned mesh.
+        """
+        scene = self.widget.scene
+        view = scene.view
+        view.set_post_processing(False)
+        view.set_antialiasing(False)
+        view.set_ambient_occlusion(False)
+        view.set_shadowing(False, self.rendering.View.ShadowType.PCF)
+        scene.scene.enable_sun_light(lit)
+        scene.scene.enable_indirect_light(lit)
+
     # --------------------------------------------------------------- layout
     def _build_materials(self):
         R = self.rendering
@@ -134,8 +192,10 @@ class EditorWindow:
             m.point_size = size
             return m
 
-        self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(4.0),
-                    "orig_current": line(2.5), "joints": points(8.0), "controls": points(13.0),
+        # without antialiasing wide lines look thinner than their width: the
+        # current skeletons get a pixel more than they would need otherwise
+        self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(5.0),
+                    "orig_current": line(3.5), "joints": points(8.0), "controls": points(13.0),
                     "selected": points(18.0)}
         m = R.MaterialRecord()
         m.shader = "defaultLit"
@@ -260,7 +320,9 @@ class EditorWindow:
         scene = self.widget.scene
         if scene.has_geometry(name):
             scene.remove_geometry(name)
-        if geometry is not None and (not hasattr(geometry, "is_empty") or not geometry.is_empty()):
+        empty = geometry is None or (hasattr(geometry, "is_empty") and geometry.is_empty()) \
+            or (hasattr(geometry, "lines") and len(geometry.lines) == 0)
+        if not empty:
             scene.add_geometry(name, geometry, self.mat[material])
             scene.show_geometry(name, visible)
 
@@ -268,9 +330,9 @@ class EditorWindow:
         """A skeleton moved by per-bone transforms (nothing is rebuilt or re-uploaded).
 
         Each bone is a unit segment along z and each joint a point at the origin,
-        created once; a frame only sets their transforms. Rebuilding or updating
-        geometry every frame makes the renderer stall for a second now and then
-        under software rendering; moving it does not.
+        created once; a frame only sets their transforms, so playback uploads no
+        vertex data. (Under software rendering the presented rate is set by
+        pixels: a line set rebuilt every frame measured within noise of this.)
         """
         o3d = self.o3d
         scene = self.widget.scene
@@ -299,28 +361,40 @@ class EditorWindow:
         return positions[:, self.session.editor.graph.vertex_joint]
 
     def _static_original(self):
+        """The original motion's graph vertices and simplified paths (computed once)."""
         s = self.session
-        bones = s.editor.graph.bones
-        V = self._vertices(s.positions)
         a, b = s.frames
-        ghosts = sc.ghost_frames(a, b, self.ghost_every)
-        self._put("orig_ghosts", self._lineset(*sc.skeleton_lines(V[ghosts], bones),
-                                               sc.ORIGINAL_GHOST), "ghost", self.show_ghosts)
-        self._put("orig_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1]), sc.ORIGINAL_GHOST),
-                  "traj", self.show_trajectories)
+        self.original_vertices = self._vertices(s.positions)
+        self.draw_tolerance = DRAW_TOLERANCE * s.motion.skeleton.height()
+        self._original_keep = sc.simplify_paths(self.original_vertices[a:b + 1],
+                                                self.draw_tolerance)
 
     def _refresh_solution(self):
-        """Geometry that depends on the solution (after every solve)."""
+        """Geometry that depends on the solution (after every solve).
+
+        The original ghosts and paths are drawn only where they leave the edited
+        ones: elsewhere they would be hidden under them anyway, and every line
+        costs a software renderer frame time.
+        """
         s = self.session
         out = s.outcome
         bones = s.editor.graph.bones
         V = self._vertices(out.positions)
         self.edited_vertices = V
         a, b = s.frames
+        V0 = self.original_vertices
+        moved = np.linalg.norm(V[a:b + 1] - V0[a:b + 1], axis=2) > self.draw_tolerance
         ghosts = sc.ghost_frames(a, b, self.ghost_every)
+        self._put("orig_ghosts", self._lineset(*sc.skeleton_lines(V0[ghosts], bones,
+                                                                  moved[ghosts - a]),
+                                               sc.ORIGINAL_GHOST), "ghost", self.show_ghosts)
+        self._put("orig_traj", self._lineset(*sc.trajectory_lines(V0[a:b + 1], self._original_keep,
+                                                                  moved),
+                                             sc.ORIGINAL_GHOST), "traj", self.show_trajectories)
         self._put("edit_ghosts", self._lineset(*sc.skeleton_lines(V[ghosts], bones),
                                                sc.EDITED_GHOST), "ghost", self.show_ghosts)
-        self._put("edit_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1]), sc.TRAJECTORY),
+        keep = sc.simplify_paths(V[a:b + 1], self.draw_tolerance)
+        self._put("edit_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1], keep), sc.TRAJECTORY),
                   "traj", self.show_trajectories)
         controls = s.control_points()
         if controls:
@@ -656,11 +730,12 @@ class EditorWindow:
 
     # -------------------------------------------------------------- bench
     def _bench_tick(self):
+        """Warm up, play for BENCH_PLAY_SECONDS (one clip frame per tick), then drag."""
         st = self._bench_state
         now = time.perf_counter()
         if st["phase"] == "warmup":
-            if now - st["t0"] > 1.0:
-                st.update(phase="play", t0=now, n=0, stamps=[now])
+            if now - st["t0"] > BENCH_WARMUP_SECONDS:
+                st.update(phase="play", t0=now, n=0, stamps=[now], rows=presented_rows())
             return True
         if st["phase"] == "play":
             a, b = self.session.frames
@@ -668,11 +743,18 @@ class EditorWindow:
             self._refresh_frame()
             st["n"] += 1
             st["stamps"].append(time.perf_counter())
-            if st["n"] >= BENCH_PLAY_FRAMES:
-                st["play_fps"] = st["n"] / (now - st["t0"])
+            if now - st["t0"] >= BENCH_PLAY_SECONDS:
                 gaps = np.diff(st["stamps"])
-                st["frame_ms_median"] = float(1e3 * np.median(gaps))
-                st["stalls_over_100ms"] = int((gaps > 0.1).sum())
+                rows = presented_rows()
+                # the first period after the start straddles the warm-up
+                played = rows[len(st["rows"]) + 1:] if rows is not None else []
+                st["result"] = {
+                    "tick_fps": st["n"] / (now - st["t0"]),
+                    "tick_ms_median": float(1e3 * np.median(gaps)),
+                    "present_fps": float(np.mean(played)) if len(played) else None,
+                    "present_fps_min": float(np.min(played)) if len(played) else None,
+                    "present_periods": len(played),
+                    "backend": self.backend}
                 st.update(phase="drag", n=0, drag_ms=[])
             return True
         if st["phase"] == "drag":
@@ -687,14 +769,13 @@ class EditorWindow:
             st["drag_ms"].append(1e3 * (time.perf_counter() - t))
             st["n"] += 1
             if st["n"] >= 30:
-                result = {"play_fps": st["play_fps"], "frame_ms_median": st["frame_ms_median"],
-                          "stalls_over_100ms": st["stalls_over_100ms"],
-                          "drag_step_ms_median":
-                          float(np.median(st["drag_ms"][1:])), "drag_step_ms_max":
-                          float(np.max(st["drag_ms"][1:])), "vertices": s.editor.n,
-                          "frames": s.frames[1] - s.frames[0] + 1,
-                          "joints": s.motion.skeleton.num_joints,
-                          "ghost_every": self.ghost_every}
+                width, height = self.window.size.width, self.window.size.height
+                result = dict(st["result"], **{
+                    "drag_step_ms_median": float(np.median(st["drag_ms"][1:])),
+                    "drag_step_ms_max": float(np.max(st["drag_ms"][1:])),
+                    "vertices": s.editor.n, "frames": s.frames[1] - s.frames[0] + 1,
+                    "joints": s.motion.skeleton.num_joints, "ghost_every": self.ghost_every,
+                    "window": [width, height]})
                 from toolkit.atomic import write_text_atomic
                 write_text_atomic(self.bench_path, json.dumps(result, indent=1) + "\n")
                 self._quit()

@@ -17,7 +17,8 @@ MOVING = np.array([0.92, 0.10, 0.10])
 SELECTED = np.array([1.00, 0.80, 0.00])
 
 
-def skeleton_lines(positions: np.ndarray, bones: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def skeleton_lines(positions: np.ndarray, bones: np.ndarray,
+                   draw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Line segments of skeletons at several frames.
 
     Parameters
@@ -26,14 +27,19 @@ def skeleton_lines(positions: np.ndarray, bones: np.ndarray) -> tuple[np.ndarray
         Graph vertices of K frames.
     bones : (E, 2) int
         Bone vertex pairs within a frame.
+    draw : (K, Jg) bool, optional
+        Only bones with at least one end among these vertices are drawn.
 
     Returns
     -------
     points : (K*Jg, 3) float
-    lines : (K*E, 2) int
+    lines : (n, 2) int
     """
     K, Jg = positions.shape[:2]
     lines = (np.arange(K)[:, None, None] * Jg + bones[None]).reshape(-1, 2)
+    if draw is not None:
+        flat = draw.reshape(-1)
+        lines = lines[flat[lines[:, 0]] | flat[lines[:, 1]]]
     return positions.reshape(-1, 3), lines
 
 
@@ -63,21 +69,82 @@ def segment_transforms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return M
 
 
-def trajectory_lines(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def simplify_paths(paths: np.ndarray, tolerance: float) -> np.ndarray:
+    """Samples to keep so each path, drawn through them, stays within ``tolerance``.
+
+    Dyadic simplification: sample ``i`` at stride ``s`` (``i`` an odd multiple
+    of ``s``) is dropped when every original sample between ``i - s`` and
+    ``i + s`` lies within ``tolerance`` of that chord and both of its
+    half-stride neighbours were dropped, so the chord between consecutive kept
+    samples always covers the samples it replaces. Vectorised over paths;
+    O(F log F). Drawing a 1,000-frame clip's trajectories at full rate is what
+    a software renderer cannot afford; smooth paths lose most of their samples.
+
+    Parameters
+    ----------
+    paths : (F, P, 3) float
+        P paths of F samples each (the graph vertices over the frames).
+    tolerance : float
+        Largest distance (world units) from a dropped sample to the drawn chord.
+
+    Returns
+    -------
+    keep : (F, P) bool
+        Both ends are always kept.
+    """
+    F = paths.shape[0]
+    # float32 is plenty for a sub-pixel drawing tolerance and halves the memory traffic
+    P = np.ascontiguousarray(np.swapaxes(paths, 0, 1), dtype=np.float32)   # (P, F, 3)
+    dropped = np.zeros(P.shape[:2], bool)
+    s = 1
+    while 2 * s <= F - 1:
+        mid = np.arange(s, F - s, 2 * s)              # odd multiples of s with room both sides
+        window = mid[:, None] + np.arange(-s, s + 1)[None]          # (m, 2s+1)
+        d = P[:, window] - P[:, window[:, :1]]        # (P, m, 2s+1, 3) from the chord start
+        chord = d[:, :, -1:]
+        t = np.einsum("pmwk,pmwk->pmw", d, np.broadcast_to(chord, d.shape))
+        t /= np.maximum(np.einsum("pmwk,pmwk->pmw", chord, chord), 1e-300)
+        np.clip(t, 0.0, 1.0, out=t)
+        r = d - t[..., None] * chord
+        ok = np.einsum("pmwk,pmwk->pmw", r, r).max(-1) <= tolerance * tolerance
+        if s > 1:
+            ok &= dropped[:, mid - s // 2] & dropped[:, mid + s // 2]
+        dropped[:, mid] = ok
+        s *= 2
+    keep = ~dropped
+    keep[:, 0] = keep[:, -1] = True
+    return keep.T
+
+
+def trajectory_lines(positions: np.ndarray, keep: np.ndarray | None = None,
+                     draw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The temporal edges: each vertex's path over the frames.
 
     Parameters
     ----------
     positions : (F, Jg, 3) float
+    keep : (F, Jg) bool, optional
+        Samples the drawn path goes through (:func:`simplify_paths`); all by default.
+    draw : (F, Jg) bool, optional
+        Only segments spanning at least one of these samples are drawn.
 
     Returns
     -------
     points : (F*Jg, 3) float
-    lines : ((F-1)*Jg, 2) int
+    lines : (n, 2) int
+        Indices into ``points`` (frame-major: sample ``f`` of vertex ``v`` is ``f*Jg + v``).
     """
     F, Jg = positions.shape[:2]
-    a = (np.arange(F - 1)[:, None] * Jg + np.arange(Jg)[None]).reshape(-1)
-    return positions.reshape(-1, 3), np.stack([a, a + Jg], axis=1)
+    keep = np.ones((F, Jg), bool) if keep is None else keep
+    v, f = np.nonzero(keep.T)                          # vertex-major, frames ascending
+    same = v[:-1] == v[1:]
+    start, end, vert = f[:-1][same], f[1:][same], v[:-1][same]
+    if draw is not None:
+        # any drawn sample within [start, end]: prefix sums along the frames
+        cs = np.concatenate([np.zeros((1, Jg), int), np.cumsum(draw, axis=0)])
+        hit = cs[end + 1, vert] - cs[start, vert] > 0
+        start, end, vert = start[hit], end[hit], vert[hit]
+    return positions.reshape(-1, 3), np.stack([start * Jg + vert, end * Jg + vert], axis=1)
 
 
 def ghost_frames(first: int, last: int, every: int) -> np.ndarray:

@@ -1,0 +1,103 @@
+"""What the viewer draws (plain arrays, no window): simplified paths, culled lines, frame counts."""
+import numpy as np
+import pytest
+
+from toolkit.bvh import read_bvh
+from toolkit.errors import MotionlapError
+from viewer import scene as sc
+from viewer._open3d import BACKEND_ENV, window_backend
+from viewer.app import presented_rows
+
+
+def chord_errors(paths, keep):
+    """Largest distance of each original sample to the chord drawn over it."""
+    F, P = keep.shape
+    worst = 0.0
+    for p in range(P):
+        kept = np.flatnonzero(keep[:, p])
+        for a, b in zip(kept[:-1], kept[1:]):
+            x, c = paths[a:b + 1, p] - paths[a, p], paths[b, p] - paths[a, p]
+            t = np.clip(x @ c / max(c @ c, 1e-300), 0, 1)
+            worst = max(worst, np.linalg.norm(x - t[:, None] * c, axis=1).max())
+    return worst
+
+
+@pytest.fixture(scope="module")
+def walk_paths(cmu_clip):
+    motion = read_bvh(cmu_clip("cmu_131_02_start_walk_stop.bvh")).slice(0, 1000)
+    return motion.positions(), motion.skeleton.height()
+
+
+def test_simplified_paths_stay_within_tolerance_and_drop_most_samples(walk_paths):
+    paths, height = walk_paths
+    tol = 1e-3 * height
+    keep = sc.simplify_paths(paths, tol)
+    assert keep.shape == paths.shape[:2]
+    assert keep[0].all() and keep[-1].all()
+    assert chord_errors(paths, keep) <= tol * (1 + 1e-5)
+    assert keep.mean() < 0.4                     # measured 0.21 on this clip
+    # a tighter tolerance keeps more samples, never fewer
+    assert sc.simplify_paths(paths, tol / 4).sum() > keep.sum()
+
+
+def test_simplify_keeps_corners_and_drops_straight_runs():
+    t = np.linspace(0, 1, 65)
+    straight = np.stack([t, 2 * t, 0 * t], axis=1)
+    spike = straight.copy()
+    spike[40, 2] = 0.5
+    keep = sc.simplify_paths(np.stack([straight, spike], axis=1), 1e-6)
+    assert np.flatnonzero(keep[:, 0]).tolist() == [0, 64]
+    assert keep[40, 1] and keep[:, 1].sum() < 12
+
+
+def test_trajectory_lines_join_kept_samples_and_cull_undrawn_spans():
+    F, Jg = 9, 2
+    pos = np.random.default_rng(0).normal(size=(F, Jg, 3))
+    keep = np.zeros((F, Jg), bool)
+    keep[[0, 4, 8], 0] = True
+    keep[:, 1] = True
+    _, lines = sc.trajectory_lines(pos, keep)
+    frames, verts = np.divmod(lines, Jg)
+    assert (verts[:, 0] == verts[:, 1]).all()
+    assert sorted(map(tuple, frames[verts[:, 0] == 0])) == [(0, 4), (4, 8)]
+    assert len(lines) == 2 + (F - 1)
+    draw = np.zeros((F, Jg), bool)
+    draw[6, 0] = True                             # inside the kept span 4-8 of vertex 0
+    _, culled = sc.trajectory_lines(pos, keep, draw)
+    assert np.divmod(culled, Jg)[0].tolist() == [[4, 8]]
+
+
+def test_skeleton_lines_cull_bones_with_no_drawn_end():
+    bones = np.array([[0, 1], [1, 2]])
+    pos = np.zeros((2, 3, 3))
+    draw = np.zeros((2, 3), bool)
+    draw[1, 2] = True
+    _, lines = sc.skeleton_lines(pos, bones, draw)
+    assert lines.tolist() == [[4, 5]]             # frame 1, bone 1-2
+    assert len(sc.skeleton_lines(pos, bones)[1]) == 4
+
+
+def test_presented_rows_read_mesa_counts(tmp_path, monkeypatch):
+    for var in ("GALLIUM_HUD_DUMP_DIR", "VK_INSTANCE_LAYERS", "VK_LAYER_MESA_OVERLAY_CONFIG"):
+        monkeypatch.delenv(var, raising=False)
+    assert presented_rows() is None
+    monkeypatch.setenv("GALLIUM_HUD_DUMP_DIR", str(tmp_path))
+    assert presented_rows() == []
+    (tmp_path / "fps").write_text("fps\n14.5\n16.25\n")
+    assert presented_rows() == [14.5, 16.25]
+    monkeypatch.delenv("GALLIUM_HUD_DUMP_DIR")
+    csv = tmp_path / "overlay.csv"
+    csv.write_text("device, format, fps\n0, 0, 7.60\n0, 0, 8.10\n")
+    monkeypatch.setenv("VK_INSTANCE_LAYERS", "VK_LAYER_MESA_overlay")
+    monkeypatch.setenv("VK_LAYER_MESA_OVERLAY_CONFIG", f"no_display,fps,output_file={csv}")
+    assert presented_rows() == [7.6, 8.1]
+
+
+def test_window_backend_from_the_environment(monkeypatch):
+    monkeypatch.delenv(BACKEND_ENV, raising=False)
+    assert window_backend() == "opengl"
+    monkeypatch.setenv(BACKEND_ENV, "Vulkan")
+    assert window_backend() == "vulkan"
+    monkeypatch.setenv(BACKEND_ENV, "metal")
+    with pytest.raises(MotionlapError, match="expected 'opengl' or 'vulkan'"):
+        window_backend()
