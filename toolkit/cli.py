@@ -462,8 +462,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
                    help="an autosaved session newer than the last save: ask, restore, ignore")
     q.add_argument("--ghosts", type=int, default=10, help="a ghost skeleton every N frames")
-    q.add_argument("--width", type=int, default=1280)
-    q.add_argument("--height", type=int, default=800)
+    q.add_argument("--width", type=int, default=1280,
+                   help="window width in pixels (software rendering: 640x400 plays at 30+ "
+                        "frames/s, 1280x800 at about 15)")
+    q.add_argument("--height", type=int, default=800, help="window height in pixels")
     q.add_argument("--bench-json", help=argparse.SUPPRESS)
     q.set_defaults(func=cmd_view)
 

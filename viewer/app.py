@@ -747,7 +747,7 @@ class EditorWindow:
                 gaps = np.diff(st["stamps"])
                 rows = presented_rows()
                 # the first period after the start straddles the warm-up
-                played = rows[len(st["rows"]) + 1:] if rows is not None else []
+                played = rows[len(st["rows"] or []) + 1:] if rows is not None else []
                 st["result"] = {
                     "tick_fps": st["n"] / (now - st["t0"]),
                     "tick_ms_median": float(1e3 * np.median(gaps)),
