@@ -101,3 +101,14 @@ def test_window_backend_from_the_environment(monkeypatch):
     monkeypatch.setenv(BACKEND_ENV, "metal")
     with pytest.raises(MotionlapError, match="expected 'opengl' or 'vulkan'"):
         window_backend()
+
+
+def test_headlight_lights_what_faces_the_camera():
+    # a camera turned 90 degrees about y: its back axis is world +x
+    view = np.eye(4)
+    view[:3, :3] = [[0, 0, -1], [0, 1, 0], [1, 0, 0]]
+    normals = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 1.0]])
+    c = sc.headlight_colors(normals, view, color=np.ones(3), ambient=0.3)
+    assert c[0, 0] > 0.9                          # towards the camera (light a little above)
+    assert np.allclose(c[1], 0.3) and np.allclose(c[2], 0.3)   # away, sideways: ambient only
+    assert c.min() >= 0 and c.max() <= 1

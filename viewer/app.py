@@ -138,7 +138,7 @@ class EditorWindow:
         self.widget.scene = self.rendering.Open3DScene(w.renderer)
         self.widget.scene.set_background([1.0, 1.0, 1.0, 1.0])
         self.widget.scene.show_axes(False)
-        self._configure_view(lit=mesh is not None)
+        self._configure_view()
         w.add_child(self.widget)
         self._build_materials()
         self._build_panel()
@@ -153,19 +153,22 @@ class EditorWindow:
         self._refresh_solution()
         self._refresh_frame()
         self._setup_camera(focus)
+        if mesh is not None:
+            self._refresh_frame()   # shade the mesh from the camera just set
         if offer_restore is not None:
             self._offer_restore(offer_restore)
         if bench:
             self._bench_state = {"phase": "warmup", "t0": time.perf_counter(), "n": 0}
 
-    def _configure_view(self, lit):
-        """Only the passes lines and points need.
+    def _configure_view(self):
+        """Only the passes unlit lines, points and vertex colours need.
 
         A software rasteriser pays per pixel for every pass: with Filament's
         defaults (MSAA, FXAA, SSAO, shadow maps, post-processing) the viewer
         presented under 1 frame/s at 1280x800 through lavapipe, without them
         about 8 (Vulkan) and 13 (OpenGL), counted by Mesa
-        (``motionlap bench --viewer``). Lights only matter for the skinned mesh.
+        (``motionlap bench --viewer``). Everything is drawn unlit (the mesh is
+        shaded per vertex, :func:`viewer.scene.headlight_colors`), so no lights.
         """
         scene = self.widget.scene
         view = scene.view
@@ -173,8 +176,8 @@ class EditorWindow:
         view.set_antialiasing(False)
         view.set_ambient_occlusion(False)
         view.set_shadowing(False, self.rendering.View.ShadowType.PCF)
-        scene.scene.enable_sun_light(lit)
-        scene.scene.enable_indirect_light(lit)
+        scene.scene.enable_sun_light(False)
+        scene.scene.enable_indirect_light(False)
 
     # --------------------------------------------------------------- layout
     def _build_materials(self):
@@ -186,21 +189,18 @@ class EditorWindow:
             m.line_width = width
             return m
 
-        def points(size):
+        def unlit(point_size):
             m = R.MaterialRecord()
             m.shader = "defaultUnlit"
-            m.point_size = size
+            m.point_size = point_size
             return m
 
         # without antialiasing wide lines look thinner than their width: the
         # current skeletons get a pixel more than they would need otherwise
         self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(5.0),
-                    "orig_current": line(3.5), "joints": points(8.0), "controls": points(13.0),
-                    "selected": points(18.0)}
-        m = R.MaterialRecord()
-        m.shader = "defaultLit"
-        m.base_color = [0.85, 0.72, 0.62, 1.0]
-        self.mat["mesh"] = m
+                    "orig_current": line(3.5), "joints": unlit(8.0), "controls": unlit(13.0),
+                    "selected": unlit(18.0)}
+        self.mat["mesh"] = unlit(1.0)       # coloured per vertex (headlight)
 
     def _build_panel(self):
         gui = self.gui
@@ -444,6 +444,9 @@ class EditorWindow:
             m = self.o3d.geometry.TriangleMesh(self.o3d.utility.Vector3dVector(verts),
                                                self.o3d.utility.Vector3iVector(self.mesh.faces))
             m.compute_vertex_normals()
+            view, _ = self.camera_matrices()
+            m.vertex_colors = self.o3d.utility.Vector3dVector(
+                sc.headlight_colors(np.asarray(m.vertex_normals), view))
             self._put("mesh", m, "mesh")
         self.frame_label.text = f"frame {f:5d}"
         if self.slider.int_value != f:

@@ -15,6 +15,7 @@ TRAJECTORY = np.array([0.45, 0.70, 0.95])
 FIXED = np.array([0.10, 0.25, 0.95])
 MOVING = np.array([0.92, 0.10, 0.10])
 SELECTED = np.array([1.00, 0.80, 0.00])
+MESH = np.array([0.85, 0.72, 0.62])
 
 
 def skeleton_lines(positions: np.ndarray, bones: np.ndarray,
@@ -145,6 +146,35 @@ def trajectory_lines(positions: np.ndarray, keep: np.ndarray | None = None,
         hit = cs[end + 1, vert] - cs[start, vert] > 0
         start, end, vert = start[hit], end[hit], vert[hit]
     return positions.reshape(-1, 3), np.stack([start * Jg + vert, end * Jg + vert], axis=1)
+
+
+def headlight_colors(normals: np.ndarray, view: np.ndarray, color: np.ndarray = MESH,
+                     ambient: float = 0.3) -> np.ndarray:
+    """Per-vertex colours of a surface lit from the camera (a headlight, slightly above).
+
+    Shading in numpy and drawing unlit costs a software renderer nothing per
+    pixel beyond the colour, where a lit material adds its lighting passes;
+    and a light that follows the camera never leaves the visible side dark.
+
+    Parameters
+    ----------
+    normals : (n, 3) float
+        Unit vertex normals.
+    view : (4, 4) float
+        The camera's view matrix (world to camera, OpenGL conventions).
+    color : (3,) float
+    ambient : float
+        Brightness of faces turned away from the light.
+
+    Returns
+    -------
+    colors : (n, 3) float in [0, 1]
+    """
+    # rows of the view rotation: the camera's right, up and back axes in world space
+    towards = view[2, :3] + 0.5 * view[1, :3]
+    towards = towards / np.linalg.norm(towards)
+    lambert = np.clip(normals @ towards, 0.0, 1.0)
+    return np.clip((ambient + (1 - ambient) * lambert)[:, None] * color, 0.0, 1.0)
 
 
 def ghost_frames(first: int, last: int, every: int) -> np.ndarray:
