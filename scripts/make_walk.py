@@ -4,11 +4,11 @@ Run from the repository root::
 
     python scripts/make_walk.py [--out data/walk.bvh]
 
-It writes the walk of :func:`toolkit.procedural.procedural_walk` (defaults:
+It writes the walk of ``procedural_walk`` of ``scripts/walkgen.py`` (defaults:
 360 frames at 120 fps, 1.2 m/s, CMU-like skeleton in CMU units, Y up), reads
 the file back and prints what it measured: speed, foot heights and foot
 skate (how far each foot slides while planted, with the contacts of
-:func:`toolkit.metrics.detect_contacts`).
+:func:`toolkit.contacts.detect_contacts`).
 """
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
 from toolkit.bvh import read_bvh, write_bvh  # noqa: E402
-from toolkit.metrics import detect_contacts, foot_joints, horizontal_travel  # noqa: E402
-from toolkit.procedural import CMU_UNIT_METRES, procedural_walk  # noqa: E402
+from toolkit.contacts import detect_contacts, foot_joints, horizontal_travel  # noqa: E402
+from walkgen import CMU_UNIT_METRES, procedural_walk  # noqa: E402  (scripts/walkgen.py)
 
 
 def _tidy(x: float) -> float:

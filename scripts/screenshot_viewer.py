@@ -31,7 +31,7 @@ def main() -> int:
 
     m = read_bvh(args.clip)
     frame = args.frame if args.frame is not None else m.num_frames // 2
-    from toolkit.bench import free_display, wait_for_display
+    from viewer.xdisplay import free_display, wait_for_display
 
     n = free_display(160)
     xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],

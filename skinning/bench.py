@@ -8,26 +8,26 @@ slow one, ~15 s) and uses the 6k body for it.
 """
 from __future__ import annotations
 
-import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from toolkit.bench import BenchSection
 from toolkit.errors import MotionlapError
+from toolkit.paths import SHARED_ENV, shared_dir
 
 TARGETS = {"bbw_bind_s": 30.0, "biharmonic_bind_s": 10.0, "deform_frame_ms": 2.0,
            "cached_bind_s": 1.0, "laplacian_factor_s": 10.0, "laplacian_frame_ms": 50.0}
 
 
 def _meshes_dir() -> Path:
-    env = os.environ.get("MOTIONLAP_SHARED")
-    base = Path(env) if env else Path(__file__).resolve().parent.parent.parent / "shared"
-    path = base / "meshes"
+    path = shared_dir() / "meshes"
     if not (path / "mh_adult_male.obj").is_file():
         raise MotionlapError("the MakeHuman meshes are needed for the skinning bench "
-                             "(MOTIONLAP_SHARED sets the shared folder)", str(path))
+                             f"({SHARED_ENV} sets the shared folder)", str(path))
     return path
 
 
@@ -64,7 +64,7 @@ def run_skin_bench(quick: bool = False, progress: bool = True) -> dict:
     with tempfile.TemporaryDirectory(prefix="motionlap-skin-bench-") as cache:
         for method in METHODS:
             if progress:
-                print(f"skin bench: {method}...", flush=True, file=__import__("sys").stderr)
+                print(f"skin bench: {method}...", flush=True, file=sys.stderr)
             Vm, Fm = V, F
             if quick and method == "bbw":
                 Vm, Fm = load_mesh(meshes / "mh_adult_male_6k.obj")
@@ -102,7 +102,10 @@ def run_skin_bench(quick: bool = False, progress: bool = True) -> dict:
     return out
 
 
+SECTION = BenchSection("skinning", "also time binding and deformation on the MakeHuman adult "
+                       "(skinning extra)", lambda quick, clip, log: run_skin_bench(quick))
+
+
 if __name__ == "__main__":  # python -m skinning.bench [--quick]
     import json
-    import sys
     print(json.dumps(run_skin_bench("--quick" in sys.argv), indent=1))

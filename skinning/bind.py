@@ -300,12 +300,12 @@ def _fit_plan(skeleton: Skeleton) -> list:
     key = (tuple(skeleton.names), skeleton.offsets.tobytes())
     if key in _PLANS:
         return _PLANS[key]
-    from toolkit.fitting import _driving_descendants
+    from toolkit.fitting import driving_descendants
     J = skeleton.num_joints
     lengths = np.linalg.norm(skeleton.offsets, axis=1)
     zero = lengths < 1e-9 * max(skeleton.height(), 1e-12)
     zero[0] = False
-    drivers = _driving_descendants(skeleton, zero)
+    drivers = driving_descendants(skeleton, zero)
     depth = np.zeros(J, np.int64)
     for j in range(1, J):
         depth[j] = depth[skeleton.parents[j]] + 1

@@ -1,4 +1,6 @@
-"""``motionlap skin MESH --skeleton S.json --motion CLIP.bvh -o anim.glb [--cache anim.npz]``.
+"""The skinning layer's commands: ``skin`` and ``retarget`` (which skins with ``--mesh``).
+
+``motionlap skin MESH --skeleton S.json --motion CLIP.bvh -o anim.glb [--cache anim.npz]``.
 
 CLIP must be a motion on the skeleton: the same joint names (End Sites
 included) and the skeleton's rest pose as its rest (as written by ``motionlap
@@ -8,16 +10,22 @@ Every output is written atomically, all after the computation.
 """
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from toolkit.bvh import read_bvh
 from toolkit.errors import MotionlapError
+from toolkit.io import check_output_path, load_motion, write_outputs
+from toolkit.jsonio import dumps
 from toolkit.skeleton import Motion, Skeleton
 from toolkit.skeleton_json import read_skeleton_json
+
+from .bind import METHODS as SKIN_METHODS
 
 
 def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
@@ -93,3 +101,135 @@ def run_skin(args) -> int:
         print(f"motionlap skin: wrote {out}" + (f", {args.cache}" if args.cache else "")
               + (f", {args.sequence}/" if args.sequence else ""), file=sys.stderr)
     return 0
+
+
+def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biharmonic",
+         cache: str | None = None, sequence: str | None = None, sequence_format: str = "obj",
+         bind_cache: str | None = None, quiet: bool = False) -> int:
+    """``motionlap skin`` as a function (``retarget --mesh`` and the demo call it)."""
+    import argparse
+
+    return run_skin(argparse.Namespace(mesh=mesh, skeleton=skeleton, motion=motion,
+                                       output=output, method=method, cache=cache,
+                                       sequence=sequence, sequence_format=sequence_format,
+                                       bind_cache=bind_cache, quiet=quiet))
+
+
+# ------------------------------------------------------------------ retarget
+def load_target_skeleton(path: str) -> Skeleton:
+    """A target rest pose: SKELETON.json, or a BVH's hierarchy (zero rotations)."""
+    if path.lower().endswith(".json"):
+        return read_skeleton_json(path)[0]
+    return load_motion(path).skeleton
+
+
+def read_joint_map(path: str) -> dict:
+    """``--map MAP.json``: ``{"target joint": "source joint", ...}``, checked."""
+    try:
+        mapping = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise MotionlapError(f"cannot read the joint map: {e}", path) from None
+    if not isinstance(mapping, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                                for k, v in mapping.items()):
+        raise MotionlapError('expected {"target joint": "source joint", ...}', path)
+    return mapping
+
+
+def _retarget_outputs(args) -> tuple[list[str], list[str]]:
+    """The ``-o`` files split into BVHs (one per clip) and GLBs (one per --mesh), checked."""
+    bvh_out = [o for o in args.output if o.lower().endswith(".bvh")]
+    glb_out = [o for o in args.output if o.lower().endswith(".glb")]
+    other = [o for o in args.output if o not in bvh_out + glb_out]
+    if other:
+        raise MotionlapError("-o: expected .bvh (one per clip) or .glb (one per --mesh) files",
+                             other[0])
+    if len(bvh_out) != len(args.clips):
+        raise MotionlapError(f"give one -o OUT.bvh per clip ({len(args.clips)})")
+    if len(glb_out) != len(args.mesh or []):
+        raise MotionlapError("give one -o OUT.glb per --mesh")
+    for o in args.output + ([args.report] if args.report else []):
+        check_output_path(o, "-o")
+    return bvh_out, glb_out
+
+
+def _print_retarget_summary(clips: list[str], r: dict) -> None:
+    print(f"retargeted {len(clips)} clip(s): {r['frames']} frames, {r['vertices']} vertices, "
+          f"RDE {r['rde']:.2e} after {r['iterations']} iterations, "
+          f"solve {1e3 * r['timings']['solve_s']:.0f} ms")
+    for clip, c in zip(clips, r["characters"]):
+        for side, m in c["contacts"].items():
+            print(f"  {Path(clip).name} {side} foot ({m['contact_frames']} contact frames): "
+                  f"travel {m['retargeted']['travel']:.3f} (source scaled "
+                  f"{m['source_scaled']['travel']:.3f}, naive copy {m['naive']['travel']:.3f}); "
+                  f"height {m['retargeted']['height_mean']:.3f} (source "
+                  f"{m['source_scaled']['height_mean']:.3f}, naive {m['naive']['height_mean']:.3f})")
+    if "interactions" in r:
+        i = r["interactions"]
+        print(f"  interactions: {i['pairs']} close pairs in {i['frames']} frames, distance error "
+              f"max {i['error_max']:.3f} (naive copy {i['naive_error_max']:.3f})")
+
+
+def cmd_retarget(args) -> int:
+    from toolkit.retarget import Character, retarget
+
+    clips = args.clips
+    if len(args.to) != len(clips):
+        raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(args.to)} --to")
+    bvh_out, glb_out = _retarget_outputs(args)
+    mapping = read_joint_map(args.map) if args.map else None
+    chars = []
+    for clip, to in zip(clips, args.to):
+        source = load_motion(clip)
+        target = load_target_skeleton(to)
+        ratio = source.skeleton.height() * args.scale / target.height()
+        if not 1 / 2.5 < ratio < 2.5:
+            raise MotionlapError(
+                f"the source is {ratio:.3g} times the target's height after --scale "
+                f"{args.scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
+                clip)
+        chars.append(Character(source, target, args.scale, mapping))
+    result = retarget(chars, up_axis=args.up)
+    outputs = [(o, m) for o, m in zip(bvh_out, result.motions)]
+    if args.report:
+        outputs.append((args.report, dumps(result.report)))
+    write_outputs(outputs)
+    for mesh, glb, to, bvh in zip(args.mesh or [], glb_out, args.to, bvh_out):
+        # the retargeted BVH is on the target skeleton: skin it like `motionlap skin`
+        skin(mesh, to, bvh, glb, method=args.method)
+    _print_retarget_summary(clips, result.report)
+    return 0
+
+
+# ------------------------------------------------------------------ parser
+def register(sub) -> None:
+    """Add ``skin`` and ``retarget`` to the root parser (entry point ``motionlap.commands``)."""
+    q = sub.add_parser("retarget", help="retarget clips to other skeletons, contacts and "
+                                        "interactions kept (one 3D+t graph for all)")
+    q.add_argument("clips", nargs="+", help="BVH clip(s): two for a two-person take")
+    q.add_argument("--to", action="append", required=True,
+                   help="target SKELETON.json or BVH, one per clip")
+    q.add_argument("-o", "--output", action="append", required=True,
+                   help="OUT.bvh per clip, and OUT.glb per --mesh")
+    q.add_argument("--mesh", action="append", help="target mesh (with -o OUT.glb)")
+    q.add_argument("--method", choices=SKIN_METHODS, default="bbw",
+                   help="skinning of --mesh (default bbw: its .glb skin is exact)")
+    q.add_argument("--map", help="joint map JSON {target: source} (default: CMU names)")
+    q.add_argument("--scale", type=float, default=1.0,
+                   help="source units to target units (CMU units to metres: 0.056444)")
+    q.add_argument("--up", default="+Y")
+    q.add_argument("--report", help="write the measurements (JSON) here")
+    q.set_defaults(func=cmd_retarget)
+
+    q = sub.add_parser("skin", help="bind a mesh to a skeleton and export it animated (.glb)")
+    q.add_argument("mesh", help="closed triangle mesh (OBJ, PLY, glTF/GLB)")
+    q.add_argument("--skeleton", required=True, help="SKELETON.json of the mesh's rest pose")
+    q.add_argument("--motion", required=True,
+                   help="BVH on that skeleton (same joint names; rest pose = the skeleton's)")
+    q.add_argument("-o", "--output", required=True, help="animated glTF binary (.glb)")
+    q.add_argument("--cache", help="per-frame point cache (.npz: vertices (F,V,3), faces)")
+    q.add_argument("--method", choices=SKIN_METHODS, default="biharmonic",
+                   help="skinning weights / deformation (default biharmonic)")
+    q.add_argument("--sequence", help="also write one mesh per frame into this folder")
+    q.add_argument("--sequence-format", choices=["obj", "ply"], default="obj")
+    q.add_argument("--bind-cache", help="folder for cached bindings (default ~/.cache/motionlap)")
+    q.set_defaults(func=run_skin)

@@ -1,10 +1,27 @@
 """Small helpers shared by the tests (no data: data comes from conftest fixtures)."""
 from __future__ import annotations
 
+import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_script(name: str):
+    """A module of ``scripts/`` (not a package: the generators live beside their scripts)."""
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+#: ``scripts/walkgen.py``: the procedural walk that makes ``data/walk.bvh``
+walkgen = load_script("walkgen")
 
 
 def bvhio_positions(path: Path, names: list[str], frames) -> np.ndarray:

@@ -8,7 +8,8 @@ import pytest
 
 from helpers import bvhio_positions, write_json
 from toolkit.bvh import read_bvh
-from toolkit.cli import main, run_edit
+from toolkit.cli import main
+from toolkit.commands import run_edit
 from toolkit.edits import apply_edits, parse_edits
 
 WALKS = ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh", "cmu_131_02_start_walk_stop.bvh"]

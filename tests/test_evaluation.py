@@ -1,6 +1,6 @@
 """Evaluation (issue 6): compare against the baselines on real CMU clips.
 
-The edits are those of ``motionlap evaluate`` (``toolkit.evaluation.EVALUATION_EDITS``),
+The edits are those of ``motionlap evaluate`` (``evaluation.experiments.EVALUATION_EDITS``),
 on the clips of ../shared/mocap (never copied). Bounds used below:
 
 * target error relative to the requested displacement: <= 1 % for our solver
@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 
 from helpers import write_json
-from toolkit.baselines import motion_warping, windowed_displacement
+from evaluation.baselines import motion_warping, windowed_displacement
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
 from toolkit.edits import parse_edits
-from toolkit.evaluation import (EVALUATION_EDITS, METHODS, METRICS, TARGET_BOUND, edit_metrics,
+from evaluation.experiments import (EVALUATION_EDITS, METHODS, METRICS, TARGET_BOUND, edit_metrics,
                                 resolve_pivots)
 from toolkit.metrics import bone_pairs
-from toolkit.baselines import apply_edits_with
+from evaluation.baselines import apply_edits_with
 from toolkit.solver import MotionLaplacianEditor
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from toolkit.bvh import read_bvh
-from toolkit.metrics import (acceleration_change, detect_contacts, foot_joints, foot_skate,
-                             horizontal_travel, pose_distortion, relative_distance_error)
+from toolkit.contacts import detect_contacts, foot_joints, horizontal_travel
+from toolkit.metrics import acceleration_change, foot_skate, pose_distortion, relative_distance_error
 from toolkit.rotations import axis_angle_to_matrix
 
 

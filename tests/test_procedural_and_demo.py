@@ -8,8 +8,11 @@ import numpy as np
 
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
-from toolkit.metrics import detect_contacts, foot_joints
-from toolkit.procedural import CMU_UNIT_METRES, cmu_like_skeleton, procedural_walk
+from toolkit.contacts import detect_contacts, foot_joints
+from helpers import walkgen
+
+CMU_UNIT_METRES = walkgen.CMU_UNIT_METRES
+cmu_like_skeleton, procedural_walk = walkgen.cmu_like_skeleton, walkgen.procedural_walk
 
 REPO = Path(__file__).resolve().parent.parent
 

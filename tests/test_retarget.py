@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from toolkit.bvh import read_bvh
-from toolkit.cli import load_target_skeleton, main
+from skinning.cli import load_target_skeleton
+from toolkit.cli import main
 from toolkit.metrics import relative_distance_error
 from toolkit.retarget import Character, joint_map, retarget
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toolkit.bench import free_display, wait_for_display
+from viewer.xdisplay import free_display, wait_for_display
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
 

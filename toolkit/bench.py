@@ -5,8 +5,12 @@ For each graph size: build, factor, one 3-column solve, one full update
 (``spsolve`` from scratch at every solve of an update) with the ratio, the
 physical limit of a solve (the factor's bytes read twice at the measured
 memory bandwidth) with the ratio, and a drag that pins one more vertex
-(Woodbury update) against a refactor. BVH loading is timed against
-``bvhio`` on the same file when it is installed.
+(Woodbury update) against a refactor. BVH loading is timed here; ``bench --peers``
+(the evaluation layer) times ``bvhio`` on the same file.
+
+The other layers add their own sections (``bench --skin``, ``bench --viewer``)
+through the ``motionlap.bench`` entry-point group: each entry is a
+:class:`BenchSection`, its name the flag.
 """
 from __future__ import annotations
 
@@ -15,17 +19,56 @@ import platform
 import statistics
 import sys
 import time
+from dataclasses import dataclass
+from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from .factor import single_thread_blas
+from .paths import BUNDLED_CLIP, shared_file
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-SHARED_MOCAP = REPO_ROOT.parent / "shared" / "mocap"
+BENCH_GROUP = "motionlap.bench"
+#: the CMU walk the solver is timed on (the bundled walk when ../shared is absent)
+BENCH_CLIP = ("mocap", "cmu_02_01_walk.bvh")
+#: the 0.9 MB clip BVH loading is timed on
+LONG_CLIP = ("mocap", "cmu_131_02_start_walk_stop.bvh")
 
 
-def _median_time(fn, repeats: int) -> float:
+@dataclass
+class BenchSection:
+    """A layer's part of ``motionlap bench``, registered as a ``motionlap.bench`` entry point.
+
+    Attributes
+    ----------
+    key : str
+        Where its results go in the bench JSON (``results[key]``).
+    help : str
+        Help of its flag (the entry point's name: ``--skin``, ``--viewer``).
+    run : callable (quick: bool, clip: Path, log: callable) -> dict
+        The measurements. A ``"targets"`` and a ``"targets_met"`` entry of the
+        result are moved beside the core's (``results["targets"][key]``...).
+    """
+
+    key: str
+    help: str
+    run: Callable[[bool, Path, Callable[[str], None]], dict]
+
+
+def bvh_load_clip(clip: Path) -> Path:
+    """The file BVH loading is timed on: the long CMU clip, else the bench clip."""
+    return shared_file(*LONG_CLIP) or clip
+
+
+def bench_sections() -> dict[str, BenchSection]:
+    """Flag name -> :class:`BenchSection` of every installed layer."""
+    return {ep.name: ep.load() for ep in sorted(entry_points(group=BENCH_GROUP),
+                                                key=lambda e: e.name)}
+
+
+def median_time(fn, repeats: int) -> float:
+    """Median wall time of ``repeats`` calls of ``fn()``, in seconds."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -38,7 +81,7 @@ def memory_bandwidth(nbytes: int = 256 * 2 ** 20, repeats: int = 5) -> float:
     """Sustained copy bandwidth in bytes/s (read + write counted)."""
     a = np.ones(nbytes // 8)
     b = np.empty_like(a)
-    t = _median_time(lambda: np.copyto(b, a), repeats)
+    t = median_time(lambda: np.copyto(b, a), repeats)
     return 2 * a.nbytes / t
 
 
@@ -69,7 +112,7 @@ def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) ->
         return MotionLaplacianEditor(sk, P, settings)
 
     log(f"  {frames} frames x {Jg} graph joints: build")
-    build_s = _median_time(build, repeats)
+    build_s = median_time(build, repeats)
     ed = build()
     fixed = np.concatenate([np.arange(Jg), (frames - 1) * Jg + np.arange(Jg)])
     verts = np.concatenate([fixed, [ed.vertex(frames // 2, foot)]])
@@ -81,11 +124,11 @@ def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) ->
         ed.set_constraints(verts, targets)
 
     log("  factor")
-    factor_s = _median_time(factor, repeats)
+    factor_s = median_time(factor, repeats)
     B = np.ascontiguousarray(ed.original)
     with single_thread_blas():
         log("  solve")
-        solve_s = _median_time(lambda: ed.factor.solve(B), max(repeats * 5, 5))
+        solve_s = median_time(lambda: ed.factor.solve(B), max(repeats * 5, 5))
     # a drag: new targets each time, all iterations
     offsets = np.linspace(0.02, 0.1, 5) * h
     updates, iters, rdes = [], [], []
@@ -142,119 +185,17 @@ def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) ->
 
 
 def bench_bvh_load(path: Path, repeats: int) -> dict:
+    """Median time to read a BVH file with :func:`toolkit.bvh.read_bvh` (warm cache)."""
     from .bvh import read_bvh
 
     read_bvh(path)
-    out = {"file": path.name, "bytes": path.stat().st_size,
-           "motionlap_s": _median_time(lambda: read_bvh(path), repeats)}
-    try:
-        import bvhio
-    except ImportError:
-        out["bvhio_s"] = None
-        out["bvhio_note"] = "bvhio not installed (pip install 'motionlap[bench]')"
-        return out
-    out["bvhio_s"] = _median_time(lambda: bvhio.readAsBvh(str(path)), max(repeats // 2, 1))
-    out["bvhio_over_motionlap"] = out["bvhio_s"] / out["motionlap_s"]
-    return out
-
-
-# X servers put their sockets and lock files here (fixed by X11, not configurable)
-X11_SOCKETS = Path("/tmp") / ".X11-unix"
-X11_LOCKS = Path("/tmp")
-
-
-def free_display(first: int = 150) -> int:
-    """A display number no X server uses (no socket, no lock file)."""
-    for n in range(first, first + 100):
-        if not (X11_SOCKETS / f"X{n}").exists() and not (X11_LOCKS / f".X{n}-lock").exists():
-            return n
-    raise RuntimeError("no free X display number")
-
-
-def wait_for_display(n: int, timeout: float = 5.0) -> None:
-    """Until the X server of display ``n`` has made its socket."""
-    end = time.time() + timeout
-    while not (X11_SOCKETS / f"X{n}").exists() and time.time() < end:
-        time.sleep(0.05)
-
-
-VIEWER_RUNS = (  # name, frames of the chunk, window size
-    ("playback_1000_frames", "0:999", (1280, 800)),
-    ("playback_1000_frames_640x400", "0:999", (640, 400)),
-    ("drag_10000_vertices", "0:356", (1280, 800)),
-)
-
-
-def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
-    """Presented frame rate and drag-step time of the real viewer window.
-
-    Runs ``motionlap view --bench-json`` (a 1,000-frame chunk with ghosts and
-    trajectories for playback, at the default window size and a small one; a
-    ~10,000-vertex chunk for the drag), on the current display or on a private
-    Xvfb when there is none. Frames on screen are counted by Mesa
-    (``GALLIUM_HUD`` for OpenGL, the ``VK_LAYER_MESA_overlay`` layer for
-    Vulkan): a tick that asks for a redraw is not a presented frame.
-    """
-    import json
-    import shutil
-    import subprocess
-    import tempfile
-
-    env = dict(os.environ)
-    xvfb = None
-    if not env.get("DISPLAY"):
-        if shutil.which("Xvfb") is None:
-            return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
-        n = free_display()
-        xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten",
-                                 "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        wait_for_display(n)
-        env["DISPLAY"] = f":{n}"
-    results = {}
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            for name, frames, (width, height) in VIEWER_RUNS:
-                done = []
-                for k in range(runs):
-                    log(f"  viewer: {name} (run {k + 1}/{runs})")
-                    out = Path(tmp) / f"{name}{k}.json"
-                    counts = Path(tmp) / f"{name}{k}"
-                    counts.mkdir()
-                    run_env = dict(env, GALLIUM_HUD="fps", GALLIUM_HUD_PERIOD="0.5",
-                                   GALLIUM_HUD_VISIBLE="false",
-                                   GALLIUM_HUD_DUMP_DIR=os.fspath(counts),
-                                   VK_INSTANCE_LAYERS="VK_LAYER_MESA_overlay",
-                                   VK_LAYER_MESA_OVERLAY_CONFIG="no_display,fps,"
-                                   "fps_sampling_period=500,output_file="
-                                   + os.fspath(counts / "overlay.csv"))
-                    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view",
-                                        os.fspath(clip), "--frames", frames, "--restore", "no",
-                                        "--width", str(width), "--height", str(height),
-                                        "--out", tmp, "--bench-json", os.fspath(out)],
-                                       env=run_env, capture_output=True, text=True, timeout=600)
-                    if r.returncode != 0 or not out.exists():
-                        done.append({"error": (r.stderr or r.stdout).strip().splitlines()[-1:]})
-                        continue
-                    done.append(json.loads(out.read_text()))
-                ok = [x for x in done if "error" not in x]
-                results[name] = {"runs": done}
-                if ok:
-                    for key in ("present_fps", "present_fps_min", "tick_fps",
-                                "drag_step_ms_median", "drag_step_ms_max"):
-                        values = [x[key] for x in ok if x.get(key) is not None]
-                        results[name][key] = float(np.median(values)) if values else None
-                    for key in ("vertices", "window", "backend"):
-                        results[name][key] = ok[0][key]
-    finally:
-        if xvfb is not None:
-            xvfb.terminate()
-            xvfb.wait(timeout=10)
-    return results
+    return {"file": path.name, "bytes": path.stat().st_size,
+            "motionlap_s": median_time(lambda: read_bvh(path), repeats)}
 
 
 def run_bench(quick: bool = False, clip: str | None = None, progress: bool = True,
-              viewer: bool = False) -> dict:
-    """Run every measurement; returns the JSON-ready dictionary."""
+              sections: list[str] = ()) -> dict:
+    """Run every measurement, and the named layers' sections; returns the JSON-ready dict."""
     from .bvh import read_bvh
     from .errors import MotionlapError
 
@@ -262,10 +203,7 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
         if progress:
             print(f"bench: {msg}", file=sys.stderr, flush=True)
 
-    if clip is None:
-        walk = SHARED_MOCAP / "cmu_02_01_walk.bvh"
-        clip = walk if walk.exists() else REPO_ROOT / "data" / "walk.bvh"
-    clip = Path(clip)
+    clip = Path(clip) if clip else (shared_file(*BENCH_CLIP) or BUNDLED_CLIP)
     if not clip.exists():
         raise MotionlapError("no clip to benchmark on: pass --clip", clip)
     motion = read_bvh(clip)
@@ -285,25 +223,20 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     results["paper_size"] = bench_graph(motion, 2910, repeats * 3, True, log)
     log("large (~124,000 vertices: 31 joints x 4,000 frames)")
     results["large"] = bench_graph(motion, 124_000, max(repeats // 2, 2), not quick, log)
-    big = SHARED_MOCAP / "cmu_131_02_start_walk_stop.bvh"
     log("BVH load")
-    results["bvh_load"] = bench_bvh_load(big if big.exists() else clip, repeats)
-    if viewer:
-        long_clip = SHARED_MOCAP / "cmu_131_02_start_walk_stop.bvh"
-        log("viewer (Open3D window)")
-        results["viewer"] = run_viewer_bench(long_clip if long_clip.exists() else clip, log)
-        results["targets"]["viewer"] = {"present_fps": 30.0, "drag_step_ms": 50.0}
+    results["bvh_load"] = bench_bvh_load(bvh_load_clip(clip), repeats)
     met = {}
     for size in ("paper_size", "large"):
         r, t = results[size], results["targets"][size]
         met[size] = {k: bool(r[k] <= v) for k, v in t.items()}
-    if viewer:
-        v, t = results["viewer"], results["targets"]["viewer"]
-        play, drag = v.get("playback_1000_frames", {}), v.get("drag_10000_vertices", {})
-        met["viewer"] = {
-            "present_fps": bool((play.get("present_fps") or 0) >= t["present_fps"]),
-            "present_fps_640x400": bool((v.get("playback_1000_frames_640x400", {})
-                                         .get("present_fps") or 0) >= t["present_fps"]),
-            "drag_step_ms": bool((drag.get("drag_step_ms_median") or 1e9) <= t["drag_step_ms"])}
     results["targets_met"] = met
+    available = bench_sections()
+    for name in sections:
+        section = available[name]
+        log(f"{name} ({section.help})")
+        r = section.run(quick, clip, log)
+        if "targets" in r and "targets_met" in r:
+            results["targets"][section.key] = r.pop("targets")
+            met[section.key] = r.pop("targets_met")
+        results[section.key] = r
     return results

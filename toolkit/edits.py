@@ -28,14 +28,13 @@ errors naming the file and line.
 from __future__ import annotations
 
 import json
-import json.decoder
-import json.scanner
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import MotionlapError
+from .jsonio import load_json_with_lines
 from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, Skeleton
 from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
@@ -48,35 +47,6 @@ TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "toleranc
             "constraints", "distances"}
 CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
 BOUNDARY_WEIGHT_FACTOR = 10.0
-
-
-class _Located(dict):
-    """A JSON object that remembers the line it starts on."""
-
-    line: int = 0
-
-
-def _parse_object_with_line(s_and_end, strict, scan_once, object_hook, object_pairs_hook,
-                            memo=None, _w=json.decoder.WHITESPACE.match, _ws=json.decoder.WHITESPACE_STR):
-    s, end = s_and_end
-    line = s.count("\n", 0, end) + 1
-    pairs, end = json.decoder.JSONObject(s_and_end, strict, scan_once, None, lambda p: p, memo)
-    seen = set()
-    for k, _ in pairs:
-        if k in seen:
-            raise MotionlapError(f"duplicate key {k!r}", None, line)
-        seen.add(k)
-    obj = _Located(pairs)
-    obj.line = line
-    return obj, end
-
-
-def load_json_with_lines(text: str):
-    """Parse JSON; objects come back as dicts with a ``line`` attribute."""
-    decoder = json.JSONDecoder()
-    decoder.parse_object = _parse_object_with_line
-    decoder.scan_once = json.scanner.py_make_scanner(decoder)
-    return decoder.decode(text)
 
 
 @dataclass
@@ -385,7 +355,7 @@ def constraint_rows(spec: EditSpec, editor: MotionLaplacianEditor, skeleton: Ske
     return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), keys
 
 
-def _edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton: Skeleton):
+def edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton: Skeleton):
     """The rigid motion ``(R, t)`` a whole-frame constraint asks of ``frame``, or None.
 
     ``fixed`` asks for none (identity), ``rotate`` for its rotation about its
@@ -460,7 +430,7 @@ class EditSession:
     def _graph_layout(self, spec: EditSpec):
         P, sk, F = self.positions, self.motion.skeleton, self.motion.num_frames
         a, b = spec.frames
-        edges = (_edge_transform(spec, a, P, sk), _edge_transform(spec, b, P, sk))
+        edges = (edge_transform(spec, a, P, sk), edge_transform(spec, b, P, sk))
         g0 = a if edges[0] is not None else max(a - 1, 0)
         g1 = b if edges[1] is not None else min(b + 1, F - 1)
         return edges, (g0, g1)

@@ -20,16 +20,14 @@ from .rotations import kabsch, swing_rotation
 from .skeleton import Motion
 
 
-def _driving_descendants(skeleton, zero: np.ndarray) -> list[np.ndarray]:
+def driving_descendants(skeleton, zero: np.ndarray) -> list[np.ndarray]:
     """Per joint: the non-zero-offset joints whose positions its rotation decides.
 
     Direct children with a non-zero offset when there are any; otherwise
     the first non-zero-offset joints below its zero-offset children.
     """
     J = skeleton.num_joints
-    children = [[] for _ in range(J)]
-    for j in range(1, J):
-        children[skeleton.parents[j]].append(j)
+    children = skeleton.child_lists()
     out = []
     for j in range(J):
         direct = [c for c in children[j] if not zero[c]]
@@ -79,9 +77,9 @@ def motion_from_positions(original: Motion, positions: np.ndarray,
     T0 = original.translations[sel]
     P = positions[sel]
     lengths = np.linalg.norm(T0, axis=2).max(axis=0)
-    zero = lengths < 1e-9 * max(sk.height(), 1e-12)
+    zero = lengths < sk.zero_tolerance()
     zero[sk.parents < 0] = False
-    drivers = _driving_descendants(sk, zero)
+    drivers = driving_descendants(sk, zero)
     G = np.empty_like(R0g)
     for j in range(J):
         p = sk.parents[j]

@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import MotionlapError
 from .fitting import motion_from_positions
-from .metrics import detect_contacts, foot_joints
+from .contacts import contact_runs, detect_contacts, foot_joints
 from .rotations import kabsch, swing_rotation
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import MotionLaplacianEditor, SolverSettings

@@ -15,6 +15,13 @@ from .errors import MotionlapError
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+#: The channel layout given to skeletons that come without one (SKELETON.json,
+#: generated clips): the root translates and turns, every other joint turns, ZYX.
+ROOT_CHANNELS = POSITION_CHANNELS + ("Zrotation", "Yrotation", "Xrotation")
+JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
+#: A rest offset shorter than this fraction of the skeleton's height is zero
+#: (the joint sits on its parent: CMU's LHipJoint, LowerBack, Neck...).
+ZERO_OFFSET_FRACTION = 1e-6
 UP_AXES = {"+X": (0, 1.0), "-X": (0, -1.0), "+Y": (1, 1.0), "-Y": (1, -1.0),
            "+Z": (2, 1.0), "-Z": (2, -1.0)}
 
@@ -105,6 +112,26 @@ class Skeleton:
     def children(self, j: int) -> np.ndarray:
         """Indices of the direct children of joint ``j``."""
         return np.flatnonzero(self.parents == j)
+
+    def child_lists(self) -> list[list[int]]:
+        """The direct children of every joint, in joint order: J lists of int."""
+        kids: list[list[int]] = [[] for _ in range(self.num_joints)]
+        for j, p in enumerate(self.parents):
+            if p >= 0:
+                kids[p].append(j)
+        return kids
+
+    def depths(self) -> np.ndarray:
+        """Number of ancestors of every joint: (J,) int (roots: 0)."""
+        depth = np.zeros(self.num_joints, dtype=np.int64)
+        for j, p in enumerate(self.parents):
+            if p >= 0:
+                depth[j] = depth[p] + 1
+        return depth
+
+    def zero_tolerance(self, up_axis: str = "+Y") -> float:
+        """Offsets shorter than this are zero: :data:`ZERO_OFFSET_FRACTION` of the height."""
+        return ZERO_OFFSET_FRACTION * max(self.height(up_axis), 1e-12)
 
     def rotation_order(self, j: int) -> str:
         """Euler order of joint ``j`` from its channels, e.g. ``"ZYX"`` ('' if none)."""

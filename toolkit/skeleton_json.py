@@ -13,10 +13,7 @@ import os
 import numpy as np
 
 from .errors import MotionlapError
-from .skeleton import Motion, Skeleton
-
-ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
-JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
+from .skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
 
 
 def read_skeleton_json(path: str | os.PathLike) -> tuple[Skeleton, dict]:

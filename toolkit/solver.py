@@ -172,14 +172,12 @@ class MotionLaplacianEditor:
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from toolkit.procedural import cmu_like_skeleton, procedural_walk
-    >>> m = procedural_walk(60)
+    >>> from toolkit.bvh import read_bvh
+    >>> from toolkit.paths import BUNDLED_CLIP
+    >>> m = read_bvh(BUNDLED_CLIP).slice(0, 60)
     >>> ed = MotionLaplacianEditor(m.skeleton, m.positions())
-    >>> foot = ed.vertex(30, "RightFoot")
-    >>> ed.set_constraints([ed.vertex(0, "Hips"), ed.vertex(59, "Hips"), foot],
-    ...                    ed.original[[ed.vertex(0, "Hips"), ed.vertex(59, "Hips"), foot]]
-    ...                    + [[0, 0, 0], [0, 0, 0], [0, 2.0, 0]])
+    >>> verts = [ed.vertex(0, "Hips"), ed.vertex(59, "Hips"), ed.vertex(30, "RightFoot")]
+    >>> ed.set_constraints(verts, ed.original[verts] + [[0, 0, 0], [0, 0, 0], [0, 2.0, 0]])
     >>> res = ed.solve()
     >>> bool(res.rde_history[-1] < 1e-4)
     True

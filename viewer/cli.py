@@ -1,9 +1,24 @@
-"""``motionlap view`` and ``motionlap render`` (called lazily by toolkit.cli)."""
+"""The viewer layer's commands: ``view``, ``render`` and ``demo``.
+
+``demo`` lives here because it uses every layer: it edits the bundled walk
+(toolkit), skins its character (skinning) and renders it (viewer). Open3D is
+imported only when a window or a render is made, so ``demo`` and the help run
+without it.
+"""
 from __future__ import annotations
 
+import argparse
 import os
+from pathlib import Path
 
+import numpy as np
+
+from toolkit.commands import SCALE_HELP, run_edit
+from toolkit.contacts import contact_runs, detect_contacts, foot_joints
 from toolkit.errors import MotionlapError
+from toolkit.io import load_motion, write_outputs
+from toolkit.jsonio import dumps, load_json_with_lines
+from toolkit.paths import BUNDLED_CLIP, DATA_DIR
 
 
 def parse_focus(text: str, skeleton, num_frames: int) -> tuple[int, str]:
@@ -41,7 +56,7 @@ def parse_frames(text: str | None, num_frames: int):
 
 def load_edits_document(path, skeleton, num_frames):
     """An EDITS.json as a dict, checked (errors name the line)."""
-    from toolkit.edits import load_json_with_lines, parse_edits
+    from toolkit.edits import parse_edits
 
     parse_edits(path, skeleton, num_frames)  # raises with file and line
     with open(path, encoding="utf-8") as fh:
@@ -62,12 +77,10 @@ def _mesh_for_view(args, motion):
 
 
 def run_view(args) -> int:
-    from toolkit.cli import load_clip
-
     from .app import EditorWindow
     from .session import ViewerSession, autosaved_document
 
-    motion = load_clip(args.clip)
+    motion = load_motion(args.clip, args.scale)
     F = motion.num_frames
     focus = parse_focus(args.focus, motion.skeleton, F) if args.focus else None
     frames = parse_frames(args.frames, F)
@@ -94,11 +107,9 @@ def run_view(args) -> int:
 
 
 def run_render(args) -> int:
-    from toolkit.cli import load_clip
-
     from .render import render_clip
 
-    motion = load_clip(args.clip)
+    motion = load_motion(args.clip, args.scale)
     edits = load_edits_document(args.edits, motion.skeleton, motion.num_frames) \
         if args.edits else None
     ext = os.path.splitext(args.output)[1].lower()
@@ -108,3 +119,145 @@ def run_render(args) -> int:
                 ghost_every=args.ghosts, frame=args.frame)
     print(f"wrote {args.output}")
     return 0
+
+
+# ---------------------------------------------------------------------- demo
+def demo_edits(motion) -> dict:
+    """The demo's edit: lift the swinging right foot near mid-clip by 10% of the height.
+
+    The first and last frames are fixed, and so is the left foot over its
+    ground contact around that frame (found on the clip), so the leg lifts
+    higher instead of the whole body rising.
+    """
+    F = motion.num_frames
+    sk = motion.skeleton
+    h = sk.height()
+    mid = F // 2
+    constraints = [{"frames": [0, 0], "fixed": True}, {"frames": [F - 1, F - 1], "fixed": True}]
+    feet = foot_joints(sk)
+    if {"left", "right"} <= set(feet):
+        P = motion.positions()
+        contact = detect_contacts(P, feet["left"], motion.frame_time, height=h)
+        swing = ~detect_contacts(P, feet["right"], motion.frame_time, height=h)
+        single = np.flatnonzero(contact & swing)
+        if len(single):  # mid-swing of the right foot, the left one planted
+            mid = int(single[np.argmin(abs(single - F // 2))])
+        runs = contact_runs(contact)
+        if runs:
+            run = min(runs, key=lambda r: min(abs(r - mid)))
+            for j in feet["left"]:
+                if not sk.end_site[j]:
+                    constraints.append({"joint": sk.names[j],
+                                        "frames": [int(run[0]), int(run[-1])], "fixed": True})
+    # held firmer than the pins: the lift bends the leg against the stance side
+    constraints.append({"joint": "RightFoot", "frame": mid, "offset": [0.0, 0.1 * h, 0.0],
+                        "weight": 100.0})
+    return {"frames": [0, F - 1], "rotation": "slerp", "iterations": 20,
+            "constraints": constraints}
+
+
+def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Path) -> list[str]:
+    """With the upper layers' extras installed: the skinned character (.glb) and a render."""
+    from toolkit.errors import MissingDependency
+
+    made = []
+    character = DATA_DIR / f"{stem}_character.obj"
+    skeleton = DATA_DIR / f"{stem}_character_skeleton.json"
+    if character.exists() and skeleton.exists():
+        from skinning.cli import skin
+
+        glb = out / f"{stem}.edited.glb"
+        try:
+            skin(os.fspath(character), os.fspath(skeleton), os.fspath(bvh_path), os.fspath(glb),
+                 method="bbw", quiet=True)
+            made.append(os.fspath(glb))
+        except MissingDependency as e:
+            print(f"  (no .glb: {e.format()})")
+    from .render import render_clip
+
+    png = out / f"{stem}.edited.png"
+    try:
+        render_clip(load_motion(clip), load_json_with_lines(edits_path.read_text()),
+                    os.fspath(png))
+        made.append(os.fspath(png))
+    except MotionlapError as e:  # no Open3D or no Vulkan driver: the rest of the demo stands
+        print(f"  (no render: {e.format()})")
+    return made
+
+
+def cmd_demo(args) -> int:
+    clip = args.clip or os.fspath(BUNDLED_CLIP)
+    if not os.path.exists(clip):
+        raise MotionlapError("the bundled clip is missing: run `python scripts/make_walk.py`",
+                             clip)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    motion = load_motion(clip)
+    edits = demo_edits(motion)
+    stem = Path(clip).stem
+    _, _, outcome, written, report = run_edit(clip, edits)
+    write_outputs([
+        (os.fspath(out / f"{stem}.edits.json"), dumps(edits)),
+        (os.fspath(out / f"{stem}.edited.bvh"), written),
+        (os.fspath(out / f"{stem}.report.json"), dumps(report)),
+    ])
+    lift = edits["constraints"][-1]
+    print(f"demo: {clip} -> {out}/{stem}.edited.bvh")
+    print(f"  right foot at frame {lift['frame']} lifted by {lift['offset'][1]:.3g} (10% of the "
+          f"height); first and last frames and the left foot's contact fixed")
+    print(f"  RDE {report['rde']:.2e} after {report['iterations']} iterations "
+          f"(history {', '.join(f'{x:.1e}' for x in report['rde_history'][:5])}...)")
+    print(f"  target error {100 * report['target_error_relative_max']:.3f}% of the displacement"
+          f" (solver), {100 * report['bvh']['target_error_relative_max']:.3f}% (written BVH)")
+    t = report["timings"]
+    print(f"  {report['vertices']} vertices: build {1e3 * t['build_s']:.1f} ms, "
+          f"factor {1e3 * t['factor_s']:.1f} ms, update {1e3 * t['solve_s']:.1f} ms")
+    print(f"  replay: motionlap edit {clip} --edits {out}/{stem}.edits.json -o edited.bvh "
+          f"--report report.json")
+    for path in _demo_extras(clip, out, stem, out / f"{stem}.edits.json",
+                             out / f"{stem}.edited.bvh"):
+        print(f"  wrote {path}")
+    return 0
+
+
+# ------------------------------------------------------------------ parser
+def register(sub) -> None:
+    """Add ``view``, ``render`` and ``demo`` to the root parser (``motionlap.commands``)."""
+    q = sub.add_parser("view", help="the interactive editor: pick and drag vertices of the "
+                                    "3D+t graph (Open3D window)")
+    q.add_argument("clip")
+    q.add_argument("--edits", help="start from this EDITS.json")
+    q.add_argument("--frames", help="edited chunk FIRST:LAST (default: --edits' or the clip)")
+    q.add_argument("--focus", help="JOINT@FRAME: open there, camera centred on that vertex")
+    q.add_argument("--out", help="save folder (default: beside the clip)")
+    q.add_argument("--mesh", help="a character mesh to deform with the edit (skinning extra)")
+    q.add_argument("--skeleton", help="SKELETON.json of --mesh")
+    q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
+                   help="an autosaved session newer than the last save: ask, restore, ignore")
+    q.add_argument("--ghosts", type=int, default=10, help="a ghost skeleton every N frames")
+    q.add_argument("--width", type=int, default=1280,
+                   help="window width in pixels (software rendering: 640x400 plays at 30+ "
+                        "frames/s, 1280x800 at about 15)")
+    q.add_argument("--height", type=int, default=800, help="window height in pixels")
+    q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
+    q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
+    q.add_argument("--bench-json", help=argparse.SUPPRESS)
+    q.set_defaults(func=run_view)
+
+    q = sub.add_parser("render", help="offscreen pictures: before/after PNG or an MP4")
+    q.add_argument("clip")
+    q.add_argument("--edits", help="EDITS.json to apply (else the clip alone)")
+    q.add_argument("-o", "--output", required=True, help="OUT.png or OUT.mp4")
+    q.add_argument("--frame", type=int, help="PNG: the highlighted frame (default: mid-chunk)")
+    q.add_argument("--ghosts", type=int, default=15, help="a ghost skeleton every N frames")
+    q.add_argument("--width", type=int, default=1280)
+    q.add_argument("--height", type=int, default=720)
+    q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
+    q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
+    q.set_defaults(func=run_render)
+
+    q = sub.add_parser("demo", help="edit the bundled clip, write results under out/")
+    q.add_argument("--clip", help="another clip instead of the bundled walk")
+    q.add_argument("--out", default="out", help="output folder (default out/)")
+    q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
+    q.set_defaults(func=cmd_demo)

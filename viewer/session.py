@@ -204,7 +204,8 @@ class ViewerSession:
 
     def save(self, view: dict | None = None) -> dict[str, Path]:
         """Save EDITS.json and the edited BVH (and the camera), atomically."""
-        from toolkit.cli import dumps, write_outputs
+        from toolkit.io import write_outputs
+        from toolkit.jsonio import dumps
         from toolkit.fitting import motion_from_positions
 
         out = self.outcome

@@ -26,11 +26,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import PchipInterpolator
 
-from .edits import EditOutcome, EditSession, EditSpec, _edge_transform
-from .graph import difference_operator, laplacian
-from .rotations import matrix_to_quat
-from .skeleton import Motion
-from .solver import MotionLaplacianEditor, SolverSettings
+from toolkit.edits import EditOutcome, EditSession, EditSpec, edge_transform
+from toolkit.graph import difference_operator, laplacian
+from toolkit.rotations import matrix_to_quat
+from toolkit.skeleton import Motion
+from toolkit.solver import MotionLaplacianEditor, SolverSettings
 
 
 # ------------------------------------------------------------------ per-frame spatial Laplacian
@@ -366,7 +366,7 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
     P = motion.positions() if positions is None else positions
     F = motion.num_frames
     a, b = spec.frames
-    edge_a, edge_b = _edge_transform(spec, a, P, sk), _edge_transform(spec, b, P, sk)
+    edge_a, edge_b = edge_transform(spec, a, P, sk), edge_transform(spec, b, P, sk)
     g0 = a if edge_a is not None else max(a - 1, 0)
     g1 = b if edge_b is not None else min(b + 1, F - 1)
     pads = [f for f in (g0, g1) if not a <= f <= b]
@@ -378,7 +378,7 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
                            for f in range(c.frames[0], c.frames[1] + 1)})
     root_keys, root_vals = [], []
     for f in sorted(set(whole_frames) | set(pads)):
-        edge = _edge_transform(spec, f, P, sk) if f in whole_frames else (np.eye(3), np.zeros(3))
+        edge = edge_transform(spec, f, P, sk) if f in whole_frames else (np.eye(3), np.zeros(3))
         R, t = edge
         # p' = R p + t = R (p - c) + c + (t + R c - c)
         root_keys.append(f)

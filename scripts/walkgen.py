@@ -1,4 +1,7 @@
-"""A procedural walk on a CMU-like skeleton: the project's own default clip.
+"""A procedural walk on a CMU-like skeleton: the generator of ``data/walk.bvh``.
+
+Not part of the library: ``scripts/make_walk.py`` runs it to make the bundled
+clip, and the tests import it to make walks of any length.
 
 :func:`cmu_like_skeleton` builds the 31-joint hierarchy of the CMU
 "MotionBuilder-friendly" BVH conversion (same names, tree and channels as
@@ -27,8 +30,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .rotations import axis_rotation, euler_to_matrix
-from .skeleton import Motion, Skeleton
+from toolkit.rotations import axis_rotation, euler_to_matrix
+from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
 
 CMU_UNIT_METRES = 0.056444
 """Length of one CMU unit in metres (1/0.45 inch)."""
@@ -39,8 +42,6 @@ DEFAULT_WALK_SPEED = 1.2 / CMU_UNIT_METRES
 DEFAULT_CYCLE_DURATION = 1.0
 """Seconds per gait cycle (two steps) at :data:`DEFAULT_WALK_SPEED`."""
 
-ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
-JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
 
 # (name, parent, rest offset in CMU units) in BVH file order. End Sites are
 # the joints named "<parent>_End". Legs hang straight down, arms are in a

@@ -2,7 +2,7 @@
 
 ``motionlap compare CLIP --edits EDITS.json [-o DIR]`` runs, on the same
 edit, the 3D+t motion Laplacian (``laplacian3dt``, the EDITS.json settings)
-and the baselines of :mod:`toolkit.baselines` (``motion_warping``,
+and the baselines of :mod:`evaluation.baselines` (``motion_warping``,
 ``uniform_weights``, ``no_rotation``, ``per_frame_spatial``), prints a table,
 writes ``DIR/summary.json`` (``{method: {metric: value}}``), ``DIR/details.json``
 and three plots (paper Fig. 4 and 5, feet with contacts).
@@ -33,15 +33,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .atomic import atomic_path, write_text_atomic
+from toolkit.atomic import atomic_path, write_text_atomic
+from toolkit.contacts import detect_contacts, foot_joints, horizontal_travel
+from toolkit.edits import EditOutcome, EditSpec, parse_edits
+from toolkit.errors import MissingDependency, MotionlapError
+from toolkit.metrics import (acceleration_change, acceleration_magnitude, pose_distortion,
+                             relative_distance_error)
+from toolkit.paths import shared_dir
+from toolkit.report import chunk_vertices, target_errors
+from toolkit.skeleton import Motion, up_vector
+from toolkit.solver import MotionLaplacianEditor
+
 from .baselines import PerFrameSpatialEditor, apply_edits_with, motion_warping
-from .edits import EditOutcome, EditSpec, parse_edits
-from .errors import MissingDependency, MotionlapError
-from .metrics import (acceleration_change, acceleration_magnitude, detect_contacts, foot_joints,
-                      horizontal_travel, pose_distortion, relative_distance_error)
-from .report import chunk_vertices, target_errors
-from .skeleton import Motion, up_vector
-from .solver import MotionLaplacianEditor
 
 METHODS = ("laplacian3dt", "motion_warping", "uniform_weights", "no_rotation",
            "per_frame_spatial")
@@ -483,7 +486,7 @@ def compare(motion: Motion, spec: EditSpec, out_dir: str, up_axis: str = "+Y",
 
 def cli_compare(args) -> int:
     """``motionlap compare CLIP --edits EDITS.json [-o DIR] [--up AXIS]``."""
-    from .io import load_motion
+    from toolkit.io import load_motion
 
     motion = load_motion(args.clip)
     spec = parse_edits(args.edits, motion.skeleton, motion.num_frames)
@@ -799,12 +802,10 @@ def claims(edits: dict, table: list[dict]) -> list[str]:
 
 def cli_evaluate(args) -> int:
     """``motionlap evaluate [-o DIR] [--mocap DIR] [--quick]``."""
-    from .io import load_motion
+    from toolkit.io import load_motion
 
     t_start = time.perf_counter()
-    mocap = args.mocap or os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
-        __file__))), "..", "shared", "mocap")
-    mocap = os.path.normpath(mocap)
+    mocap = os.path.normpath(args.mocap or shared_dir() / "mocap")
     if not os.path.isdir(mocap):
         raise MotionlapError("--mocap: no such folder (the CMU clips of ../shared/mocap)", mocap)
     out = args.out

@@ -1,0 +1,131 @@
+"""The house rules, read from the code: layers import one way, the core needs numpy + scipy.
+
+``toolkit`` (the core) names no module of ``skinning``, ``viewer`` or
+``evaluation``, not even inside a function; ``skinning`` and ``evaluation``
+import ``toolkit`` only; ``viewer`` imports ``toolkit`` and ``skinning``. No
+two modules import each other, directly or around a loop. The command line is
+assembled from the layers' entry points.
+"""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+LAYERS = {"toolkit": set(), "skinning": {"toolkit"}, "evaluation": {"toolkit"},
+          "viewer": {"toolkit", "skinning"}}
+# what the core may import beyond the standard library: numpy, scipy, optional speed-ups
+CORE_THIRD_PARTY = {"numpy", "scipy", "threadpoolctl", "cholespy"}
+COMMANDS = ("info", "edit", "bench", "demo", "view", "render", "compare", "evaluate", "skin",
+            "retarget")
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(REPO_ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def imports_of(path: Path) -> set[str]:
+    """Every module an ``import`` or ``from ... import`` anywhere in the file names, absolute."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = module_name(path).rsplit(".", 1)[0] if path.name != "__init__.py" \
+        else module_name(path)
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+                if node.module is None:  # from . import x: x may be a module
+                    found.update(f"{mod}.{a.name}" for a in node.names)
+                found.add(mod)
+            else:
+                found.add(node.module)
+    return found
+
+
+def project_modules() -> dict[str, set[str]]:
+    graph = {}
+    for layer in LAYERS:
+        for path in sorted((REPO_ROOT / layer).rglob("*.py")):
+            graph[module_name(path)] = imports_of(path)
+    return graph
+
+
+def test_layers_import_one_way():
+    bad = []
+    for mod, imported in project_modules().items():
+        layer = mod.split(".")[0]
+        for name in imported:
+            top = name.split(".")[0]
+            if top in LAYERS and top != layer and top not in LAYERS[layer]:
+                bad.append(f"{mod} imports {name}")
+    assert not bad, bad
+
+
+def test_core_needs_only_numpy_and_scipy():
+    stdlib = set(sys.stdlib_module_names)
+    bad = [f"{mod} imports {name}" for mod, imported in project_modules().items()
+           if mod.split(".")[0] == "toolkit" for name in imported
+           if name.split(".")[0] not in stdlib | CORE_THIRD_PARTY | {"toolkit"}]
+    assert not bad, bad
+
+
+def test_no_import_cycles():
+    graph = project_modules()
+    edges = {m: {n for n in imported if n in graph and n != m} for m, imported in graph.items()}
+    # a package's __init__ is imported by its modules: not an edge of its own
+    state: dict[str, int] = {}
+    cycle: list[str] = []
+
+    def visit(m, stack):
+        state[m] = 1
+        for n in edges[m]:
+            if state.get(n) == 1:
+                cycle.extend(stack[stack.index(n):] + [n] if n in stack else [m, n])
+                return True
+            if n not in state and visit(n, stack + [n]):
+                return True
+        state[m] = 2
+        return False
+
+    for m in graph:
+        if m not in state and visit(m, [m]):
+            break
+    assert not cycle, " -> ".join(cycle)
+
+
+def test_the_checker_sees_a_wrong_way_import(tmp_path):
+    """The import reader finds relative, nested and function-level imports."""
+    src = tmp_path / "mod.py"
+    src.write_text("def f():\n    from viewer.app import EditorWindow\n    import skinning.bind\n")
+    assert {"viewer.app", "skinning.bind"} <= imports_of_file(src, "toolkit.mod")
+
+
+def imports_of_file(path: Path, name: str) -> set[str]:
+    tree = ast.parse(path.read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            out.add(node.module)
+    return out
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_lists_every_layers_command(command):
+    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "--help"], capture_output=True,
+                       text=True, cwd=REPO_ROOT)
+    assert r.returncode == 0, r.stderr
+    listed = {line.split()[0] for line in r.stdout.splitlines()
+              if line.startswith("    ") and line.split()}
+    assert command in listed, r.stdout

@@ -1,0 +1,183 @@
+"""The core's commands: ``info``, ``edit`` and ``bench`` (numpy + scipy only).
+
+Each command is a plain function of the parsed arguments (``cmd_*``) over a
+library call that other layers and batch jobs can use directly
+(:func:`clip_info`, :func:`run_edit`). :func:`register` adds them to the
+root parser (:mod:`toolkit.cli`).
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+from .errors import MotionlapError
+from .io import check_output_path, load_motion, write_outputs
+from .jsonio import dumps
+
+
+# ---------------------------------------------------------------------- info
+def clip_info(motion, path: str, up: str = "+Y") -> dict:
+    """What ``motionlap info`` prints: frames, joints, channels, graph size, feet."""
+    from .contacts import foot_joints
+    from .graph import skeleton_graph
+
+    sk = motion.skeleton
+    orders = sorted({sk.rotation_order(j) for j in range(sk.num_joints) if sk.rotation_order(j)})
+    g = skeleton_graph(sk, motion.positions())
+    merged = [sk.names[j] for j in range(1, sk.num_joints) if g.joint_vertex[j] ==
+              g.joint_vertex[sk.parents[j]]]
+    return {
+        "file": os.fspath(path),
+        "frames": motion.num_frames,
+        "frame_time": motion.frame_time,
+        "fps": 1.0 / motion.frame_time,
+        "duration_s": motion.num_frames * motion.frame_time,
+        "joints": sk.num_joints,
+        "end_sites": int(sk.end_site.sum()),
+        "channels": sk.num_channels(),
+        "rotation_orders": orders,
+        "height": sk.height(up),
+        "up_axis": up,
+        "graph_joints": g.num_vertices,
+        "graph_vertices": g.num_vertices * motion.num_frames,
+        "merged_zero_offset_joints": merged,
+        "feet": {k: [sk.names[j] for j in v] for k, v in foot_joints(sk).items()},
+        "joint_names": sk.names,
+    }
+
+
+def cmd_info(args) -> int:
+    m = load_motion(args.clip, args.scale)
+    info = clip_info(m, args.clip, args.up)
+    if args.json:
+        sys.stdout.write(dumps(info))
+        return 0
+    sk = m.skeleton
+    print(f"{info['file']}: {m.num_frames} frames at {info['fps']:.4g} fps "
+          f"({info['duration_s']:.2f} s), {sk.num_joints} joints "
+          f"({info['end_sites']} End Sites), {info['channels']} channels")
+    print(f"  rotation orders: {', '.join(info['rotation_orders'])}; height "
+          f"{info['height']:.4g} (file units, up {args.up})")
+    print(f"  3D+t graph: {info['graph_joints']} vertices per frame, "
+          f"{info['graph_vertices']} in all; merged (zero offset): "
+          f"{', '.join(info['merged_zero_offset_joints']) or '-'}")
+    depth = sk.depths()
+    for j in range(sk.num_joints):
+        ch = " ".join(c[:4] for c in sk.channels[j])
+        indent = "  " * int(depth[j])
+        print(f"  {indent}{sk.names[j]}  [{ch}]" if ch else f"  {indent}{sk.names[j]}")
+    return 0
+
+
+# ---------------------------------------------------------------------- edit
+def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
+    """Load, edit, fit rotations: returns (motion, spec, outcome, written, report).
+
+    Parameters
+    ----------
+    clip : path
+    edits : path or dict
+        An EDITS.json file or an already parsed document.
+    up : str
+        Up axis for the foot metrics of the report.
+    scale : float
+        Lengths multiplied on reading (EDITS offsets are then in the new units).
+    """
+    from .edits import apply_edits, parse_edits
+    from .fitting import motion_from_positions
+    from .report import edit_report
+
+    motion = load_motion(clip, scale)
+    spec = parse_edits(edits, motion.skeleton, motion.num_frames)
+    outcome = apply_edits(motion, spec)
+    changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
+    written = motion_from_positions(motion, outcome.positions, changed)
+    report = edit_report(motion, outcome, written, up)
+    report["clip"] = os.fspath(clip)
+    return motion, spec, outcome, written, report
+
+
+def cmd_edit(args) -> int:
+    for path, flag in ((args.output, "-o"), (args.report, "--report"),
+                       (args.positions, "--positions")):
+        check_output_path(path, flag)
+    if not os.path.exists(args.edits):
+        raise MotionlapError("no such file", args.edits)
+    motion, spec, outcome, written, report = run_edit(args.clip, args.edits, args.up,
+                                                      args.scale)
+    outputs = [(args.output, written)]
+    if args.report:
+        outputs.append((args.report, dumps(report)))
+    if args.positions:
+        outputs.append((args.positions, {
+            "positions": outcome.positions, "original": outcome.original,
+            "joint_names": np.array(motion.skeleton.names), "frame_time": motion.frame_time,
+            "chunk": np.array(outcome.chunk)}))
+    write_outputs(outputs)
+    if not args.quiet:
+        t = report["timings"]
+        print(f"{args.output}: frames {report['chunk'][0]}..{report['chunk'][1]}, "
+              f"{report['vertices']} vertices, {report['iterations']} iterations, "
+              f"RDE {report['rde']:.2e}, target error {report['target_error_max']:.3g} "
+              f"({100 * report['target_error_relative_max']:.2f}% of the displacement); "
+              f"build {1e3 * t['build_s']:.1f} ms, factor {1e3 * t['factor_s']:.1f} ms, "
+              f"solve {1e3 * t['solve_s']:.1f} ms")
+    return 0
+
+
+# --------------------------------------------------------------------- bench
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+
+    check_output_path(args.json, "--json")
+    sections = [name for name in args.bench_sections if getattr(args, name)]
+    results = run_bench(quick=args.quick, clip=args.clip, progress=not args.quiet,
+                        sections=sections)
+    if args.json:
+        write_outputs([(args.json, dumps(results))])
+    else:
+        sys.stdout.write(dumps(results))
+    return 0
+
+
+# ------------------------------------------------------------------ parser
+SCALE_HELP = "multiply lengths by this on reading (CMU units to metres: 0.056444)"
+
+
+def register(sub) -> None:
+    """Add ``info``, ``edit`` and ``bench`` to the root parser's subparsers."""
+    from .bench import bench_sections
+
+    q = sub.add_parser("info", help="describe a clip: frames, joints, channels, graph size")
+    q.add_argument("clip")
+    q.add_argument("--up", default="+Y", help="up axis of the clip (default +Y)")
+    q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
+    q.add_argument("--json", action="store_true", help="print JSON")
+    q.set_defaults(func=cmd_info)
+
+    q = sub.add_parser("edit", help="apply an EDITS.json to a clip and write the edited BVH")
+    q.add_argument("clip")
+    q.add_argument("--edits", required=True,
+                   help="EDITS.json (the format: README 'EDITS.json', docs/DESIGN.md)")
+    q.add_argument("-o", "--output", required=True, help="edited BVH")
+    q.add_argument("--report", help="write REPORT.json here")
+    q.add_argument("--positions", help="write the edited joint positions (.npz) here")
+    q.add_argument("--up", default="+Y", help="up axis, for the foot metrics (default +Y)")
+    q.add_argument("--scale", type=float, default=1.0,
+                   help=SCALE_HELP + "; EDITS offsets and the output are then in the new units")
+    q.add_argument("-q", "--quiet", action="store_true")
+    q.set_defaults(func=cmd_edit)
+
+    q = sub.add_parser("bench", help="time build, factor, solve and update; JSON output")
+    q.add_argument("--json", help="write the results here (default: print)")
+    q.add_argument("--clip", help="BVH clip to benchmark on (default: a CMU walk when "
+                                  "../shared is present, else the bundled walk)")
+    q.add_argument("--quick", action="store_true", help="fewer repetitions")
+    sections = bench_sections()
+    for name, section in sections.items():  # the layers' benchmarks (entry points)
+        q.add_argument(f"--{name}", action="store_true", help=section.help)
+    q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_bench, bench_sections=list(sections))
+
