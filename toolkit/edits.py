@@ -39,10 +39,10 @@ from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, Skeleton
 from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
 
-DEFAULT_WEIGHTS = {"laplacian": 1.0, "position": 10.0, "distance": 20.0}
-DEFAULT_TEMPORAL = {"alpha": 10.0, "beta": 5.0, "uniform": False}
-DEFAULT_ITERATIONS = 10
-DEFAULT_TOLERANCE = 1e-5
+# the defaults of every setting are SolverSettings' own
+_DEFAULTS = SolverSettings().edits_json()
+DEFAULT_WEIGHTS = _DEFAULTS["weights"]
+DEFAULT_TEMPORAL = _DEFAULTS["temporal"]
 TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "tolerance",
             "constraints", "distances"}
 CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
@@ -93,15 +93,9 @@ class EditSpec:
     distances: list[tuple[int, int, int, int, float | None]]  # joint a, frame a, joint b, frame b, length
 
     def to_json(self, skeleton: Skeleton) -> dict:
-        s = self.settings
         return {
             "frames": [int(self.frames[0]), int(self.frames[1])],
-            "weights": {"laplacian": s.laplacian_weight, "position": s.position_weight,
-                        "distance": s.distance_weight},
-            "temporal": {"alpha": s.alpha, "beta": s.beta, "uniform": s.uniform},
-            "rotation": s.rotation,
-            "iterations": s.iterations,
-            "tolerance": s.tolerance,
+            **self.settings.edits_json(),
             "constraints": [c.to_json(skeleton) for c in self.constraints],
             "distances": [{"a": [skeleton.names[ja], fa], "b": [skeleton.names[jb], fb],
                            **({} if L is None else {"length": L})}
@@ -223,13 +217,13 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
                 temporal[k] = v
             else:
                 temporal[k] = r.number(t, f"temporal.{k}", v, nonneg=True)
-    rotation = doc.get("rotation", "slerp")
+    rotation = doc.get("rotation", _DEFAULTS["rotation"])
     if rotation not in ROTATION_MODES:
         r.fail(doc, "rotation", f"expected one of {list(ROTATION_MODES)}, found {json.dumps(rotation)}")
-    iterations = doc.get("iterations", DEFAULT_ITERATIONS)
+    iterations = doc.get("iterations", _DEFAULTS["iterations"])
     if isinstance(iterations, bool) or not isinstance(iterations, int) or not 0 <= iterations <= 10000:
         r.fail(doc, "iterations", f"expected an integer in 0..10000, found {json.dumps(iterations)}")
-    tolerance = r.number(doc, "tolerance", doc.get("tolerance", DEFAULT_TOLERANCE), nonneg=True)
+    tolerance = r.number(doc, "tolerance", doc.get("tolerance", _DEFAULTS["tolerance"]), nonneg=True)
     settings = SolverSettings(laplacian_weight=weights["laplacian"],
                               position_weight=weights["position"],
                               distance_weight=weights["distance"], alpha=temporal["alpha"],
@@ -384,6 +378,36 @@ def edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton: 
     return found
 
 
+def chunk_layout(spec: EditSpec, positions: np.ndarray, skeleton: Skeleton):
+    """How an edited chunk joins the rest of the clip.
+
+    Parameters
+    ----------
+    spec : EditSpec
+    positions : (F, J, 3) float
+        The clip's original positions.
+    skeleton : Skeleton
+
+    Returns
+    -------
+    edges : (edge or None, edge or None)
+        :func:`edge_transform` of the chunk's first and last frames: the
+        rigid motion the frames beyond follow, or None when that edge is
+        not pinned as a whole.
+    graph_frames : (int, int)
+        Frames in the graph: the chunk, plus the unedited neighbour beyond
+        an edge that is not pinned (held in place so the chunk stays
+        continuous with the rest).
+    """
+    F = len(positions)
+    a, b = spec.frames
+    edges = (edge_transform(spec, a, positions, skeleton),
+             edge_transform(spec, b, positions, skeleton))
+    g0 = a if edges[0] is not None else max(a - 1, 0)
+    g1 = b if edges[1] is not None else min(b + 1, F - 1)
+    return edges, (g0, g1)
+
+
 class EditSession:
     """An edit that stays alive: change the constraints, solve again, fast.
 
@@ -427,17 +451,9 @@ class EditSession:
         self._layout = None
         self.update(spec)
 
-    def _graph_layout(self, spec: EditSpec):
-        P, sk, F = self.positions, self.motion.skeleton, self.motion.num_frames
-        a, b = spec.frames
-        edges = (edge_transform(spec, a, P, sk), edge_transform(spec, b, P, sk))
-        g0 = a if edges[0] is not None else max(a - 1, 0)
-        g1 = b if edges[1] is not None else min(b + 1, F - 1)
-        return edges, (g0, g1)
-
     def update(self, spec: EditSpec) -> None:
         """Take a new spec; rebuilds the graph only when it must."""
-        edges, (g0, g1) = self._graph_layout(spec)
+        edges, (g0, g1) = chunk_layout(spec, self.positions, self.motion.skeleton)
         P, sk = self.positions, self.motion.skeleton
         distances = [(fa - g0, ja, fb - g0, jb,
                       float(np.linalg.norm(P[fa, ja] - P[fb, jb])) if L is None else L)

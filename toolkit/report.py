@@ -31,6 +31,27 @@ def target_errors(vertices: np.ndarray, outcome: EditOutcome) -> tuple[float, fl
     return float(err.max()), rel
 
 
+def free_vertex_mask(outcome: EditOutcome, num_joints: int) -> np.ndarray:
+    """Joints of the edited chunk that no user constraint holds: (chunk frames, J) bool.
+
+    Joints merged into one graph vertex are constrained together. The
+    dynamics measure (``acceleration_change``) is taken over these.
+    """
+    ed = outcome.editor
+    a, b = outcome.chunk
+    g0 = outcome.graph_frames[0]
+    free = np.ones((b - a + 1, num_joints), dtype=bool)
+    ctrl = outcome.control_vertices
+    if len(ctrl):
+        frames = ctrl // ed.Jg + g0 - a
+        verts = ctrl % ed.Jg
+        ok = (frames >= 0) & (frames < len(free))
+        hit = np.zeros((b - a + 1, ed.Jg), dtype=bool)
+        hit[frames[ok], verts[ok]] = True
+        free &= ~hit[:, ed.graph.joint_vertex]
+    return free
+
+
 def chunk_vertices(positions: np.ndarray, outcome: EditOutcome) -> np.ndarray:
     """Graph vertices (n, 3) of the graph frames of ``positions`` (F, J, 3)."""
     g0, g1 = outcome.graph_frames
@@ -54,22 +75,13 @@ def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
     """
     ed, res = outcome.editor, outcome.result
     a, b = outcome.chunk
-    g0 = outcome.graph_frames[0]
     verts = res.vertices.reshape(-1, 3)
     err_max, err_rel = target_errors(verts, outcome)
     written_pos = written.positions()
     w_err_max, w_err_rel = target_errors(chunk_vertices(written_pos, outcome), outcome)
     sk = motion.skeleton
     height = sk.height(up_axis)
-    # unconstrained vertices of the chunk, for the dynamics measure
-    free = np.ones((b - a + 1, sk.num_joints), dtype=bool)
-    ctrl = outcome.control_vertices
-    if len(ctrl):
-        frames = ctrl // ed.Jg + g0 - a
-        joints_of_vertex = [np.flatnonzero(ed.graph.joint_vertex == v) for v in range(ed.Jg)]
-        for f, v in zip(frames, ctrl % ed.Jg):
-            if 0 <= f < len(free):
-                free[f, joints_of_vertex[v]] = False
+    free = free_vertex_mask(outcome, sk.num_joints)
     orig_chunk = outcome.original[a:b + 1]
     new_chunk = outcome.positions[a:b + 1]
     distortion = pose_distortion(orig_chunk, new_chunk, height)
@@ -80,7 +92,7 @@ def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
         "joints": int(sk.num_joints),
         "graph_joints": int(ed.Jg),
         "vertices": int(ed.n),
-        "constraints": int(len(ctrl)),
+        "constraints": int(len(outcome.control_vertices)),
         "iterations": int(res.iterations),
         "rde_history": [float(x) for x in res.rde_history],
         "rde": float(res.rde_history[-1]),
@@ -88,11 +100,7 @@ def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
         "target_error_relative_max": err_rel,
         "timings": {"build_s": ed.build_s, "factor_s": ed.factor_s, "solve_s": res.solve_s},
         "factorization": ed.factor.kind,
-        "settings": {"weights": {"laplacian": s.laplacian_weight, "position": s.position_weight,
-                                 "distance": s.distance_weight},
-                     "temporal": {"alpha": s.alpha, "beta": s.beta, "uniform": s.uniform},
-                     "rotation": s.rotation, "iterations": s.iterations,
-                     "tolerance": s.tolerance, "dual": s.dual},
+        "settings": {**s.edits_json(), "dual": s.dual},
         "bvh": {
             "rde": relative_distance_error(written_pos[a:b + 1], sk),
             "target_error_max": w_err_max,

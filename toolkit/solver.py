@@ -76,6 +76,18 @@ class SolverSettings:
         if self.rotation not in ROTATION_MODES:
             raise ValueError(f"rotation must be one of {ROTATION_MODES}, got {self.rotation!r}")
 
+    def edits_json(self) -> dict:
+        """These settings as the keys of an EDITS.json (``weights``, ``temporal``, ...).
+
+        The one spelling of the settings in documents: EDITS.json, the
+        viewer's saved sessions and REPORT.json's ``settings`` use it.
+        """
+        return {"weights": {"laplacian": self.laplacian_weight, "position": self.position_weight,
+                            "distance": self.distance_weight},
+                "temporal": {"alpha": self.alpha, "beta": self.beta, "uniform": self.uniform},
+                "rotation": self.rotation, "iterations": self.iterations,
+                "tolerance": self.tolerance}
+
 
 @dataclass
 class SolveResult:

@@ -18,10 +18,10 @@ import numpy as np
 from toolkit.atomic import write_text_atomic
 from toolkit.edits import EditSession, parse_edits
 from toolkit.skeleton import Motion
+from toolkit.solver import SolverSettings
 
-DEFAULT_SETTINGS = {"weights": {"laplacian": 1.0, "position": 10.0, "distance": 20.0},
-                    "temporal": {"alpha": 10.0, "beta": 5.0, "uniform": False},
-                    "rotation": "slerp", "iterations": 10}
+# the settings a session starts with (the solver's defaults); "tolerance" only when given
+DEFAULT_SETTINGS = {k: v for k, v in SolverSettings().edits_json().items() if k != "tolerance"}
 
 
 def output_paths(clip: str | os.PathLike, out_dir: str | os.PathLike | None) -> dict[str, Path]:

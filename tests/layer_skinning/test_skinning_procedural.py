@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,9 +13,8 @@ from skinning.bind import bind  # noqa: E402
 from skinning.mesh_io import check_for_tetgen, load_mesh  # noqa: E402
 from skinning.procedural import bone_radii, character_mesh, skeleton_json_doc  # noqa: E402
 from toolkit.bvh import read_bvh  # noqa: E402
+from toolkit.paths import DATA_DIR  # noqa: E402
 from toolkit.skeleton_json import read_skeleton_json  # noqa: E402
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 def _inside(V, F, points):
@@ -44,8 +42,8 @@ def test_character_is_watertight_and_holds_the_skeleton(source, bundled_walk, cm
 
 
 def test_shipped_character_matches_the_bundled_clip(bundled_walk):
-    obj = REPO_ROOT / "data" / "walk_character.obj"
-    skel = REPO_ROOT / "data" / "walk_character_skeleton.json"
+    obj = DATA_DIR / "walk_character.obj"
+    skel = DATA_DIR / "walk_character_skeleton.json"
     if not obj.is_file():
         pytest.skip("data/walk_character.obj not generated (python scripts/make_character.py)")
     assert obj.stat().st_size < 1_000_000
