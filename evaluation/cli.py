@@ -1,17 +1,31 @@
-"""The evaluation layer's commands: ``compare`` (one edit) and ``evaluate`` (the paper's results)."""
+"""The evaluation layer's commands: ``compare`` (one edit) and ``evaluate`` (the paper's results).
+
+Argument parsing and printing only; the work is :func:`evaluation.compare.compare_clip`
+and :func:`evaluation.evaluate.evaluate`, imported when a command runs (matplotlib
+and the solver are not loaded for ``motionlap --help``).
+"""
 from __future__ import annotations
+
+import os
 
 
 def cmd_compare(args) -> int:
-    from .experiments import cli_compare
+    """``motionlap compare CLIP --edits EDITS.json [-o DIR] [--up AXIS]``."""
+    from .compare import compare_clip, format_table
 
-    return int(cli_compare(args) or 0)
+    res = compare_clip(args.clip, args.edits, args.out, args.up)
+    print(format_table(res["summary"], res["details"]["foot_skate_original"]))
+    print(f"wrote {os.path.join(args.out, 'summary.json')} and "
+          + ", ".join(res["plots"].values()))
+    return 0
 
 
 def cmd_evaluate(args) -> int:
-    from .experiments import cli_evaluate
+    """``motionlap evaluate [-o DIR] [--mocap DIR] [--quick]``."""
+    from .evaluate import evaluate
 
-    return int(cli_evaluate(args) or 0)
+    print(evaluate(args.out, args.mocap, args.quick))
+    return 0
 
 
 def register(sub) -> None:

@@ -1,4 +1,4 @@
-"""Rotations: Euler angles, matrices, quaternions, Kabsch, swing.
+"""Rotations: Euler angles, matrices, quaternions, rotation vectors, Kabsch, swing.
 
 Conventions (stated once for the whole package)
 -----------------------------------------------
@@ -313,3 +313,49 @@ def swing_rotation(u: np.ndarray, v: np.ndarray) -> np.ndarray:
                      np.concatenate([np.zeros_like(dot)[..., None], perp], axis=-1), q)
     q = np.where(degenerate[..., None], np.array([1.0, 0.0, 0.0, 0.0]), q)
     return quat_to_matrix(q)
+
+
+def rotvec_to_matrix(r: np.ndarray) -> np.ndarray:
+    """Rotation vectors to rotation matrices (Rodrigues' formula).
+
+    Parameters
+    ----------
+    r : (..., 3) float
+        Axis times angle, in **radians**.
+
+    Returns
+    -------
+    R : (..., 3, 3) float
+        ``I + sin(t) K + (1 - cos(t)) K^2`` with ``t = |r|`` and ``K`` the
+        cross-product matrix of ``r / t``; the identity where ``t < 1e-12``.
+    """
+    r = np.asarray(r, dtype=np.float64)
+    theta = np.linalg.norm(r, axis=-1)[..., None, None]
+    small = theta < 1e-12
+    k = r / np.where(small[..., 0], 1.0, theta[..., 0])
+    K = np.zeros(r.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = k[..., 2], -k[..., 1], k[..., 0]
+    R = np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
+    return np.where(small, np.eye(3), R)
+
+
+def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
+    """Rotation matrices to rotation vectors, the inverse of :func:`rotvec_to_matrix`.
+
+    Parameters
+    ----------
+    R : (..., 3, 3) float
+
+    Returns
+    -------
+    r : (..., 3) float
+        Axis times angle in radians, the angle in ``[0, pi]`` (through the
+        quaternion with ``w >= 0``, :func:`matrix_to_quat`).
+    """
+    q = matrix_to_quat(R)
+    q = np.where(q[..., :1] < 0, -q, q)
+    s = np.linalg.norm(q[..., 1:], axis=-1)
+    angle = 2 * np.arctan2(s, q[..., 0])
+    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
+    return q[..., 1:] * scale[..., None]

@@ -1,6 +1,6 @@
 """Evaluation (issue 6): compare against the baselines on real CMU clips.
 
-The edits are those of ``motionlap evaluate`` (``evaluation.experiments.EVALUATION_EDITS``),
+The edits are those of ``motionlap evaluate`` (``evaluation.paper.EVALUATION_EDITS``),
 on the clips of ../shared/mocap (never copied). Bounds used below:
 
 * target error relative to the requested displacement: <= 1 % for our solver
@@ -16,14 +16,15 @@ import numpy as np
 import pytest
 
 from helpers import write_json
-from evaluation.baselines import motion_warping, windowed_displacement
+from evaluation.baselines import apply_edits_with
+from evaluation.warping import motion_warping, windowed_displacement
+from evaluation.measures import METRICS, edit_metrics
+from evaluation.methods import METHODS, TARGET_BOUND
+from evaluation.paper import EVALUATION_EDITS, resolve_pivots
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
 from toolkit.edits import parse_edits
-from evaluation.experiments import (EVALUATION_EDITS, METHODS, METRICS, TARGET_BOUND, edit_metrics,
-                                resolve_pivots)
 from toolkit.metrics import bone_pairs
-from evaluation.baselines import apply_edits_with
 from toolkit.solver import MotionLaplacianEditor
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

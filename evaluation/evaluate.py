@@ -1,0 +1,113 @@
+"""``motionlap evaluate``: the paper's results on CMU clips, in one run.
+
+:func:`evaluate` runs the four edits of :data:`evaluation.paper.EVALUATION_EDITS`
+through :func:`evaluation.compare.compare` (one folder each), the Table 1
+reproduction (paper sec. 6.1), the alpha/beta sweep (paper sec. 4.1), and
+writes ``DIR/table1.json``, ``DIR/alpha_beta.json``, ``DIR/alpha_beta.png``
+and ``DIR/results.md`` (:mod:`evaluation.results`).
+"""
+from __future__ import annotations
+
+import os
+import time
+from typing import Callable
+
+from toolkit.atomic import write_text_atomic
+from toolkit.edits import parse_edits
+from toolkit.errors import MotionlapError
+from toolkit.io import load_motion
+from toolkit.jsonio import dumps
+from toolkit.paths import shared_dir
+from toolkit.skeleton import Motion
+
+from .compare import compare
+from .paper import (EVALUATION_EDITS, QUICK_SWEEP_ALPHAS, QUICK_SWEEP_BETAS, SWEEP_ALPHAS,
+                    SWEEP_BETAS, alpha_beta_sweep, combine_sweeps, resolve_pivots, table1)
+from .plots import plot_sweep
+from .progress import progress
+from .results import results_markdown
+
+
+def _clip_loader(mocap: str) -> Callable[[str], Motion]:
+    """``clip(name)``: the clip ``mocap/name``, read once."""
+    clips: dict[str, Motion] = {}
+
+    def clip(name: str) -> Motion:
+        if name not in clips:
+            clips[name] = load_motion(os.path.join(mocap, name))
+        return clips[name]
+
+    return clip
+
+
+def _run_edits(clip: Callable[[str], Motion], out: str) -> dict:
+    """Every evaluation edit through :func:`compare`, in ``out/NAME``; its EDITS.json too."""
+    edits = {}
+    names = list(EVALUATION_EDITS)
+    for i, name in enumerate(names):
+        e = EVALUATION_EDITS[name]
+        progress(f"[{i + 1}/{len(names)}] compare {name} on {e['clip']}")
+        m = clip(e["clip"])
+        doc = resolve_pivots(e["edits"], m)
+        spec = parse_edits(doc, m.skeleton, m.num_frames)
+        write_text_atomic(os.path.join(out, name, "EDITS.json"), dumps(doc))
+        edits[name] = {**e, "result": compare(m, spec, os.path.join(out, name), "+Y", name)}
+        s = edits[name]["result"]["summary"]["laplacian3dt"]
+        progress(f"    ours: target {s['target_error_relative_max']:.3g}, rde {s['rde']:.2g}, "
+                 f"skate {s['foot_skate']:.3g}")
+    return edits
+
+
+def _run_sweeps(clip: Callable[[str], Motion], quick: bool) -> dict:
+    """The alpha/beta sweep on every edit (``quick``: a smaller grid, the walk only)."""
+    if quick:
+        alphas, betas = QUICK_SWEEP_ALPHAS, QUICK_SWEEP_BETAS
+    else:
+        alphas, betas = SWEEP_ALPHAS, SWEEP_BETAS
+    sweeps = {}
+    sweep_edits = ["walk_foot_placement"] if quick else list(EVALUATION_EDITS)
+    for name in sweep_edits:
+        e = EVALUATION_EDITS[name]
+        progress(f"alpha/beta sweep on {name} ({len(alphas)} x {len(betas)} runs)")
+        m = clip(e["clip"])
+        sweeps[name] = alpha_beta_sweep(m, resolve_pivots(e["edits"], m), alphas, betas)
+    return combine_sweeps(sweeps, alphas, betas)
+
+
+def evaluate(out: str, mocap: str | os.PathLike | None = None, quick: bool = False) -> str:
+    """The whole evaluation: the edits, Table 1, the sweep, results.md.
+
+    Parameters
+    ----------
+    out : str
+        Output folder (created; an existing file is an error).
+    mocap : path, optional
+        Folder of the CMU clips; default ``../shared/mocap``
+        (:func:`toolkit.paths.shared_dir`).
+    quick : bool
+        Fewer Table 1 repeats and a smaller sweep on one edit.
+
+    Returns
+    -------
+    str
+        The markdown written to ``out/results.md``.
+    """
+    t_start = time.perf_counter()
+    mocap = os.path.normpath(mocap or shared_dir() / "mocap")
+    if not os.path.isdir(mocap):
+        raise MotionlapError("--mocap: no such folder (the CMU clips of ../shared/mocap)", mocap)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise MotionlapError("-o: is a file, expected a folder", out)
+    clip = _clip_loader(mocap)
+    edits = _run_edits(clip, out)
+    progress("Table 1 (254- and 115-frame chunks, plain and dual alternation)")
+    table = table1(clip("cmu_02_01_walk.bvh"), repeats=2 if quick else 5)
+    sweep = _run_sweeps(clip, quick)
+    plot_sweep(os.path.join(out, "alpha_beta.png"), sweep)
+    write_text_atomic(os.path.join(out, "table1.json"), dumps(table))
+    write_text_atomic(os.path.join(out, "alpha_beta.json"), dumps(sweep))
+    elapsed = time.perf_counter() - t_start
+    md = results_markdown(edits, table, sweep, elapsed, quick)
+    write_text_atomic(os.path.join(out, "results.md"), md)
+    progress(f"done in {elapsed:.1f} s: {os.path.join(out, 'results.md')}")
+    return md

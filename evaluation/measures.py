@@ -1,0 +1,151 @@
+"""The measures of one edited clip that the evaluation compares (DESIGN.md "Metrics").
+
+Every method's result is read against *our* outcome on the same edit: it
+supplies the chunk, the control vertices and the requested displacements,
+so all methods are measured on the same frames and joints. Contacts are
+detected on the original clip (:mod:`toolkit.contacts`); the feet that the
+edit does not move are the ones whose sliding counts.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from toolkit.contacts import detect_contacts, foot_joints
+from toolkit.edits import EditOutcome, EditSpec
+from toolkit.metrics import (acceleration_change, foot_skate, pose_distortion,
+                             relative_distance_error)
+from toolkit.report import chunk_vertices, free_vertex_mask, target_errors
+from toolkit.skeleton import Motion, up_vector
+
+#: The measures of :func:`edit_metrics`, plus the run's wall time.
+METRICS = ("target_error_relative_max", "rde", "acceleration_change", "foot_skate",
+           "pose_distortion", "time_s")
+
+
+def moving_joints(spec: EditSpec) -> set[int]:
+    """Joints that a constraint asks to move (``offset`` / ``position`` with a joint)."""
+    return {c.joint for c in spec.constraints
+            if c.joint is not None and c.kind in ("offset", "position")}
+
+
+def unedited_feet(spec: EditSpec, skeleton) -> list[str]:
+    """Feet (``"left"``, ``"right"``) none of whose joints is moved by the edit."""
+    moved = moving_joints(spec)
+    return [side for side, joints in foot_joints(skeleton).items()
+            if not moved.intersection(int(j) for j in joints)]
+
+
+def edited_joint(spec: EditSpec) -> int:
+    """The joint shown in the acceleration plot: the first moved joint, else the root."""
+    for c in spec.constraints:
+        if c.joint is not None and c.kind in ("offset", "position"):
+            return int(c.joint)
+    return 0
+
+
+def unedited_foot_skate(original: np.ndarray, edited: np.ndarray, motion: Motion,
+                        spec: EditSpec, up_axis: str = "+Y") -> float:
+    """Horizontal travel of the unedited feet over the original's contacts, summed.
+
+    Parameters
+    ----------
+    original, edited : (F, J, 3) float
+        The same frames of the original and of the edited clip.
+    motion : Motion
+        Supplies the skeleton and the frame time.
+    spec : EditSpec
+        Decides which feet are unedited (:func:`unedited_feet`).
+    up_axis : str
+
+    Returns
+    -------
+    float
+        Units.
+    """
+    sides = foot_skate(original, edited, motion.skeleton, motion.frame_time, up_axis)
+    return float(sum(sides[s]["travel_after"] for s in unedited_feet(spec, motion.skeleton)))
+
+
+def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, spec: EditSpec,
+                 up_axis: str = "+Y") -> dict[str, float]:
+    """The compared metrics of one edited clip (DESIGN.md "Metrics").
+
+    Parameters
+    ----------
+    positions : (F, J, 3) float
+        The edited clip (any method).
+    outcome : EditOutcome
+        Our method's outcome on the same edit: it supplies the control
+        vertices, targets and requested displacements.
+    motion : Motion
+    spec : EditSpec
+    up_axis : str
+
+    Returns
+    -------
+    dict
+        ``target_error_relative_max`` (largest target miss over requested
+        displacement), ``rde`` (eq. 11 over the chunk, from the skeleton's
+        rest lengths), ``acceleration_change`` (RMS, units/s^2, unconstrained
+        vertices of the chunk), ``foot_skate`` (horizontal travel of the
+        unedited feet over contacts detected on the original, units),
+        ``pose_distortion`` (mean over the chunk, relative to the height).
+    """
+    sk = motion.skeleton
+    a, b = outcome.chunk
+    _, rel = target_errors(chunk_vertices(positions, outcome), outcome)
+    orig = outcome.original[a:b + 1]
+    new = positions[a:b + 1]
+    return {
+        "target_error_relative_max": float(rel),
+        "rde": relative_distance_error(new, sk),
+        "acceleration_change": acceleration_change(orig, new, motion.frame_time,
+                                                   free_vertex_mask(outcome, sk.num_joints)),
+        "foot_skate": unedited_foot_skate(orig, new, motion, spec, up_axis),
+        "pose_distortion": float(pose_distortion(orig, new, sk.height(up_axis)).mean()),
+    }
+
+
+def contact_lift(positions: np.ndarray, outcome: EditOutcome, motion: Motion, spec: EditSpec,
+                 up_axis: str = "+Y") -> float:
+    """Largest height change of an unedited foot over its contact frames (units).
+
+    ``foot_skate`` is horizontal only; this catches a planted foot that the
+    edit lifts off (or pushes into) the ground. Contacts are detected on the
+    original; the foot's lowest point is compared.
+
+    Parameters
+    ----------
+    positions : (F, J, 3) float
+        The edited clip.
+    outcome : EditOutcome
+        Ours on the same edit (the chunk and the original).
+    motion : Motion
+    spec : EditSpec
+    up_axis : str
+
+    Returns
+    -------
+    float
+    """
+    sk = motion.skeleton
+    a, b = outcome.chunk
+    orig, new = outcome.original[a:b + 1], positions[a:b + 1]
+    up = up_vector(up_axis)
+    feet = foot_joints(sk)
+    worst = 0.0
+    for side in unedited_feet(spec, sk):
+        j = feet[side]
+        contact = detect_contacts(orig, j, motion.frame_time, up_axis, sk.height(up_axis))
+        if contact.any():
+            dh = (new[:, j] @ up).min(axis=1) - (orig[:, j] @ up).min(axis=1)
+            worst = max(worst, float(np.abs(dh[contact]).max()))
+    return worst
+
+
+def original_foot_skate(outcome: EditOutcome, motion: Motion, spec: EditSpec,
+                        up_axis: str = "+Y") -> float:
+    """``foot_skate`` of the unedited clip itself (the floor the methods are read against)."""
+    a, b = outcome.chunk
+    orig = outcome.original[a:b + 1]
+    return unedited_foot_skate(orig, orig, motion, spec, up_axis)

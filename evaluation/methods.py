@@ -1,0 +1,170 @@
+"""Our method and the four baselines on one edit, each measured by :mod:`evaluation.measures`.
+
+Tuning of the baselines (the same rule for both tunable ones): each is run
+on a small grid of its one parameter (motion warping: the blend window;
+per-frame Laplacian: the smoothness weight) and the value with the lowest
+``acceleration_change`` among those whose ``target_error_relative_max`` is at
+most :data:`TARGET_BOUND` is kept (the lowest target error if none is). Ours
+is *not* tuned per edit: it runs the EDITS.json settings (defaults
+alpha 10, beta 5).
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from toolkit.edits import EditOutcome, EditSpec
+from toolkit.skeleton import Motion
+from toolkit.solver import MotionLaplacianEditor
+
+from .baselines import PerFrameSpatialEditor, apply_edits_with
+from .warping import motion_warping
+from .measures import METRICS, edit_metrics
+
+METHODS = ("laplacian3dt", "motion_warping", "uniform_weights", "no_rotation",
+           "per_frame_spatial")
+TARGET_BOUND = 0.05
+WARPING_WINDOWS = (5, 10, 20, 40, 80, 160)
+SMOOTHNESS_WEIGHTS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
+#: The solver variants that are baselines: our solver with one setting changed.
+SOLVER_VARIANTS = (("uniform_weights", {"uniform": True}), ("no_rotation", {"rotation": "none"}))
+
+
+def laplacian_editor(skeleton, positions, settings, distances) -> MotionLaplacianEditor:
+    """The editor factory of our method, for :func:`evaluation.baselines.apply_edits_with`."""
+    return MotionLaplacianEditor(skeleton, positions, settings, distances=distances)
+
+
+@dataclass
+class MethodRun:
+    """One method on one edit.
+
+    Attributes
+    ----------
+    positions : (F, J, 3) float
+        The edited clip.
+    metrics : dict
+        :func:`evaluation.measures.edit_metrics` plus ``time_s``.
+    rde_history, energy_history : list of float
+        Per iteration (the iterative methods; empty or one value otherwise).
+    parameter : dict
+        The chosen parameter (tuned baselines) or the changed setting (variants).
+    tuning : list of dict
+        Every value tried, with its metrics (tuned baselines).
+    """
+
+    positions: np.ndarray
+    metrics: dict[str, float]
+    rde_history: list[float] = field(default_factory=list)
+    energy_history: list[float] = field(default_factory=list)
+    parameter: dict = field(default_factory=dict)
+    tuning: list[dict] = field(default_factory=list)
+
+
+def _laplacian_run(motion, spec, P, factory, up_axis, reference=None):
+    """One Laplacian-type editor on the edit: timed, measured, and re-solved for Fig. 5."""
+    t0 = time.perf_counter()
+    outcome = apply_edits_with(factory, motion, spec, P)
+    elapsed = time.perf_counter() - t0
+    # for Fig. 5: the same solve with exactly `iterations` iterations (no early stop), energies
+    # recorded; the measured result above stops at the tolerance as a user's run does
+    ed = outcome.editor
+    settings = ed.settings
+    ed.settings = dataclasses.replace(settings, tolerance=0.0)
+    tracked = ed.solve(track_energy=True)
+    ed.settings = settings
+    ref = outcome if reference is None else reference
+    metrics = edit_metrics(outcome.positions, ref, motion, spec, up_axis)
+    metrics["time_s"] = elapsed
+    return outcome, MethodRun(outcome.positions, metrics, list(tracked.rde_history),
+                              list(tracked.energy_history))
+
+
+def _pick(candidates: list[dict]) -> dict:
+    """The tuning rule: lowest acceleration change within the target bound."""
+    ok = [c for c in candidates if c["target_error_relative_max"] <= TARGET_BOUND]
+    if ok:
+        return min(ok, key=lambda c: c["acceleration_change"])
+    return min(candidates, key=lambda c: c["target_error_relative_max"])
+
+
+def _tuned_motion_warping(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
+                          up_axis: str, windows) -> MethodRun:
+    """Motion warping with the blend window chosen by the tuning rule."""
+    tuning, best = [], None
+    for w in windows:
+        t0 = time.perf_counter()
+        _, pos = motion_warping(motion, spec, w, P)
+        elapsed = time.perf_counter() - t0
+        m = edit_metrics(pos, ours, motion, spec, up_axis)
+        m["time_s"] = elapsed
+        tuning.append({"window": w, **m})
+        if best is None or _pick([best[0], tuning[-1]]) is tuning[-1]:
+            best = (tuning[-1], pos)
+    chosen, pos = best
+    return MethodRun(pos, {k: chosen[k] for k in METRICS}, [chosen["rde"]], [],
+                     {"window": chosen["window"]}, tuning)
+
+
+def _solver_variant(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
+                    up_axis: str, change: dict) -> MethodRun:
+    """Our solver with ``change`` applied to the edit's settings (a baseline)."""
+    variant = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, **change))
+    _, run = _laplacian_run(motion, variant, P, laplacian_editor, up_axis, ours)
+    run.parameter = change
+    return run
+
+
+def _tuned_per_frame_spatial(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
+                             up_axis: str, smoothness) -> MethodRun:
+    """The per-frame spatial Laplacian with the smoothness chosen by the tuning rule."""
+    tuning, best = [], None
+    for lam in smoothness:
+        _, run = _laplacian_run(
+            motion, spec, P,
+            lambda sk, p, s, d, lam=lam: PerFrameSpatialEditor(sk, p, s, distances=d,
+                                                               smoothness=lam),
+            up_axis, ours)
+        tuning.append({"smoothness": lam, **run.metrics})
+        if best is None or _pick([best[0], tuning[-1]]) is tuning[-1]:
+            best = (tuning[-1], run)
+    run = best[1]
+    run.parameter = {"smoothness": best[0]["smoothness"]}
+    run.tuning = tuning
+    return run
+
+
+def run_methods(motion: Motion, spec: EditSpec, up_axis: str = "+Y",
+                windows=WARPING_WINDOWS, smoothness=SMOOTHNESS_WEIGHTS
+                ) -> tuple[EditOutcome, dict[str, MethodRun]]:
+    """Our method and the four baselines on one edit.
+
+    Parameters
+    ----------
+    motion : Motion
+    spec : EditSpec
+    up_axis : str
+    windows : sequence of float
+        Blend windows (frames) searched for motion warping.
+    smoothness : sequence of float
+        Smoothness weights searched for the per-frame spatial Laplacian.
+
+    Returns
+    -------
+    outcome : EditOutcome
+        Ours.
+    runs : dict method -> MethodRun
+        In the order of :data:`METHODS`.
+    """
+    P = motion.positions()
+    runs: dict[str, MethodRun] = {}
+    ours, runs["laplacian3dt"] = _laplacian_run(motion, spec, P, laplacian_editor, up_axis)
+    runs["motion_warping"] = _tuned_motion_warping(motion, spec, P, ours, up_axis, windows)
+    for name, change in SOLVER_VARIANTS:
+        runs[name] = _solver_variant(motion, spec, P, ours, up_axis, change)
+    runs["per_frame_spatial"] = _tuned_per_frame_spatial(motion, spec, P, ours, up_axis,
+                                                         smoothness)
+    return ours, runs
