@@ -1,1 +1,4 @@
-"""Mesh skinning (libigl, trimesh): bind a mesh to a skeleton and deform it; layers: viewer -> skinning -> toolkit."""
+"""Mesh skinning (libigl, trimesh): bind a mesh to a skeleton and deform it.
+
+Layers: viewer -> skinning -> toolkit.
+"""

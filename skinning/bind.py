@@ -6,8 +6,9 @@ Three methods, all driven by (F, J, 3) joint positions (the solver's output):
     Bounded biharmonic weights (Jacobson et al. 2011, "Bounded biharmonic
     weights for real-time deformation") on a tet mesh conforming to the bones,
     used for linear blend skinning. Bone rotations come from positions
-    (:func:`toolkit.fitting.motion_from_positions`: swing onto the new bone
-    direction, twist carried from a source motion when one is given).
+    (:func:`joint_transforms`, on :func:`toolkit.fitting.global_rotations`:
+    swing onto the new bone direction, twist carried from a source motion
+    when one is given).
 ``biharmonic``
     Biharmonic coordinates (Wang et al. 2015, "Linear subspace design for
     real-time shape deformation") with the joints and samples along every
@@ -35,6 +36,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from toolkit.errors import MissingDependency, MotionlapError
+from toolkit.factor import SparseLU
+from toolkit.fitting import global_rotations, zero_offsets
+from toolkit.paths import cache_dir as motionlap_cache_dir
 from toolkit.skeleton import Motion, Skeleton
 
 METHODS = ("bbw", "biharmonic", "laplacian")
@@ -61,12 +65,6 @@ def _tetgen():
         raise MissingDependency("libigl", "skinning", "tet meshing (igl.copyleft.tetgen)") \
             from None
     return tetgen
-
-
-def default_cache_dir() -> str:
-    """``$XDG_CACHE_HOME/motionlap`` or ``~/.cache/motionlap``."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "motionlap")
 
 
 # ---------------------------------------------------------------- skeleton graph
@@ -96,12 +94,11 @@ class Bones:
 def skeleton_bones(skeleton: Skeleton) -> Bones:
     """Handles of a skeleton (see :class:`Bones`)."""
     P = skeleton.rest_positions()
-    scale = max(skeleton.height(), 1e-12)
+    zero = zero_offsets(skeleton)
     points, point_of_joint = [], np.empty(skeleton.num_joints, np.int64)
     for j, p in enumerate(P):
-        par = skeleton.parents[j]
-        if par >= 0 and np.linalg.norm(p - P[par]) < 1e-9 * scale:
-            point_of_joint[j] = point_of_joint[par]
+        if zero[j]:
+            point_of_joint[j] = point_of_joint[skeleton.parents[j]]
         else:
             point_of_joint[j] = len(points)
             points.append(p)
@@ -146,7 +143,7 @@ class Binding:
     joint_weights: np.ndarray
     data: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
-    _solver: object = field(default=None, repr=False)
+    _solver: SparseLU | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------ deformation
     def deform(self, positions: np.ndarray, skeleton: Skeleton | None = None,
@@ -188,14 +185,14 @@ class Binding:
         """One sparse solve per frame (all frames in one multi-column solve)."""
         d = self.data
         if self._solver is None:
-            self._solver = _factor(d["normal_matrix"])
+            self._solver = SparseLU(d["normal_matrix"])
         bone = d["vertex_joint"]
         Rv = R[:, bone]                                       # (F, n, 3, 3)
         anchors = np.einsum("fvab,vb->fva", Rv, self.V) + T[:, bone]
         detail = np.einsum("fvab,vb->fva", Rv, d["detail"])
         rhs = d["laplacian"] @ np.moveaxis(detail, 0, 1).reshape(len(self.V), -1) \
             + d["anchor_weights"][:, None] * np.moveaxis(anchors, 0, 1).reshape(len(self.V), -1)
-        X = self._solver(rhs)
+        X = self._solver.solve(rhs)
         return np.moveaxis(X.reshape(len(self.V), -1, 3), 1, 0)
 
     # ------------------------------------------------------------------ disk
@@ -242,12 +239,13 @@ def joint_transforms(skeleton: Skeleton, positions: np.ndarray,
                      twist_source: Motion | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Rigid transform of every joint from rest to posed, from positions.
 
-    The same rotations as :func:`toolkit.fitting.motion_from_positions`
-    (predict from the parent and the source's local rotation, which carries
-    the twist; swing onto the new bone direction, Kabsch where a joint drives
-    several bones), computed level by level of the hierarchy so that all
-    joints of one depth are fitted in one vectorised call: a single frame
-    costs ~10 numpy calls per level instead of ~10 per joint.
+    The rotations of :func:`toolkit.fitting.global_rotations` (the fit of
+    :func:`toolkit.fitting.motion_from_positions`: predict from the parent
+    and the source's local rotation, which carries the twist; swing onto the
+    new bone direction, Kabsch where a joint drives several bones), with two
+    choices of the skinning's own: without a twist source the source is the
+    rest pose itself (identity rotations, as SKELETON.json defines it), and
+    zero offsets are decided on the skeleton's rest offsets.
 
     Parameters
     ----------
@@ -263,8 +261,6 @@ def joint_transforms(skeleton: Skeleton, positions: np.ndarray,
     T : (F, J, 3) float
         ``x' = R x + T`` maps a rest point moving with joint j.
     """
-    from toolkit.rotations import kabsch, swing_rotation
-    plan = _fit_plan(skeleton)
     P = np.asarray(positions, dtype=np.float64)
     F, J = P.shape[:2]
     rest = skeleton.rest_positions()
@@ -274,52 +270,9 @@ def joint_transforms(skeleton: Skeleton, positions: np.ndarray,
     else:
         R0l = twist_source.rotations
         R0g, P0 = twist_source.global_transforms()
-    G = np.empty((F, J, 3, 3))
-    for js, par, single_j, single_k, multi in plan:
-        G[:, js] = R0l[:, js] if par is None else G[:, par] @ R0l[:, js]
-        if len(single_j):
-            pred = G[:, single_j]
-            a = np.einsum("fjab,fjcb,fjc->fja", pred, R0g[:, single_j],
-                          P0[:, single_k] - P0[:, single_j])
-            Q = swing_rotation(a, P[:, single_k] - P[:, single_j])
-            G[:, single_j] = Q @ pred
-        for j, kids in multi:
-            to_pred = G[:, j] @ np.swapaxes(R0g[:, j], 1, 2)
-            a = np.einsum("fab,fkb->fka", to_pred, P0[:, kids] - P0[:, j:j + 1])
-            Q = kabsch(a, P[:, kids] - P[:, j:j + 1], center=False)
-            G[:, j] = Q @ G[:, j]
+    G = global_rotations(skeleton, P, R0l, R0g, P0)
     T = P - np.einsum("fjab,jb->fja", G, rest)
     return G, T
-
-
-_PLANS: dict = {}
-
-
-def _fit_plan(skeleton: Skeleton) -> list:
-    """Per depth: (joints, parents, one-bone joints, their child, [(joint, children)])."""
-    key = (tuple(skeleton.names), skeleton.offsets.tobytes())
-    if key in _PLANS:
-        return _PLANS[key]
-    from toolkit.fitting import driving_descendants
-    J = skeleton.num_joints
-    lengths = np.linalg.norm(skeleton.offsets, axis=1)
-    zero = lengths < 1e-9 * max(skeleton.height(), 1e-12)
-    zero[0] = False
-    drivers = driving_descendants(skeleton, zero)
-    depth = np.zeros(J, np.int64)
-    for j in range(1, J):
-        depth[j] = depth[skeleton.parents[j]] + 1
-    plan = []
-    for d in range(depth.max() + 1):
-        js = np.flatnonzero(depth == d)
-        par = None if d == 0 else skeleton.parents[js]
-        fit = [j for j in js if not skeleton.end_site[j] and len(drivers[j])]
-        single = [j for j in fit if len(drivers[j]) == 1]
-        multi = [(int(j), drivers[j]) for j in fit if len(drivers[j]) > 1]
-        plan.append((js, par, np.array(single, np.int64),
-                     np.array([drivers[j][0] for j in single], np.int64), multi))
-    _PLANS[key] = plan
-    return plan
 
 
 def lbs_matrix(V: np.ndarray, W: np.ndarray) -> np.ndarray:
@@ -362,22 +315,6 @@ def lbs(M: np.ndarray, R: np.ndarray, T: np.ndarray) -> np.ndarray:
     # weigh on each vertex, so this is ~0.3 ms a frame against 1-8 ms dense
     out = M @ np.moveaxis(A, 0, 1).reshape(4 * J, 3 * F)
     return np.moveaxis(np.asarray(out).reshape(-1, F, 3), 1, 0)
-
-
-def _factor(A: sp.spmatrix):
-    """A solver for the symmetric positive definite ``A``: ``solve(B) -> X``."""
-    from scipy.sparse.linalg import splu
-    lu = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A",
-              options={"SymmetricMode": True})
-
-    def solve(B: np.ndarray) -> np.ndarray:
-        # SuperLU's triangular solves slow down more than linearly with the
-        # number of right-hand sides (13k rows: 3 columns 7 ms, 90 columns
-        # 1.1 s, measured), so solve one frame (3 columns) at a time
-        B = np.asarray(B, dtype=np.float64)
-        return np.concatenate([lu.solve(B[:, k:k + 3]) for k in range(0, B.shape[1], 3)],
-                              axis=1)
-    return solve
 
 
 # ------------------------------------------------------------------ bind steps
@@ -560,7 +497,7 @@ def _bind_laplacian(V, F, bones, skeleton, params, quiet, path, timings):
     normal = (L @ Minv @ L + sp.diags(anchor_w)).tocsc()
     timings["matrices_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    _factor(normal)
+    SparseLU(normal)
     timings["factor_s"] = time.perf_counter() - t
     vertex_joint = bones.joint[nearest]
     jw = _smoothed_assignment(F, vertex_joint, skeleton.num_joints)
@@ -642,8 +579,8 @@ def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "biharm
     params : dict, optional
         Overrides of :data:`DEFAULT_PARAMS` for the method.
     cache_dir : str, optional
-        Folder of cached bindings (default :func:`default_cache_dir`);
-        ``False`` disables the cache.
+        Folder of cached bindings (default :func:`toolkit.paths.cache_dir`,
+        ``~/.cache/motionlap``); ``False`` disables the cache.
     quiet : bool
         No progress on stderr.
     path : str, optional
@@ -662,18 +599,36 @@ def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "biharm
     key = binding_key(V, F, skeleton, method, p)
     cache_file = None
     if cache_dir is not False:
-        cache_file = os.path.join(cache_dir or default_cache_dir(), f"bind-{method}-{key}.npz")
-        if os.path.isfile(cache_file):
-            t = time.perf_counter()
-            try:
-                b = Binding.load(cache_file)
-            except Exception:  # a corrupt or stale cache is rebuilt, not fatal
-                b = None
-            if b is not None:
-                b.timings = dict(b.timings, cached=True,
-                                 load_s=time.perf_counter() - t)
-                _progress(f"binding loaded from cache {cache_file}", quiet)
-                return b
+        cache_file = os.path.join(cache_dir or motionlap_cache_dir(), f"bind-{method}-{key}.npz")
+        b = _load_cached(cache_file, quiet)
+        if b is not None:
+            return b
+    b = _bind_fresh(V, F, skeleton, method, p, quiet, path)
+    if cache_file is not None:
+        try:
+            b.save(cache_file)
+        except OSError as e:  # an unwritable cache slows the next run, nothing more
+            _progress(f"could not write the binding cache {cache_file}: {e}", quiet)
+    return b
+
+
+def _load_cached(cache_file: str, quiet: bool) -> Binding | None:
+    """The binding cached in ``cache_file``, or None (missing, corrupt or stale)."""
+    if not os.path.isfile(cache_file):
+        return None
+    t = time.perf_counter()
+    try:
+        b = Binding.load(cache_file)
+    except Exception:  # a corrupt or stale cache is rebuilt, not fatal
+        return None
+    b.timings = dict(b.timings, cached=True, load_s=time.perf_counter() - t)
+    _progress(f"binding loaded from cache {cache_file}", quiet)
+    return b
+
+
+def _bind_fresh(V, F, skeleton: Skeleton, method: str, params: dict, quiet: bool,
+                path: str | None) -> Binding:
+    """Check the mesh and the skeleton, then bind with ``method`` (timings per stage)."""
     from .mesh_io import check_for_tetgen
     t0 = time.perf_counter()
     timings = {}
@@ -687,18 +642,12 @@ def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "biharm
     _check_skeleton_inside(V, F, bones, path)
     _progress(f"binding {len(V)} vertices to {len(bones.edges)} bones ({method})...", quiet)
     if method == "bbw":
-        jw, data = _bind_bbw(V, F, bones, skeleton.num_joints, p, quiet, path, timings)
+        jw, data = _bind_bbw(V, F, bones, skeleton.num_joints, params, quiet, path, timings)
     elif method == "biharmonic":
-        jw, data = _bind_biharmonic(V, F, bones, skeleton, p, quiet, path, timings)
+        jw, data = _bind_biharmonic(V, F, bones, skeleton, params, quiet, path, timings)
     else:
-        jw, data = _bind_laplacian(V, F, bones, skeleton, p, quiet, path, timings)
+        jw, data = _bind_laplacian(V, F, bones, skeleton, params, quiet, path, timings)
     timings["total_s"] = time.perf_counter() - t0
     timings["cached"] = False
     _progress(f"bound in {timings['total_s']:.1f} s", quiet)
-    b = Binding(method, V, F, skeleton.rest_positions(), jw, data, timings)
-    if cache_file is not None:
-        try:
-            b.save(cache_file)
-        except OSError as e:  # an unwritable cache slows the next run, nothing more
-            _progress(f"could not write the binding cache {cache_file}: {e}", quiet)
-    return b
+    return Binding(method, V, F, skeleton.rest_positions(), jw, data, timings)

@@ -71,48 +71,64 @@ def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
     return Motion(skeleton, motion.rotations[:, order], translations, motion.frame_time)
 
 
-def run_skin(args) -> int:
-    """The ``skin`` subcommand (see the module docstring); returns the exit status."""
+def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biharmonic",
+         cache: str | None = None, sequence: str | None = None, sequence_format: str = "obj",
+         bind_cache: str | None = None, quiet: bool = False) -> int:
+    """``motionlap skin`` as a function (``retarget --mesh`` and the demo call it).
+
+    Parameters
+    ----------
+    mesh, skeleton, motion : str or PathLike
+        The closed mesh, its SKELETON.json, and a BVH on that skeleton.
+    output : str or PathLike
+        The animated ``.glb``.
+    method : {"bbw", "biharmonic", "laplacian"}
+    cache : str, optional
+        Also write the per-frame point cache (.npz) here.
+    sequence : str, optional
+        Also write one mesh per frame into this folder, as ``sequence_format``.
+    bind_cache : str, optional
+        Folder of cached bindings (default ``~/.cache/motionlap``).
+    quiet : bool
+        No progress on stderr.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     from .bind import bind
     from .gltf import write_glb, write_point_cache, write_sequence
     from .mesh_io import load_mesh
 
-    quiet = bool(getattr(args, "quiet", False))
-    out = os.fspath(args.output)
+    out = os.fspath(output)
     if not out.lower().endswith(".glb"):
         raise MotionlapError("expected a .glb output (glTF 2.0 binary)", out)
-    skeleton, meta = read_skeleton_json(args.skeleton)
-    V, F = load_mesh(args.mesh)
-    motion = motion_on_skeleton(read_bvh(args.motion), skeleton, args.motion, args.skeleton)
-    binding = bind(V, F, skeleton, args.method, cache_dir=args.bind_cache, quiet=quiet,
-                   path=os.fspath(args.mesh))
+    sk, _ = read_skeleton_json(skeleton)
+    V, F = load_mesh(mesh)
+    clip = motion_on_skeleton(read_bvh(motion), sk, motion, skeleton)
+    binding = bind(V, F, sk, method, cache_dir=bind_cache, quiet=quiet, path=os.fspath(mesh))
     t = time.perf_counter()
-    positions = motion.positions()
-    vertices = binding.deform(positions, skeleton, twist_source=motion)
+    vertices = binding.deform(clip.positions(), sk, twist_source=clip)
     if not quiet:
-        print(f"motionlap skin: deformed {motion.num_frames} frames in "
+        print(f"motionlap skin: deformed {clip.num_frames} frames in "
               f"{time.perf_counter() - t:.2f} s", file=sys.stderr)
-    write_glb(out, V, F, binding.joint_weights, motion)
-    if args.cache:
-        write_point_cache(args.cache, vertices, F, motion.frame_time)
-    if args.sequence:
-        write_sequence(args.sequence, vertices, F, args.sequence_format)
+    write_glb(out, V, F, binding.joint_weights, clip)
+    if cache:
+        write_point_cache(cache, vertices, F, clip.frame_time)
+    if sequence:
+        write_sequence(sequence, vertices, F, sequence_format)
     if not quiet:
-        print(f"motionlap skin: wrote {out}" + (f", {args.cache}" if args.cache else "")
-              + (f", {args.sequence}/" if args.sequence else ""), file=sys.stderr)
+        print(f"motionlap skin: wrote {out}" + (f", {cache}" if cache else "")
+              + (f", {sequence}/" if sequence else ""), file=sys.stderr)
     return 0
 
 
-def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biharmonic",
-         cache: str | None = None, sequence: str | None = None, sequence_format: str = "obj",
-         bind_cache: str | None = None, quiet: bool = False) -> int:
-    """``motionlap skin`` as a function (``retarget --mesh`` and the demo call it)."""
-    import argparse
-
-    return run_skin(argparse.Namespace(mesh=mesh, skeleton=skeleton, motion=motion,
-                                       output=output, method=method, cache=cache,
-                                       sequence=sequence, sequence_format=sequence_format,
-                                       bind_cache=bind_cache, quiet=quiet))
+def run_skin(args) -> int:
+    """The ``skin`` subcommand (see the module docstring); returns the exit status."""
+    return skin(args.mesh, args.skeleton, args.motion, args.output, method=args.method,
+                cache=args.cache, sequence=args.sequence, sequence_format=args.sequence_format,
+                bind_cache=args.bind_cache, quiet=bool(getattr(args, "quiet", False)))
 
 
 # ------------------------------------------------------------------ retarget
@@ -162,7 +178,8 @@ def _print_retarget_summary(clips: list[str], r: dict) -> None:
                   f"travel {m['retargeted']['travel']:.3f} (source scaled "
                   f"{m['source_scaled']['travel']:.3f}, naive copy {m['naive']['travel']:.3f}); "
                   f"height {m['retargeted']['height_mean']:.3f} (source "
-                  f"{m['source_scaled']['height_mean']:.3f}, naive {m['naive']['height_mean']:.3f})")
+                  f"{m['source_scaled']['height_mean']:.3f}, "
+                  f"naive {m['naive']['height_mean']:.3f})")
     if "interactions" in r:
         i = r["interactions"]
         print(f"  interactions: {i['pairs']} close pairs in {i['frames']} frames, distance error "

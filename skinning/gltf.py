@@ -20,7 +20,7 @@ import numpy as np
 from toolkit.atomic import atomic_path
 from toolkit.errors import MotionlapError
 from toolkit.rotations import matrix_to_quat
-from toolkit.skeleton import Motion
+from toolkit.skeleton import Motion, Skeleton
 
 FLOAT, USHORT, UINT = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -122,65 +122,95 @@ def glb_bytes(V: np.ndarray, F: np.ndarray, joint_weights: np.ndarray, motion: M
     J = sk.num_joints
     if joint_weights.shape != (len(V), J):
         raise ValueError(f"joint_weights must be ({len(V)}, {J})")
+    # the order of the buffer's views: mesh, inverse bind matrices, animation
     buf = _Buffer()
-    joints, weights = top4_weights(joint_weights)
-    pos = buf.add(V.astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)
-    nor = buf.add(vertex_normals(V, F).astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER)
-    jnt = buf.add(joints, USHORT, "VEC4", ARRAY_BUFFER)
-    wgt = buf.add(weights, FLOAT, "VEC4", ARRAY_BUFFER)
-    idx = buf.add(F.astype(np.uint32).reshape(-1), UINT, "SCALAR", ELEMENT_ARRAY_BUFFER,
-                  minmax=True)
-    rest = sk.rest_positions()
-    ibm = np.tile(np.eye(4, dtype=np.float32), (J, 1, 1))
-    ibm[:, :3, 3] = -rest
-    # glTF matrices are column-major
-    ibm_acc = buf.add(np.swapaxes(ibm, 1, 2).reshape(J, 16), FLOAT, "MAT4")
-
-    frames = motion.num_frames
-    times = (np.arange(frames) * float(motion.frame_time)).astype(np.float32)
-    t_acc = buf.add(times, FLOAT, "SCALAR", minmax=True)
-    quats = matrix_to_quat(motion.rotations)              # (F, J, 4) scalar-first
-    # keep consecutive keys in one hemisphere so LINEAR (slerp) takes the short way
-    for f in range(1, frames):
-        flip = np.sum(quats[f] * quats[f - 1], axis=-1) < 0
-        quats[f, flip] *= -1
-    xyzw = quats[..., [1, 2, 3, 0]].astype(np.float32)
-    nodes, samplers, channels = [], [], []
-    for j in range(J):
-        node = {"name": sk.names[j], "translation": [float(x) for x in sk.offsets[j]]}
-        kids = [int(k) + 1 for k in sk.children(j)]
-        if kids:
-            node["children"] = kids
-        nodes.append(node)
-        if sk.end_site[j]:
-            continue
-        q_acc = buf.add(np.ascontiguousarray(xyzw[:, j]), FLOAT, "VEC4")
-        samplers.append({"input": t_acc, "output": q_acc, "interpolation": "LINEAR"})
-        channels.append({"sampler": len(samplers) - 1,
-                         "target": {"node": j + 1, "path": "rotation"}})
-    root_t = buf.add(motion.translations[:, 0].astype(np.float32), FLOAT, "VEC3")
-    samplers.append({"input": t_acc, "output": root_t, "interpolation": "LINEAR"})
-    channels.append({"sampler": len(samplers) - 1,
-                     "target": {"node": 1, "path": "translation"}})
-    mesh_node = {"name": name, "mesh": 0, "skin": 0}
+    primitive = _add_primitive(buf, V, F, joint_weights)
+    ibm = _add_inverse_bind_matrices(buf, sk)
+    animation = _add_animation(buf, motion)
+    binary = buf.blob()
     doc = {
         "asset": {"version": "2.0", "generator": "motionlap skinning"},
         "scene": 0,
         "scenes": [{"nodes": [0, 1]}],
-        "nodes": [mesh_node] + [dict(n, children=[c for c in n.get("children", [])])
-                                if "children" in n else n for n in nodes],
-        "meshes": [{"name": name, "primitives": [{
-            "attributes": {"POSITION": pos, "NORMAL": nor, "JOINTS_0": jnt, "WEIGHTS_0": wgt},
-            "indices": idx, "mode": 4}]}],
-        "skins": [{"joints": list(range(1, J + 1)), "inverseBindMatrices": ibm_acc,
-                   "skeleton": 1}],
-        "animations": [{"name": "motion", "samplers": samplers, "channels": channels}],
-        "buffers": [],
+        # node 0 is the mesh, node j + 1 joint j
+        "nodes": [{"name": name, "mesh": 0, "skin": 0}] + _joint_nodes(sk),
+        "meshes": [{"name": name, "primitives": [primitive]}],
+        "skins": [{"joints": list(range(1, J + 1)), "inverseBindMatrices": ibm, "skeleton": 1}],
+        "animations": [animation],
+        "buffers": [{"byteLength": len(binary)}],
         "bufferViews": buf.views,
         "accessors": buf.accessors,
     }
-    binary = buf.blob()
-    doc["buffers"] = [{"byteLength": len(binary)}]
+    return _pack_glb(doc, binary)
+
+
+def _add_primitive(buf: _Buffer, V: np.ndarray, F: np.ndarray, joint_weights: np.ndarray) -> dict:
+    """The skinned triangle primitive: positions, normals, the top 4 joints and weights."""
+    joints, weights = top4_weights(joint_weights)
+    attributes = {
+        "POSITION": buf.add(V.astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER, minmax=True),
+        "NORMAL": buf.add(vertex_normals(V, F).astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER),
+        "JOINTS_0": buf.add(joints, USHORT, "VEC4", ARRAY_BUFFER),
+        "WEIGHTS_0": buf.add(weights, FLOAT, "VEC4", ARRAY_BUFFER),
+    }
+    indices = buf.add(F.astype(np.uint32).reshape(-1), UINT, "SCALAR", ELEMENT_ARRAY_BUFFER,
+                      minmax=True)
+    return {"attributes": attributes, "indices": indices, "mode": 4}
+
+
+def _add_inverse_bind_matrices(buf: _Buffer, skeleton: Skeleton) -> int:
+    """The skin's inverse bind matrices: translations by minus the rest joint positions."""
+    J = skeleton.num_joints
+    ibm = np.tile(np.eye(4, dtype=np.float32), (J, 1, 1))
+    ibm[:, :3, 3] = -skeleton.rest_positions()
+    # glTF matrices are column-major
+    return buf.add(np.swapaxes(ibm, 1, 2).reshape(J, 16), FLOAT, "MAT4")
+
+
+def _joint_nodes(skeleton: Skeleton) -> list[dict]:
+    """One node per joint at its rest offset; children as node indices (joint + 1)."""
+    children = skeleton.child_lists()
+    nodes = []
+    for j in range(skeleton.num_joints):
+        node = {"name": skeleton.names[j], "translation": [float(x) for x in skeleton.offsets[j]]}
+        if children[j]:
+            node["children"] = [k + 1 for k in children[j]]
+        nodes.append(node)
+    return nodes
+
+
+def _keyframe_quaternions(rotations: np.ndarray) -> np.ndarray:
+    """Local rotations (F, J, 3, 3) as glTF quaternions (F, J, 4) xyzw float32."""
+    quats = matrix_to_quat(rotations)              # (F, J, 4) scalar-first
+    # keep consecutive keys in one hemisphere so LINEAR (slerp) takes the short way
+    for f in range(1, len(quats)):
+        flip = np.sum(quats[f] * quats[f - 1], axis=-1) < 0
+        quats[f, flip] *= -1
+    return quats[..., [1, 2, 3, 0]].astype(np.float32)
+
+
+def _add_animation(buf: _Buffer, motion: Motion) -> dict:
+    """The animation: every joint's local rotation (End Sites excepted), the root's path."""
+    sk = motion.skeleton
+    times = (np.arange(motion.num_frames) * float(motion.frame_time)).astype(np.float32)
+    t_acc = buf.add(times, FLOAT, "SCALAR", minmax=True)
+    xyzw = _keyframe_quaternions(motion.rotations)
+    samplers, channels = [], []
+
+    def animate(output: int, node: int, path: str) -> None:
+        samplers.append({"input": t_acc, "output": output, "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+
+    for j in range(sk.num_joints):
+        if not sk.end_site[j]:
+            animate(buf.add(np.ascontiguousarray(xyzw[:, j]), FLOAT, "VEC4"), j + 1, "rotation")
+    animate(buf.add(motion.translations[:, 0].astype(np.float32), FLOAT, "VEC3"), 1,
+            "translation")
+    return {"name": "motion", "samplers": samplers, "channels": channels}
+
+
+def _pack_glb(doc: dict, binary: bytes) -> bytes:
+    """The GLB container: header, JSON chunk (space-padded), BIN chunk (4-byte aligned)."""
     text = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     text += b" " * ((-len(text)) % 4)
     total = 12 + 8 + len(text) + 8 + len(binary)

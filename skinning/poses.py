@@ -41,11 +41,14 @@ def posed_motion(skeleton: Skeleton, pose: dict[str, tuple]) -> Motion:
 
 def standard_poses(skeleton: Skeleton) -> dict[str, dict]:
     """Named poses with +-60 degree rotations on shoulders, elbows, hips, knees and spine."""
-    ax = lambda j, t=FORWARD: flexion_axis(skeleton, j, t)
+    def ax(joint, towards=FORWARD):
+        return flexion_axis(skeleton, joint, towards)
+
     up = np.array([0.0, 1.0, 0.0])
     back = -FORWARD
     return {
-        "elbows60": {"LeftForeArm": (ax("LeftForeArm"), 60), "RightForeArm": (ax("RightForeArm"), 60)},
+        "elbows60": {"LeftForeArm": (ax("LeftForeArm"), 60),
+                     "RightForeArm": (ax("RightForeArm"), 60)},
         "arms_forward60": {"LeftArm": (ax("LeftArm"), 60), "RightArm": (ax("RightArm"), -60),
                            "LeftForeArm": (ax("LeftForeArm"), 60),
                            "RightForeArm": (ax("RightForeArm"), -60)},

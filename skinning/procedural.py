@@ -37,10 +37,11 @@ def bone_radii(skeleton: Skeleton, thickness: float = 1.0) -> np.ndarray:
     H = max(skeleton.height(), 1e-12)
     along = np.zeros(J)
     leaves = np.zeros(J)
+    children = skeleton.child_lists()
     for j in range(1, J):
         along[j] = along[skeleton.parents[j]] + np.linalg.norm(P[j] - P[skeleton.parents[j]])
     for j in range(J - 1, -1, -1):
-        if not len(skeleton.children(j)):
+        if not children[j]:
             leaves[j] = 1
         if j:
             leaves[skeleton.parents[j]] += leaves[j]
@@ -77,6 +78,8 @@ def character_mesh(skeleton: Skeleton, thickness: float = 1.0,
     if H <= 0:
         raise MotionlapError("the skeleton has no extent: cannot build a body around it")
     parts = []
+    zero_length = skeleton.zero_tolerance()
+    children = skeleton.child_lists()
 
     def sphere(center, radius):
         return m3d.Manifold.sphere(float(radius), segments).translate(tuple(map(float, center)))
@@ -84,7 +87,7 @@ def character_mesh(skeleton: Skeleton, thickness: float = 1.0,
     for j in range(1, skeleton.num_joints):
         p = skeleton.parents[j]
         length = np.linalg.norm(P[j] - P[p])
-        if length < 1e-6 * H:
+        if length < zero_length:
             continue
         # a bone tapers from its parent's radius to its child's; End Sites
         # (finger and toe tips, top of the head) are rounded off a little smaller
@@ -92,7 +95,7 @@ def character_mesh(skeleton: Skeleton, thickness: float = 1.0,
         r1 = 0.8 * r[p] if skeleton.end_site[j] else min(r[j], r[p])
         parts.append(m3d.Manifold.batch_hull([sphere(P[p], r0), sphere(P[j], r1)]))
     for j in range(skeleton.num_joints):
-        if len(skeleton.children(j)) > 1:       # pelvis, chest, palm: round the fork
+        if len(children[j]) > 1:       # pelvis, chest, palm: round the fork
             parts.append(sphere(P[j], r[j]))
     if not parts:
         raise MotionlapError("the skeleton has no bone of non-zero length")

@@ -14,6 +14,8 @@ import shutil
 import subprocess
 import sys
 
+from toolkit.paths import cache_dir
+
 PACKAGE = "gltf-validator"
 
 _SCRIPT = r"""
@@ -27,11 +29,8 @@ validator.validateBytes(data, {maxIssues: 200}).then(
 
 
 def node_cache_dir() -> str:
-    env = os.environ.get("MOTIONLAP_NODE_CACHE")
-    if env:
-        return env
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "motionlap", "node")
+    """``$MOTIONLAP_NODE_CACHE``, else ``<cache>/node`` (:func:`toolkit.paths.cache_dir`)."""
+    return os.environ.get("MOTIONLAP_NODE_CACHE") or os.fspath(cache_dir("node"))
 
 
 def tools_available() -> str | None:

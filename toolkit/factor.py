@@ -121,9 +121,17 @@ class BandedCholesky(Factorization):
 
 
 class SparseLU(Factorization):
-    """Sparse LU (SuperLU, fill-reducing column order) for non-banded graphs."""
+    """Sparse LU (SuperLU, fill-reducing column order) for non-banded graphs.
+
+    Also the skinning layer's solver (the laplacian method's normal matrix is
+    not banded in the mesh's vertex order).
+    """
 
     kind = "sparse-lu"
+    #: SuperLU's triangular solves slow down more than linearly with the number
+    #: of right-hand sides (13k rows: 3 columns 7 ms, 90 columns 1.1 s,
+    #: measured), so wider right-hand sides are solved this many columns at a time
+    COLUMNS_PER_SOLVE = 3
 
     def __init__(self, A: sp.spmatrix):
         from scipy.sparse.linalg import splu
@@ -133,36 +141,16 @@ class SparseLU(Factorization):
                        options={"SymmetricMode": True})
 
     def solve(self, B: np.ndarray) -> np.ndarray:
-        return self.lu.solve(np.asarray(B, dtype=np.float64))
+        B = np.asarray(B, dtype=np.float64)
+        k = self.COLUMNS_PER_SOLVE
+        if B.ndim == 1 or B.shape[1] <= k:
+            return self.lu.solve(B)
+        return np.concatenate([self.lu.solve(B[:, c:c + k]) for c in range(0, B.shape[1], k)],
+                              axis=1)
 
     @property
     def nbytes(self) -> int:
         return int((self.lu.L.nnz + self.lu.U.nnz) * 12)
-
-
-class CholespyCholesky(Factorization):
-    """Sparse Cholesky via CHOLMOD (the ``cholespy`` wheel), when installed."""
-
-    kind = "cholmod"
-
-    def __init__(self, A: sp.spmatrix):
-        from cholespy import CholeskySolverD, MatrixType
-
-        coo = sp.coo_matrix(A)
-        self.n = A.shape[0]
-        self._nnz = coo.nnz
-        self.solver = CholeskySolverD(self.n, coo.row.astype(np.int32), coo.col.astype(np.int32),
-                                      coo.data.astype(np.float64), MatrixType.COO)
-
-    def solve(self, B: np.ndarray) -> np.ndarray:
-        B = np.ascontiguousarray(B, dtype=np.float64)
-        X = np.zeros_like(B)
-        self.solver.solve(B, X)
-        return X
-
-    @property
-    def nbytes(self) -> int:
-        return int(self._nnz * 12)
 
 
 def factorize(A: sp.spmatrix, prefer: str = "auto") -> Factorization:
@@ -171,9 +159,9 @@ def factorize(A: sp.spmatrix, prefer: str = "auto") -> Factorization:
     Parameters
     ----------
     A : (n, n) sparse, symmetric positive definite
-    prefer : {"auto", "banded", "cholmod", "lu"}
+    prefer : {"auto", "banded", "lu"}
         ``auto`` takes the banded Cholesky when the band holds the matrix
-        compactly (bandwidth^2 * n small), else CHOLMOD if installed, else LU.
+        compactly (bandwidth^2 * n small), else the sparse LU.
 
     Returns
     -------
@@ -185,15 +173,10 @@ def factorize(A: sp.spmatrix, prefer: str = "auto") -> Factorization:
         return BandedCholesky(A)
     if prefer == "lu":
         return SparseLU(A)
-    if prefer == "cholmod":
-        return CholespyCholesky(A)
     bw = bandwidth(A)
     if bw <= BANDED_MAX or bw * bw * n < 5e9:
         return BandedCholesky(A)
-    try:
-        return CholespyCholesky(A)
-    except ImportError:
-        return SparseLU(A)
+    return SparseLU(A)
 
 
 class LowRankUpdated(Factorization):

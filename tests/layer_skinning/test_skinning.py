@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import struct
-import time
 
 import numpy as np
 import pytest
@@ -103,20 +102,65 @@ def test_deform_vectorised_matches_per_frame(adult, bindings):
                                        err_msg=method)
 
 
+def _random_pose_motion(skeleton, frames=5, degrees=40.0, seed=3):
+    """Random local rotations on every joint, the root moving: a motion that twists bones."""
+    rng = np.random.default_rng(seed)
+    m = rest_motion(skeleton, frames)
+    for f in range(frames):
+        for j in range(skeleton.num_joints):
+            axis = rng.normal(size=3)
+            m.rotations[f, j] = axis_angle_to_matrix(axis / np.linalg.norm(axis),
+                                                     rng.uniform(-degrees, degrees))
+        m.translations[f, 0] = skeleton.offsets[0] + rng.normal(size=3) * 0.05
+    return m
+
+
+def test_joint_transforms_is_the_fit_of_motion_from_positions(meshes_dir):
+    """Skinning's bone transforms and the BVH writer's rotations are one fit (toolkit.fitting)."""
+    from skinning.bind import joint_transforms
+    from toolkit.fitting import motion_from_positions
+    skeleton, _ = read_skeleton_json(meshes_dir / ADULT_SKELETON)
+    source = _random_pose_motion(skeleton)
+    rest = skeleton.rest_positions()
+    # the source's own positions give back its rotations (twist included) and positions
+    R, T = joint_transforms(skeleton, source.positions(), source)
+    Rg, Pg = source.global_transforms()
+    np.testing.assert_allclose(R, Rg, atol=1e-9)
+    np.testing.assert_allclose(np.einsum("fjab,jb->fja", R, rest) + T, Pg, atol=1e-12)
+    # moved positions: the same global rotations as the BVH writer's fit
+    P = Pg + np.random.default_rng(4).normal(size=Pg.shape) * 0.01
+    R, _ = joint_transforms(skeleton, P, source)
+    written = motion_from_positions(source, P)
+    np.testing.assert_allclose(R, written.global_transforms()[0], atol=1e-12)
+    # no twist source: the rest pose (identity rotations) is the source
+    R, T = joint_transforms(skeleton, P)
+    written = motion_from_positions(rest_motion(skeleton, len(P)), P)
+    np.testing.assert_allclose(R, written.global_transforms()[0], atol=1e-12)
+    # every bone points at its posed child
+    j = skeleton.index("LeftForeArm")
+    k = skeleton.child_lists()[j][0]
+    bone = np.einsum("fab,b->fa", R[:, j], rest[k] - rest[j])
+    posed = P[:, k] - P[:, j]
+    np.testing.assert_allclose(bone / np.linalg.norm(bone, axis=1, keepdims=True),
+                               posed / np.linalg.norm(posed, axis=1, keepdims=True), atol=1e-12)
+
+
 def test_bbw_weights_are_a_partition_of_unity(bindings):
     W = bindings["bbw"].data["bone_weights"]
     assert W.min() >= 0
     np.testing.assert_allclose(W.sum(axis=1), 1.0, atol=1e-9)
 
 
-def test_cached_rebind_is_fast_and_equal(adult, bindings, bind_cache):
+def test_cached_rebind_is_equal(adult, bindings, bind_cache):
+    """A rebind reads the cache and deforms exactly as the fresh binding (its speed: make bench)."""
     V, F, skeleton, _ = adult
+    pose = posed_motion(skeleton, standard_poses(skeleton)["arms_forward60"]).positions()[0]
     for method in METHODS:
-        t = time.perf_counter()
         again = bind(V, F, skeleton, method, cache_dir=bind_cache, quiet=True)
-        assert time.perf_counter() - t <= 1.0
         assert again.timings["cached"] is True
         np.testing.assert_array_equal(again.joint_weights, bindings[method].joint_weights)
+        np.testing.assert_allclose(again.deform(pose, skeleton),
+                                   bindings[method].deform(pose, skeleton), rtol=0, atol=1e-12)
     # a different parameter is a different binding
     other = bind(V, F, skeleton, "laplacian", params={"anchor_weight": 5e3},
                  cache_dir=bind_cache, quiet=True)
