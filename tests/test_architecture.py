@@ -19,7 +19,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 LAYERS = {"toolkit": set(), "skinning": {"toolkit"}, "evaluation": {"toolkit"},
           "viewer": {"toolkit", "skinning"}}
 # what the core may import beyond the standard library: numpy, scipy, optional speed-ups
-CORE_THIRD_PARTY = {"numpy", "scipy", "threadpoolctl", "cholespy"}
+CORE_THIRD_PARTY = {"numpy", "scipy", "threadpoolctl"}
 COMMANDS = ("info", "edit", "bench", "demo", "view", "render", "compare", "evaluate", "skin",
             "retarget")
 
@@ -30,11 +30,14 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def imports_of(path: Path) -> set[str]:
-    """Every module an ``import`` or ``from ... import`` anywhere in the file names, absolute."""
+def imports_of(path: Path, module: str | None = None) -> set[str]:
+    """Every module an ``import`` or ``from ... import`` anywhere in the file names, absolute.
+
+    ``module`` is the file's dotted name (default: from its place in the repository).
+    """
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    package = module_name(path).rsplit(".", 1)[0] if path.name != "__init__.py" \
-        else module_name(path)
+    module = module or module_name(path)
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -103,22 +106,16 @@ def test_no_import_cycles():
     assert not cycle, " -> ".join(cycle)
 
 
-def test_the_checker_sees_a_wrong_way_import(tmp_path):
-    """The import reader finds relative, nested and function-level imports."""
+def test_the_reader_sees_imports_inside_functions_and_relative_ones(tmp_path):
     src = tmp_path / "mod.py"
-    src.write_text("def f():\n    from viewer.app import EditorWindow\n    import skinning.bind\n")
-    assert {"viewer.app", "skinning.bind"} <= imports_of_file(src, "toolkit.mod")
-
-
-def imports_of_file(path: Path, name: str) -> set[str]:
-    tree = ast.parse(path.read_text())
-    out = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and not node.level:
-            out.add(node.module)
-    return out
+    src.write_text("import numpy\n"
+                   "from .graph import laplacian\n"
+                   "from . import io\n"
+                   "def f():\n"
+                   "    from viewer.app import EditorWindow\n"
+                   "    import skinning.bind as b\n")
+    found = imports_of(src, "toolkit.mod")
+    assert {"numpy", "toolkit.graph", "toolkit.io", "viewer.app", "skinning.bind"} <= found
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -1,1 +1,5 @@
-"""motionlap core (numpy + scipy only): motion model, BVH IO, the 3D+t Laplacian and its solver; layers: viewer -> skinning -> toolkit."""
+"""motionlap's core (numpy + scipy only): the motion model, file IO, the 3D+t Laplacian, its solver.
+
+The layers above it (skinning, evaluation, viewer) import it; it imports none of
+them. docs/DESIGN.md is the map.
+"""

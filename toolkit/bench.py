@@ -94,8 +94,6 @@ def _tile(positions: np.ndarray, frames: int) -> np.ndarray:
 
 def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) -> dict:
     """Measure one graph size built from ``motion`` (tiled to the size)."""
-    from scipy.sparse.linalg import spsolve
-
     from .graph import skeleton_graph
     from .solver import MotionLaplacianEditor, SolverSettings
 
@@ -129,46 +127,19 @@ def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) ->
     with single_thread_blas():
         log("  solve")
         solve_s = median_time(lambda: ed.factor.solve(B), max(repeats * 5, 5))
-    # a drag: new targets each time, all iterations
-    offsets = np.linspace(0.02, 0.1, 5) * h
-    updates, iters, rdes = [], [], []
     log("  update")
-    for k in range(max(repeats, 3)):
-        t = targets.copy()
-        t[-1] += [0.0, offsets[k % len(offsets)], 0.5 * offsets[k % len(offsets)]]
-        ed.set_targets(t)
-        t0 = time.perf_counter()
-        r = ed.solve()
-        updates.append(time.perf_counter() - t0)
-        iters.append(r.iterations)
-        rdes.append(r.rde_history[-1])
-    update_s = statistics.median(updates)
+    update_s, iters, rdes = _time_drag(ed, targets, h, max(repeats, 3))
     bandwidth = memory_bandwidth()
     factor_bytes = ed.factor.base.nbytes
     limit_s = 2 * factor_bytes / bandwidth
     naive_out = {}
     if naive:
-        # the naive way: assemble and spsolve from scratch at every solve of the update
         log("  naive spsolve update")
-        n_solves = int(np.median(iters)) + 1
-        A = ed.normal_matrix().tocsc()
-        t0 = time.perf_counter()
-        for _ in range(n_solves):
-            spsolve(A, B)
-        naive_s = time.perf_counter() - t0
-        naive_out["naive_update_s"] = naive_s
-        naive_out["naive_over_update"] = naive_s / update_s
-    # pin one more vertex during the drag: Woodbury on the cached factor
+        naive_s = _time_naive_update(ed, B, int(np.median(iters)) + 1)
+        naive_out = {"naive_update_s": naive_s, "naive_over_update": naive_s / update_s}
     hand = ed.vertex(frames // 3, sk.index("LeftHand"))
-    v2 = np.concatenate([verts, [hand]])
-    t2 = np.concatenate([targets, ed.original[[hand]]])
-    ed.set_constraints(verts, targets)
-    t0 = time.perf_counter()
-    ed.set_constraints(v2, t2)
-    ed.solve()
-    add_vertex_update_s = time.perf_counter() - t0
-    low_rank = ed.factor.rank
-    out = {
+    add_vertex_update_s, low_rank = _time_add_vertex(ed, verts, targets, hand)
+    return {
         "frames": frames, "graph_joints": Jg, "vertices": ed.n,
         "factorization": ed.factor.base.kind,
         "bandwidth": int(getattr(ed.factor.base, "bandwidth", -1)),
@@ -181,7 +152,50 @@ def bench_graph(motion, vertices_target: int, repeats: int, naive: bool, log) ->
         "add_vertex_refactor_s": factor_s,
         **naive_out,
     }
-    return out
+
+
+def _time_drag(ed, targets: np.ndarray, height: float, repeats: int):
+    """A drag: new targets for the last control vertex each time, every bone iteration.
+
+    Returns (median update time, iterations of each update, final RDE of each).
+    """
+    offsets = np.linspace(0.02, 0.1, 5) * height
+    updates, iters, rdes = [], [], []
+    for k in range(repeats):
+        t = targets.copy()
+        t[-1] += [0.0, offsets[k % len(offsets)], 0.5 * offsets[k % len(offsets)]]
+        ed.set_targets(t)
+        t0 = time.perf_counter()
+        r = ed.solve()
+        updates.append(time.perf_counter() - t0)
+        iters.append(r.iterations)
+        rdes.append(r.rde_history[-1])
+    return statistics.median(updates), iters, rdes
+
+
+def _time_naive_update(ed, B: np.ndarray, n_solves: int) -> float:
+    """The naive way: assemble and ``spsolve`` from scratch at every solve of an update."""
+    from scipy.sparse.linalg import spsolve
+
+    A = ed.normal_matrix().tocsc()
+    t0 = time.perf_counter()
+    for _ in range(n_solves):
+        spsolve(A, B)
+    return time.perf_counter() - t0
+
+
+def _time_add_vertex(ed, verts: np.ndarray, targets: np.ndarray, vertex: int):
+    """Pin one more vertex during the drag: Woodbury on the cached factor.
+
+    Returns (time of the update and its solve, rank of the low-rank correction).
+    """
+    v2 = np.concatenate([verts, [vertex]])
+    t2 = np.concatenate([targets, ed.original[[vertex]]])
+    ed.set_constraints(verts, targets)
+    t0 = time.perf_counter()
+    ed.set_constraints(v2, t2)
+    ed.solve()
+    return time.perf_counter() - t0, ed.factor.rank
 
 
 def bench_bvh_load(path: Path, repeats: int) -> dict:

@@ -20,7 +20,8 @@ import numpy as np
 from .atomic import write_text_atomic
 from .errors import MotionlapError
 from .rotations import axis_rotation, matrix_to_euler
-from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
+from .skeleton import (POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton,
+                       end_site_name)
 
 _KNOWN_CHANNELS = set(POSITION_CHANNELS) | set(ROTATION_CHANNELS)
 
@@ -82,6 +83,21 @@ class _Tokens:
         return value
 
 
+def _channel_list(tok: _Tokens) -> tuple[str, ...]:
+    """The count and names after ``CHANNELS``."""
+    count_tok, cline = tok.next("channel count")
+    if not count_tok.isdigit():
+        raise tok.error(f"expected a channel count, found {count_tok!r}", cline)
+    chans = []
+    for _ in range(int(count_tok)):
+        c, l2 = tok.next("a channel name")
+        if c not in _KNOWN_CHANNELS:
+            raise tok.error(
+                f"unknown channel {c!r}: expected one of {sorted(_KNOWN_CHANNELS)}", l2)
+        chans.append(c)
+    return tuple(chans)
+
+
 def _parse_hierarchy(tok: _Tokens):
     names, parents, offsets, channels, end = [], [], [], [], []
 
@@ -103,17 +119,7 @@ def _parse_hierarchy(tok: _Tokens):
             elif word == "CHANNELS":
                 if is_end:
                     raise tok.error("an End Site has no CHANNELS", line)
-                count_tok, cline = tok.next("channel count")
-                if not count_tok.isdigit():
-                    raise tok.error(f"expected a channel count, found {count_tok!r}", cline)
-                chans = []
-                for _ in range(int(count_tok)):
-                    c, l2 = tok.next("a channel name")
-                    if c not in _KNOWN_CHANNELS:
-                        raise tok.error(
-                            f"unknown channel {c!r}: expected one of {sorted(_KNOWN_CHANNELS)}", l2)
-                    chans.append(c)
-                channels[index] = tuple(chans)
+                channels[index] = _channel_list(tok)
             elif word == "JOINT":
                 if is_end:
                     raise tok.error("an End Site cannot have children", line)
@@ -125,9 +131,7 @@ def _parse_hierarchy(tok: _Tokens):
                 site, l2 = tok.next("'Site'")
                 if site != "Site":
                     raise tok.error(f"expected 'End Site', found 'End {site}'", l2)
-                base = names[index] + "_End"
-                n_ends = sum(1 for i, p in enumerate(parents) if p == index and end[i])
-                joint(base if n_ends == 0 else f"{base}{n_ends + 1}", index, True)
+                joint(end_site_name(names, parents, end, index), index, True)
             else:
                 raise tok.error(
                     f"expected 'OFFSET', 'CHANNELS', 'JOINT', 'End Site' or '}}', found {word!r}",
@@ -201,29 +205,8 @@ def read_bvh(path: str | os.PathLike, text: str | None = None) -> Motion:
         keywords or channels.
     """
     path = os.fspath(path)
-    if text is None:
-        try:
-            with open(path, "rb") as fh:
-                raw = fh.read()
-        except OSError as e:
-            raise MotionlapError(f"cannot read: {e.strerror}", path) from None
-        text = raw.decode("utf-8", errors="replace")
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
-    # Split off the motion section cheaply: only the header goes line by line.
-    lines_head = []
-    pos = 0
-    motion_at = -1
-    n = 0
-    while pos < len(text):
-        end = text.find("\n", pos)
-        end = len(text) if end < 0 else end
-        line = text[pos:end]
-        n += 1
-        lines_head.append(line)
-        if line.split()[:1] == ["MOTION"]:
-            motion_at = end + 1
-            break
-        pos = end + 1
+    text = _read_text(path, text)
+    lines_head, motion_at = _split_hierarchy(text)
     if not lines_head or not text.strip():
         raise MotionlapError("empty file: expected 'HIERARCHY'", path, 1)
     tok = _Tokens(lines_head, path)
@@ -233,6 +216,51 @@ def read_bvh(path: str | os.PathLike, text: str | None = None) -> Motion:
                              len(lines_head))
     motion_line = tok.motion_line
     rest = text[motion_at:]
+    n_frames, frame_time, head_end = _motion_header(rest, path, motion_line)
+    first_data_line = motion_line + 3
+    data = rest[head_end:] if head_end <= len(rest) else ""
+    C = skeleton.num_channels()
+    values = _parse_motion_block(data, n_frames, C, path, first_data_line)
+    return motion_from_channels(skeleton, values, frame_time)
+
+
+def _read_text(path: str, text: str | None) -> str:
+    """The file's text (read when not given), line ends made ``\\n``."""
+    if text is None:
+        try:
+            with open(path, "rb") as fh:
+                raw = fh.read()
+        except OSError as e:
+            raise MotionlapError(f"cannot read: {e.strerror}", path) from None
+        text = raw.decode("utf-8", errors="replace")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _split_hierarchy(text: str) -> tuple[list[str], int]:
+    """The lines up to ``MOTION`` (included) and where the text after it starts (-1: none).
+
+    Only the header goes line by line: the motion section is split off cheaply.
+    """
+    lines_head = []
+    pos = 0
+    motion_at = -1
+    while pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end
+        line = text[pos:end]
+        lines_head.append(line)
+        if line.split()[:1] == ["MOTION"]:
+            motion_at = end + 1
+            break
+        pos = end + 1
+    return lines_head, motion_at
+
+
+def _motion_header(rest: str, path: str, motion_line: int) -> tuple[int, float, int]:
+    """``Frames:`` and ``Frame Time:`` after ``MOTION`` (line ``motion_line``).
+
+    Returns (frames, frame time, where the motion lines start in ``rest``).
+    """
     head_end = 0
     header = []
     for _ in range(2):
@@ -259,11 +287,7 @@ def read_bvh(path: str | os.PathLike, text: str | None = None) -> Motion:
     except ValueError:
         raise MotionlapError(f"expected a positive frame time, found {frame_time_s!r}", path,
                              motion_line + 2) from None
-    first_data_line = motion_line + 3
-    data = rest[head_end:] if head_end <= len(rest) else ""
-    C = skeleton.num_channels()
-    values = _parse_motion_block(data, n_frames, C, path, first_data_line)
-    return motion_from_channels(skeleton, values, frame_time)
+    return n_frames, frame_time, head_end
 
 
 def _parse_motion_block(data: str, n_frames: int, C: int, path: str, first_line: int) -> np.ndarray:
@@ -412,9 +436,7 @@ def bvh_text(motion: Motion, precision: int = 6) -> str:
     sk = motion.skeleton
     out = io.StringIO()
     out.write("HIERARCHY\n")
-    children = [[] for _ in range(sk.num_joints)]
-    for j in range(1, sk.num_joints):
-        children[sk.parents[j]].append(j)
+    children = sk.child_lists()
 
     def write_joint(j: int, depth: int):
         ind = "\t" * depth

@@ -180,4 +180,3 @@ def register(sub) -> None:
         q.add_argument(f"--{name}", action="store_true", help=section.help)
     q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench, bench_sections=list(sections))
-

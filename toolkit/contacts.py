@@ -2,8 +2,10 @@
 
 One module for every command that needs contacts (edit reports, the demo,
 retargeting, the evaluation): detection by height and speed thresholds
-relative to the body, runs of consecutive contact frames, and the horizontal
-travel of a foot over its contacts (foot skate).
+relative to the body, the ground under the feet, runs of consecutive contact
+frames, and the horizontal travel of a foot over its contacts (foot skate).
+
+An up direction is an axis name (``"+Y"``) or a unit vector.
 """
 from __future__ import annotations
 
@@ -42,6 +44,31 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
     return out
 
 
+def _up(up: str | np.ndarray) -> np.ndarray:
+    return up_vector(up) if isinstance(up, str) else np.asarray(up, dtype=np.float64)
+
+
+def lowest_height(positions: np.ndarray, joints: np.ndarray, up: str | np.ndarray = "+Y"
+                  ) -> np.ndarray:
+    """Height of the lowest of ``joints`` along ``up`` in every frame: (F,) float."""
+    return (positions[:, joints] @ _up(up)).min(axis=1)
+
+
+def ground_height(positions: np.ndarray, joints: np.ndarray, up: str | np.ndarray = "+Y"
+                  ) -> float:
+    """The ground: the 2nd percentile over the frames of the joints' lowest point.
+
+    Parameters
+    ----------
+    positions : (F, J, 3) float
+        At least one frame.
+    joints : (k,) int
+        One foot, or both (:func:`foot_joints`).
+    up : str or (3,) float
+    """
+    return float(np.percentile(lowest_height(positions, joints, up), 2))
+
+
 def detect_contacts(positions: np.ndarray, joints: np.ndarray, frame_time: float,
                     up_axis: str = "+Y", height: float | None = None,
                     height_threshold: float = 0.06, speed_threshold: float = 0.3,
@@ -62,20 +89,19 @@ def detect_contacts(positions: np.ndarray, joints: np.ndarray, frame_time: float
     speed_threshold : float
         ... and moves slower than this many ``height`` per second.
     ground : float, optional
-        Ground height (default: the 2nd percentile of the foot's lowest point).
+        Ground height (default: :func:`ground_height` of this foot).
 
     Returns
     -------
     contact : (F,) bool
     """
     up = up_vector(up_axis)
-    h = positions[:, joints] @ up
-    low = h.min(axis=1)
+    low = lowest_height(positions, joints, up)
     if height is None:
         hp = positions[0] @ up
         height = float(hp.max() - hp.min())
     if ground is None:
-        ground = float(np.percentile(low, 2)) if len(low) else 0.0
+        ground = ground_height(positions, joints, up) if len(low) else 0.0
     p = positions[:, joints].mean(axis=1)
     v = np.zeros(len(p))
     if len(p) > 1:
@@ -87,7 +113,7 @@ def detect_contacts(positions: np.ndarray, joints: np.ndarray, frame_time: float
 
 
 def horizontal_travel(positions: np.ndarray, joints: np.ndarray, contact: np.ndarray,
-                      up_axis: str = "+Y") -> float:
+                      up_axis: str | np.ndarray = "+Y") -> float:
     """Horizontal distance a foot travels between consecutive contact frames (skating).
 
     Parameters
@@ -95,7 +121,8 @@ def horizontal_travel(positions: np.ndarray, joints: np.ndarray, contact: np.nda
     positions : (F, J, 3) float
     joints : (k,) int
     contact : (F,) bool
-    up_axis : str
+    up_axis : str or (3,) float
+        An axis name or the up vector.
 
     Returns
     -------
@@ -103,7 +130,7 @@ def horizontal_travel(positions: np.ndarray, joints: np.ndarray, contact: np.nda
         Sum over pairs of consecutive contact frames of the horizontal
         displacement of the foot's mean point.
     """
-    up = up_vector(up_axis)
+    up = _up(up_axis)
     p = positions[:, joints].mean(axis=1)
     p = p - np.outer(p @ up, up)
     both = contact[1:] & contact[:-1]

@@ -90,7 +90,8 @@ class EditSpec:
     frames: tuple[int, int]
     settings: SolverSettings
     constraints: list[Constraint]
-    distances: list[tuple[int, int, int, int, float | None]]  # joint a, frame a, joint b, frame b, length
+    # (joint a, frame a, joint b, frame b, length or None)
+    distances: list[tuple[int, int, int, int, float | None]]
 
     def to_json(self, skeleton: Skeleton) -> dict:
         return {
@@ -129,7 +130,8 @@ class _Reader:
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(obj, where, f"expected a frame index (integer), found {json.dumps(value)}")
         if not 0 <= value < self.F:
-            self.fail(obj, where, f"frame {value} is out of range: the clip has frames 0..{self.F - 1}")
+            self.fail(obj, where,
+                      f"frame {value} is out of range: the clip has frames 0..{self.F - 1}")
         return int(value)
 
     def frame_range(self, obj, where, value):
@@ -158,6 +160,133 @@ class _Reader:
             self.fail(obj, where, f"unknown key {unknown[0]!r}: expected one of {sorted(allowed)}")
 
 
+def _load_edits(source: str | os.PathLike | dict) -> tuple[str, dict]:
+    """The path (for errors) and the document of an EDITS.json, or of an already parsed dict."""
+    if isinstance(source, dict):
+        return "<edits>", source
+    path = os.fspath(source)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as e:
+        raise MotionlapError(f"cannot read: {e.strerror}", path) from None
+    except UnicodeDecodeError:
+        raise MotionlapError("not UTF-8 text: expected a JSON document", path) from None
+    try:
+        return path, load_json_with_lines(text)
+    except json.JSONDecodeError as e:
+        raise MotionlapError(f"invalid JSON: {e.msg}", path, e.lineno) from None
+    except MotionlapError as e:
+        raise MotionlapError(e.message, path, e.line) from None
+
+
+def _read_settings(r: _Reader, doc: dict) -> SolverSettings:
+    """``weights``, ``temporal``, ``rotation``, ``iterations`` and ``tolerance``."""
+    weights = dict(DEFAULT_WEIGHTS)
+    if "weights" in doc:
+        w = doc["weights"]
+        r.keys(w, "weights", DEFAULT_WEIGHTS)
+        for k, v in w.items():
+            weights[k] = r.number(w, f"weights.{k}", v, positive=True)
+    temporal = dict(DEFAULT_TEMPORAL)
+    if "temporal" in doc:
+        t = doc["temporal"]
+        r.keys(t, "temporal", DEFAULT_TEMPORAL)
+        for k, v in t.items():
+            if k == "uniform":
+                if not isinstance(v, bool):
+                    r.fail(t, "temporal.uniform", f"expected true or false, found {json.dumps(v)}")
+                temporal[k] = v
+            else:
+                temporal[k] = r.number(t, f"temporal.{k}", v, nonneg=True)
+    rotation = doc.get("rotation", _DEFAULTS["rotation"])
+    if rotation not in ROTATION_MODES:
+        r.fail(doc, "rotation",
+               f"expected one of {list(ROTATION_MODES)}, found {json.dumps(rotation)}")
+    iterations = doc.get("iterations", _DEFAULTS["iterations"])
+    if isinstance(iterations, bool) or not isinstance(iterations, int) \
+            or not 0 <= iterations <= 10000:
+        r.fail(doc, "iterations",
+               f"expected an integer in 0..10000, found {json.dumps(iterations)}")
+    tolerance = r.number(doc, "tolerance", doc.get("tolerance", _DEFAULTS["tolerance"]),
+                         nonneg=True)
+    return SolverSettings(laplacian_weight=weights["laplacian"],
+                          position_weight=weights["position"],
+                          distance_weight=weights["distance"], alpha=temporal["alpha"],
+                          beta=temporal["beta"], uniform=temporal["uniform"],
+                          rotation=rotation, iterations=iterations, tolerance=tolerance)
+
+
+def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int]) -> Constraint:
+    """``constraints[i]``: its frames inside the edited chunk, exactly one kind."""
+    where = f"constraints[{i}]"
+    r.keys(c, where, CONSTRAINT_KEYS)
+    line = getattr(c, "line", None)
+    if ("frame" in c) == ("frames" in c):
+        r.fail(c, where, "expected exactly one of 'frame' or 'frames'")
+    fr = (r.frame(c, where + ".frame", c["frame"]),) * 2 if "frame" in c else \
+        r.frame_range(c, where + ".frames", c["frames"])
+    if fr[0] < frames[0] or fr[1] > frames[1]:
+        r.fail(c, where, f"frames {list(fr)} lie outside the edited chunk {list(frames)}")
+    kinds = [k for k in ("offset", "position", "fixed", "rotate") if k in c]
+    if len(kinds) != 1:
+        r.fail(c, where, "expected exactly one of 'offset', 'position', 'fixed', 'rotate'")
+    kind = kinds[0]
+    joint = r.joint(c, where + ".joint", c["joint"]) if "joint" in c else None
+    weight = r.number(c, where + ".weight", c["weight"], positive=True) if "weight" in c else None
+    con = Constraint(kind, fr, joint, weight=weight, line=line)
+    if kind in ("offset", "position"):
+        con.vector = r.vec3(c, f"{where}.{kind}", c[kind])
+    elif kind == "fixed":
+        if c["fixed"] is not True:
+            r.fail(c, where + ".fixed", f"expected true, found {json.dumps(c['fixed'])}")
+    else:
+        _read_rotate(r, where, c, con)
+    return con
+
+
+def _read_rotate(r: _Reader, where: str, c: dict, con: Constraint) -> None:
+    """The ``rotate`` of ``constraints[i]`` (``where``) into ``con``: axis, degrees, pivot."""
+    rot = c["rotate"]
+    r.keys(rot, where + ".rotate", {"axis", "degrees", "pivot"})
+    if con.joint is not None:
+        r.fail(c, where, "'rotate' turns the whole skeleton: remove 'joint'")
+    axis = r.vec3(rot, where + ".rotate.axis", rot.get("axis", [0, 1, 0]))
+    if np.linalg.norm(axis) == 0:
+        r.fail(rot, where + ".rotate.axis", "expected a non-zero axis")
+    if "degrees" not in rot:
+        r.fail(rot, where + ".rotate", "missing key 'degrees'")
+    degrees = r.number(rot, where + ".rotate.degrees", rot["degrees"])
+    pivot = rot.get("pivot", r.skeleton.names[0])
+    if isinstance(pivot, str):
+        r.joint(rot, where + ".rotate.pivot", pivot)
+    else:
+        pivot = list(r.vec3(rot, where + ".rotate.pivot", pivot))
+    con.rotation = axis_angle_to_matrix(axis, degrees)
+    con.pivot = pivot
+    con._rotate_json = {"axis": [float(a) for a in axis], "degrees": degrees, "pivot": pivot}
+
+
+def _read_distance(r: _Reader, i: int, d: dict, frames: tuple[int, int]):
+    """``distances[i]``: ``(joint a, frame a, joint b, frame b, length or None)``."""
+    where = f"distances[{i}]"
+    r.keys(d, where, {"a", "b", "length"})
+    ends = []
+    for key in ("a", "b"):
+        if key not in d:
+            r.fail(d, where, f"missing key {key!r}: expected [joint, frame]")
+        v = d[key]
+        if not isinstance(v, list) or len(v) != 2:
+            r.fail(d, f"{where}.{key}", f"expected [joint, frame], found {json.dumps(v)}")
+        j = r.joint(d, f"{where}.{key}", v[0])
+        f = r.frame(d, f"{where}.{key}", v[1])
+        if not frames[0] <= f <= frames[1]:
+            r.fail(d, f"{where}.{key}", f"frame {f} lies outside the edited chunk {list(frames)}")
+        ends += [j, f]
+    length = r.number(d, where + ".length", d["length"], nonneg=True) if "length" in d else None
+    return ends[0], ends[1], ends[2], ends[3], length
+
+
 def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames: int) -> EditSpec:
     """Read and check an EDITS.json against a clip.
 
@@ -178,124 +307,21 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     MotionlapError
         With the file and line of the offending entry.
     """
-    if isinstance(source, dict):
-        path, doc = "<edits>", source
-    else:
-        path = os.fspath(source)
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except OSError as e:
-            raise MotionlapError(f"cannot read: {e.strerror}", path) from None
-        except UnicodeDecodeError:
-            raise MotionlapError("not UTF-8 text: expected a JSON document", path) from None
-        try:
-            doc = load_json_with_lines(text)
-        except json.JSONDecodeError as e:
-            raise MotionlapError(f"invalid JSON: {e.msg}", path, e.lineno) from None
-        except MotionlapError as e:
-            raise MotionlapError(e.message, path, e.line) from None
+    path, doc = _load_edits(source)
     r = _Reader(path, skeleton, num_frames)
     r.keys(doc, "EDITS", TOP_KEYS)
     if "constraints" not in doc:
         r.fail(doc, "EDITS", "missing key 'constraints' (a list, possibly empty)")
     frames = r.frame_range(doc, "frames", doc["frames"]) if "frames" in doc else (0, num_frames - 1)
-    weights = dict(DEFAULT_WEIGHTS)
-    if "weights" in doc:
-        w = doc["weights"]
-        r.keys(w, "weights", DEFAULT_WEIGHTS)
-        for k, v in w.items():
-            weights[k] = r.number(w, f"weights.{k}", v, positive=True)
-    temporal = dict(DEFAULT_TEMPORAL)
-    if "temporal" in doc:
-        t = doc["temporal"]
-        r.keys(t, "temporal", DEFAULT_TEMPORAL)
-        for k, v in t.items():
-            if k == "uniform":
-                if not isinstance(v, bool):
-                    r.fail(t, "temporal.uniform", f"expected true or false, found {json.dumps(v)}")
-                temporal[k] = v
-            else:
-                temporal[k] = r.number(t, f"temporal.{k}", v, nonneg=True)
-    rotation = doc.get("rotation", _DEFAULTS["rotation"])
-    if rotation not in ROTATION_MODES:
-        r.fail(doc, "rotation", f"expected one of {list(ROTATION_MODES)}, found {json.dumps(rotation)}")
-    iterations = doc.get("iterations", _DEFAULTS["iterations"])
-    if isinstance(iterations, bool) or not isinstance(iterations, int) or not 0 <= iterations <= 10000:
-        r.fail(doc, "iterations", f"expected an integer in 0..10000, found {json.dumps(iterations)}")
-    tolerance = r.number(doc, "tolerance", doc.get("tolerance", _DEFAULTS["tolerance"]), nonneg=True)
-    settings = SolverSettings(laplacian_weight=weights["laplacian"],
-                              position_weight=weights["position"],
-                              distance_weight=weights["distance"], alpha=temporal["alpha"],
-                              beta=temporal["beta"], uniform=temporal["uniform"],
-                              rotation=rotation, iterations=iterations, tolerance=tolerance)
+    settings = _read_settings(r, doc)
     cons_doc = doc["constraints"]
     if not isinstance(cons_doc, list):
         r.fail(doc, "constraints", "expected a list of constraints")
-    constraints = []
-    for i, c in enumerate(cons_doc):
-        where = f"constraints[{i}]"
-        r.keys(c, where, CONSTRAINT_KEYS)
-        line = getattr(c, "line", None)
-        if ("frame" in c) == ("frames" in c):
-            r.fail(c, where, "expected exactly one of 'frame' or 'frames'")
-        fr = (r.frame(c, where + ".frame", c["frame"]),) * 2 if "frame" in c else \
-            r.frame_range(c, where + ".frames", c["frames"])
-        if fr[0] < frames[0] or fr[1] > frames[1]:
-            r.fail(c, where, f"frames {list(fr)} lie outside the edited chunk {list(frames)}")
-        kinds = [k for k in ("offset", "position", "fixed", "rotate") if k in c]
-        if len(kinds) != 1:
-            r.fail(c, where, "expected exactly one of 'offset', 'position', 'fixed', 'rotate'")
-        kind = kinds[0]
-        joint = r.joint(c, where + ".joint", c["joint"]) if "joint" in c else None
-        weight = r.number(c, where + ".weight", c["weight"], positive=True) if "weight" in c else None
-        con = Constraint(kind, fr, joint, weight=weight, line=line)
-        if kind in ("offset", "position"):
-            con.vector = r.vec3(c, f"{where}.{kind}", c[kind])
-        elif kind == "fixed":
-            if c["fixed"] is not True:
-                r.fail(c, where + ".fixed", f"expected true, found {json.dumps(c['fixed'])}")
-        else:
-            rot = c["rotate"]
-            r.keys(rot, where + ".rotate", {"axis", "degrees", "pivot"})
-            if joint is not None:
-                r.fail(c, where, "'rotate' turns the whole skeleton: remove 'joint'")
-            axis = r.vec3(rot, where + ".rotate.axis", rot.get("axis", [0, 1, 0]))
-            if np.linalg.norm(axis) == 0:
-                r.fail(rot, where + ".rotate.axis", "expected a non-zero axis")
-            if "degrees" not in rot:
-                r.fail(rot, where + ".rotate", "missing key 'degrees'")
-            degrees = r.number(rot, where + ".rotate.degrees", rot["degrees"])
-            pivot = rot.get("pivot", skeleton.names[0])
-            if isinstance(pivot, str):
-                r.joint(rot, where + ".rotate.pivot", pivot)
-            else:
-                pivot = list(r.vec3(rot, where + ".rotate.pivot", pivot))
-            con.rotation = axis_angle_to_matrix(axis, degrees)
-            con.pivot = pivot
-            con._rotate_json = {"axis": [float(a) for a in axis], "degrees": degrees, "pivot": pivot}
-        constraints.append(con)
-    distances = []
+    constraints = [_read_constraint(r, i, c, frames) for i, c in enumerate(cons_doc)]
     dist_doc = doc.get("distances", [])
     if not isinstance(dist_doc, list):
         r.fail(doc, "distances", "expected a list")
-    for i, d in enumerate(dist_doc):
-        where = f"distances[{i}]"
-        r.keys(d, where, {"a", "b", "length"})
-        ends = []
-        for key in ("a", "b"):
-            if key not in d:
-                r.fail(d, where, f"missing key {key!r}: expected [joint, frame]")
-            v = d[key]
-            if not isinstance(v, list) or len(v) != 2:
-                r.fail(d, f"{where}.{key}", f"expected [joint, frame], found {json.dumps(v)}")
-            j = r.joint(d, f"{where}.{key}", v[0])
-            f = r.frame(d, f"{where}.{key}", v[1])
-            if not frames[0] <= f <= frames[1]:
-                r.fail(d, f"{where}.{key}", f"frame {f} lies outside the edited chunk {list(frames)}")
-            ends += [j, f]
-        length = r.number(d, where + ".length", d["length"], nonneg=True) if "length" in d else None
-        distances.append((ends[0], ends[1], ends[2], ends[3], length))
+    distances = [_read_distance(r, i, d, frames) for i, d in enumerate(dist_doc)]
     return EditSpec(frames, settings, constraints, distances)
 
 
@@ -498,7 +524,8 @@ class EditSession:
                            self.user_targets, self.requested, result)
 
 
-def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None) -> EditOutcome:
+def apply_edits(motion: Motion, spec: EditSpec,
+                positions: np.ndarray | None = None) -> EditOutcome:
     """Edit a clip once: see :class:`EditSession` for how chunks are handled.
 
     Parameters

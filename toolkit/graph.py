@@ -58,7 +58,8 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
         The motion; braces are kept only between siblings whose distance is
         constant in it (relative spread below 1e-4).
     zero_tolerance : float, optional
-        Offsets shorter than this are zero (default: 1e-6 of the height).
+        Offsets shorter than this are zero (default: :meth:`Skeleton.zero_tolerance`,
+        1e-6 of the height).
 
     Returns
     -------
@@ -66,7 +67,7 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
     """
     J = skeleton.num_joints
     if zero_tolerance is None:
-        zero_tolerance = 1e-6 * max(skeleton.height(), 1e-12)
+        zero_tolerance = skeleton.zero_tolerance()
     lengths = np.linalg.norm(skeleton.offsets, axis=1)
     has_parent = skeleton.parents >= 0
     if positions is not None and len(positions):

@@ -14,7 +14,7 @@ from .skeleton import Skeleton
 def bone_pairs(skeleton: Skeleton, zero_tolerance: float | None = None) -> np.ndarray:
     """``(parent, child)`` joint pairs of the bones with a non-zero rest length: (E, 2) int."""
     if zero_tolerance is None:
-        zero_tolerance = 1e-6 * max(skeleton.height(), 1e-12)
+        zero_tolerance = skeleton.zero_tolerance()
     child = np.flatnonzero((skeleton.bone_lengths() > zero_tolerance) & (skeleton.parents >= 0))
     return np.stack([skeleton.parents[child], child], axis=1)
 

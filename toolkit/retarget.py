@@ -27,7 +27,8 @@ import numpy as np
 
 from .errors import MotionlapError
 from .fitting import motion_from_positions
-from .contacts import contact_runs, detect_contacts, foot_joints
+from .contacts import (contact_runs, detect_contacts, foot_joints, ground_height,
+                       horizontal_travel, lowest_height)
 from .rotations import kabsch, swing_rotation
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import MotionLaplacianEditor, SolverSettings
@@ -73,12 +74,9 @@ def leg_length(skeleton: Skeleton) -> float:
     return float(np.linalg.norm(skeleton.offsets[knee]) + np.linalg.norm(skeleton.offsets[ankle]))
 
 
-def _children(sk: Skeleton) -> list[list[int]]:
-    kids = [[] for _ in range(sk.num_joints)]
-    for j, p in enumerate(sk.parents):
-        if p >= 0:
-            kids[p].append(j)
-    return kids
+def leg_ratio(source: Skeleton, target: Skeleton, scale: float = 1.0) -> float:
+    """Target leg over source leg (in target units): what the root path is scaled by."""
+    return leg_length(target) / max(leg_length(source) * scale, 1e-12)
 
 
 def _source_segment(kids: list[list[int]], rest: np.ndarray, a: int, b: int, tol: float):
@@ -116,13 +114,42 @@ def transfer_rotations(source: Motion, target: Skeleton, jmap: np.ndarray, scale
         path x ``scale`` x leg-length ratio.
     """
     Gs, Ps = source.global_transforms()
-    rest_s = source.skeleton.rest_positions()
-    rest_t = target.rest_positions()
     F, Jt = source.num_frames, target.num_joints
-    tol_s = 1e-6 * source.skeleton.height()
-    tol_t = 1e-6 * target.height()
-    kids_t = _children(target)
-    kids_s = _children(source.skeleton)
+    G = _world_rotations(source.skeleton, target, jmap, Gs, Ps)
+    local = np.empty_like(G)
+    par = target.parents
+    roots = par < 0
+    local[:, roots] = G[:, roots]
+    nr = np.flatnonzero(~roots)
+    local[:, nr] = np.swapaxes(G[:, par[nr]], 2, 3) @ G[:, nr]
+    ratio = leg_ratio(source.skeleton, target, scale)
+    translations = np.broadcast_to(target.offsets, (F, Jt, 3)).copy()
+    up = up_vector(up_axis)
+    root_src = Ps[:, jmap[0]] * scale * ratio
+    # the target's hips stand as high above its own feet as the source's, scaled
+    translations[:, 0] = root_src
+    motion = Motion(target, local, translations, source.frame_time)
+    P = motion.positions()
+    floor_src = _floor(Ps, source.skeleton, up) * scale * ratio
+    floor_t = _floor(P, target, up)
+    translations[:, 0] += (floor_src - floor_t) * up
+    return Motion(target, local, translations, source.frame_time)
+
+
+def _world_rotations(source: Skeleton, target: Skeleton, jmap: np.ndarray, Gs: np.ndarray,
+                     Ps: np.ndarray) -> np.ndarray:
+    """World rotation of every target joint: (F, Jt, 3, 3), parents before children.
+
+    A joint follows the source bones that stand for its own (non-zero) bones;
+    with nothing to follow it keeps its rest pose relative to its parent.
+    """
+    rest_s = source.rest_positions()
+    rest_t = target.rest_positions()
+    F, Jt = len(Gs), target.num_joints
+    tol_s = source.zero_tolerance()
+    tol_t = target.zero_tolerance()
+    kids_t = target.child_lists()
+    kids_s = source.child_lists()
     G = np.empty((F, Jt, 3, 3))
     for j in range(Jt):
         p = target.parents[j]
@@ -140,49 +167,37 @@ def transfer_rotations(source: Motion, target: Skeleton, jmap: np.ndarray, scale
         if not segs:
             G[:, j] = parent_G  # nothing to follow: keep the rest pose relative to the parent
             continue
-        a = np.array([s[0] for s in segs])
-        b = np.array([s[1] for s in segs])
-        svec_rest = rest_s[b] - rest_s[a]
-        svec = Ps[:, b] - Ps[:, a]
-        tvecs = np.array(tvecs)
-        if len(segs) == 1:
-            # one bone: the source's own rotation of it carries the twist
-            driver = source.skeleton.parents[b[0]]
-            align = swing_rotation(tvecs[0], svec_rest[0])
-            G[:, j] = Gs[:, driver] @ align
-            # the driver's rest frame is the identity for a BVH rest pose; correct any
-            # remaining swing so the bone follows the source direction exactly
-            now = np.einsum("fab,b->fa", G[:, j], tvecs[0])
-            G[:, j] = swing_rotation(now, svec[:, 0]) @ G[:, j]
-        else:
-            align = kabsch(tvecs, svec_rest, center=False)
-            motion_rot = kabsch(np.broadcast_to(svec_rest, svec.shape), svec, center=False)
-            G[:, j] = motion_rot @ align
-    local = np.empty_like(G)
-    par = target.parents
-    roots = par < 0
-    local[:, roots] = G[:, roots]
-    nr = np.flatnonzero(~roots)
-    local[:, nr] = np.swapaxes(G[:, par[nr]], 2, 3) @ G[:, nr]
-    ratio = leg_length(target) / max(leg_length(source.skeleton) * scale, 1e-12)
-    translations = np.broadcast_to(target.offsets, (F, Jt, 3)).copy()
-    up = up_vector(up_axis)
-    root_src = Ps[:, jmap[0]] * scale * ratio
-    # the target's hips stand as high above its own feet as the source's, scaled
-    translations[:, 0] = root_src
-    motion = Motion(target, local, translations, source.frame_time)
-    P = motion.positions()
-    floor_src = _floor(Ps, source.skeleton, up) * scale * ratio
-    floor_t = _floor(P, target, up)
-    translations[:, 0] += (floor_src - floor_t) * up
-    return Motion(target, local, translations, source.frame_time)
+        G[:, j] = _follow_segments(source, segs, np.array(tvecs), rest_s, Gs, Ps)
+    return G
+
+
+def _follow_segments(source: Skeleton, segs: list, tvecs: np.ndarray, rest_s: np.ndarray,
+                     Gs: np.ndarray, Ps: np.ndarray) -> np.ndarray:
+    """The world rotation (F, 3, 3) that turns target rest bones ``tvecs`` as the source's
+    segments ``segs`` turn."""
+    a = np.array([s[0] for s in segs])
+    b = np.array([s[1] for s in segs])
+    svec_rest = rest_s[b] - rest_s[a]
+    svec = Ps[:, b] - Ps[:, a]
+    if len(segs) == 1:
+        # one bone: the source's own rotation of it carries the twist
+        driver = source.parents[b[0]]
+        align = swing_rotation(tvecs[0], svec_rest[0])
+        R = Gs[:, driver] @ align
+        # the driver's rest frame is the identity for a BVH rest pose; correct any
+        # remaining swing so the bone follows the source direction exactly
+        now = np.einsum("fab,b->fa", R, tvecs[0])
+        return swing_rotation(now, svec[:, 0]) @ R
+    align = kabsch(tvecs, svec_rest, center=False)
+    motion_rot = kabsch(np.broadcast_to(svec_rest, svec.shape), svec, center=False)
+    return motion_rot @ align
 
 
 def _floor(P: np.ndarray, sk: Skeleton, up: np.ndarray) -> float:
-    """Ground height: the 2nd percentile of the feet's lowest points."""
+    """Ground height: :func:`~toolkit.contacts.ground_height` of both feet (or all joints)."""
     feet = foot_joints(sk)
     joints = np.concatenate(list(feet.values())) if feet else np.arange(sk.num_joints)
-    return float(np.percentile((P[:, joints] @ up).min(axis=1), 2))
+    return ground_height(P, joints, up)
 
 
 @dataclass
@@ -198,8 +213,7 @@ class Character:
 
     def __post_init__(self):
         self.jmap = joint_map(self.source.skeleton, self.target, self.mapping)
-        self.ratio = leg_length(self.target) / max(leg_length(self.source.skeleton)
-                                                   * self.scale, 1e-12)
+        self.ratio = leg_ratio(self.source.skeleton, self.target, self.scale)
 
 
 @dataclass
@@ -232,13 +246,10 @@ def _contact_rows(ch: Character, start_P: np.ndarray, up: np.ndarray, frame_time
         # the source foot's motion during contact, scaled: its mean point's horizontal
         # path and its lowest point's height above the ground
         s_mean = Ps[:, joints_s].mean(axis=1) * ch.scale * ch.ratio
-        s_low = (Ps[:, joints_s] @ up).min(axis=1) - floor_s
+        s_low = lowest_height(Ps, joints_s, up) - floor_s
         t_mean = start_P[:, joints_t].mean(axis=1)
-        t_low = (start_P[:, joints_t] @ up).min(axis=1) - floor_t
-        frames = np.flatnonzero(contact)
-        for run in np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1):
-            if not len(run):
-                continue
+        t_low = lowest_height(start_P, joints_t, up) - floor_t
+        for run in contact_runs(contact):
             f0 = run[0]
             for f in run:
                 horiz = (s_mean[f] - s_mean[f0]) - (t_mean[f] - t_mean[f0])
@@ -314,39 +325,71 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
         r, contacts = _contact_rows(ch, starts[i], up, ch.source.frame_time)
         rows += [(f, base[i] + j, t) for f, j, t in r]
         contacts_all.append(contacts)
-        # close distances within the body: hands together, hand on hip, ...
-        Ps = ch.source.positions()
-        thr = CLOSE_FRACTION * ch.source.skeleton.height()
-        for f, a, b, d in _close_pairs(Ps, ch.source.skeleton, thr, HANDS, HANDS + BODY_PARTS):
-            ta = _target_of(ch, a)
-            tb = _target_of(ch, b)
-            if ta is not None and tb is not None:
-                distances.append((f, base[i] + ta, f, base[i] + tb, d * ch.scale * ch.ratio))
+        distances += _body_distances(ch, base[i])
     interactions = []
     if len(characters) > 1:
-        heights = np.mean([ch.target.height() for ch in characters])
-        thr = interaction_threshold or INTERACTION_FRACTION * heights
-        for i in range(len(characters)):
-            for k in range(i + 1, len(characters)):
-                interactions += _interaction_pairs(characters[i], characters[k], base[i], base[k],
-                                                   thr)
+        interactions = _all_interactions(characters, base, interaction_threshold)
         distances += [(f, a, f, b, d) for f, a, b, d in interactions]
     editor = MotionLaplacianEditor(sk, P_all, settings, distances=distances or None)
+    _plant(editor, rows, base, F, settings)
+    result = editor.solve()
+    solved = [result.positions[:, base[i]:base[i + 1]] for i in range(len(characters))]
+    motions = [motion_from_positions(naive[i], solved[i]) for i in range(len(characters))]
+    report = _report(characters, editor, result, contacts_all, solved, starts, up)
+    if interactions:
+        report["interactions"] = interaction_report(interactions, result.positions,
+                                                    P_all)
+    return RetargetResult(motions, solved, naive, report)
+
+
+def _body_distances(ch: Character, base: int) -> list:
+    """Distance rows for the close distances within one body: hands together, hand on hip..."""
+    distances = []
+    Ps = ch.source.positions()
+    thr = CLOSE_FRACTION * ch.source.skeleton.height()
+    for f, a, b, d in _close_pairs(Ps, ch.source.skeleton, thr, HANDS, HANDS + BODY_PARTS):
+        ta = _target_of(ch, a)
+        tb = _target_of(ch, b)
+        if ta is not None and tb is not None:
+            distances.append((f, base + ta, f, base + tb, d * ch.scale * ch.ratio))
+    return distances
+
+
+def _all_interactions(characters: list[Character], base: np.ndarray,
+                      threshold: float | None) -> list:
+    """:func:`_interaction_pairs` of every two characters (default threshold: 0.06 x the mean
+    target height)."""
+    interactions = []
+    heights = np.mean([ch.target.height() for ch in characters])
+    thr = threshold or INTERACTION_FRACTION * heights
+    for i in range(len(characters)):
+        for k in range(i + 1, len(characters)):
+            interactions += _interaction_pairs(characters[i], characters[k], base[i], base[k],
+                                               thr)
+    return interactions
+
+
+def _plant(editor: MotionLaplacianEditor, rows: list, base: np.ndarray, F: int,
+           settings: SolverSettings) -> None:
+    """Set the contact rows as the editor's constraints (none: hold the start's root paths)."""
     verts = np.array([editor.vertex(f, j) for f, j, _ in rows], dtype=np.int64)
     targets = np.array([t for _, _, t in rows]).reshape(-1, 3)
     if not len(verts):  # nothing planted: hold the start's root path
-        verts = np.array([editor.vertex(f, int(base[i])) for i in range(len(characters))
+        verts = np.array([editor.vertex(f, int(root)) for root in base[:-1]
                           for f in range(F)])
         targets = editor.original[verts]
     # contacts are reachable by construction: held firmer than an edit's targets, so
     # the residual does not add a jitter to the planted feet (bones still win: dual rows)
     editor.set_constraints(verts, targets, np.full(len(verts), CONTACT_WEIGHT_FACTOR
                                                    * settings.position_weight))
-    result = editor.solve()
-    solved = [result.positions[:, base[i]:base[i + 1]] for i in range(len(characters))]
-    motions = [motion_from_positions(naive[i], solved[i]) for i in range(len(characters))]
+
+
+def _report(characters: list[Character], editor: MotionLaplacianEditor, result,
+            contacts_all: list, solved: list, starts: list, up: np.ndarray) -> dict:
+    """The measurements of :func:`retarget`, per character (the interactions come after)."""
+    source = characters[0].source
     report = {
-        "frames": F, "frame_time": characters[0].source.frame_time,
+        "frames": source.num_frames, "frame_time": source.frame_time,
         "vertices": editor.n, "iterations": result.iterations,
         "rde_history": [float(x) for x in result.rde_history], "rde": result.rde_history[-1],
         "timings": {"build_s": editor.build_s, "factor_s": editor.factor_s,
@@ -359,10 +402,7 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
             "unmapped_target_joints": [ch.target.names[j] for j in np.flatnonzero(ch.jmap < 0)],
             "contacts": contact_report(ch, contacts_all[i], solved[i], starts[i], up),
         })
-    if interactions:
-        report["interactions"] = interaction_report(interactions, result.positions,
-                                                    P_all)
-    return RetargetResult(motions, solved, naive, report)
+    return report
 
 
 def _target_of(ch: Character, source_joint: int):
@@ -401,11 +441,8 @@ def _interaction_pairs(a: Character, b: Character, base_a: int, base_b: int, thr
 def foot_contact_metrics(P: np.ndarray, joints: np.ndarray, contact: np.ndarray,
                          up: np.ndarray, floor: float) -> dict:
     """Horizontal travel and height above the ground of a foot over its contact frames."""
-    m = P[:, joints].mean(axis=1)
-    m = m - np.outer(m @ up, up)
-    both = contact[1:] & contact[:-1]
-    travel = float(np.linalg.norm(np.diff(m, axis=0), axis=1)[both].sum())
-    low = (P[:, joints] @ up).min(axis=1) - floor
+    travel = horizontal_travel(P, joints, contact, up)
+    low = lowest_height(P, joints, up) - floor
     return {"travel": travel, "height_mean": float(low[contact].mean()) if contact.any() else 0.0,
             "height_max": float(low[contact].max()) if contact.any() else 0.0,
             "height_min": float(low[contact].min()) if contact.any() else 0.0}

@@ -13,7 +13,7 @@ import os
 import numpy as np
 
 from .errors import MotionlapError
-from .skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
+from .skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton, end_site_name
 
 
 def read_skeleton_json(path: str | os.PathLike) -> tuple[Skeleton, dict]:
@@ -38,75 +38,93 @@ def read_skeleton_json(path: str | os.PathLike) -> tuple[Skeleton, dict]:
         raise MotionlapError(f"invalid JSON: {e.msg}", path, e.lineno) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("joints"), list) or not doc["joints"]:
         raise MotionlapError("expected an object with a non-empty 'joints' list", path)
-    names, parents, positions, channels, end = [], [], [], [], []
-    index: dict[str, int] = {}
+    table = _JointTable(path)
+    table.read_joints(doc["joints"])
+    table.read_end_sites(doc.get("end_sites", []))
+    # End Sites were appended after all joints: reorder so parents precede children
+    # and each subtree stays together (depth-first, file order), like a BVH.
+    sk = _depth_first(table.skeleton())
+    meta = {"units": doc.get("units", "meters"), "up_axis": doc.get("up_axis", "+Y")}
+    return sk, meta
 
-    def position(entry, where):
+
+class _JointTable:
+    """The joints of a SKELETON.json in file order, End Sites appended, as they are read."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self.names, self.parents, self.positions, self.channels, self.end = [], [], [], [], []
+        self.index: dict[str, int] = {}
+
+    def add(self, name: str, parent: int, position: list[float], is_end: bool) -> None:
+        self.index[name] = len(self.names)
+        self.names.append(name)
+        self.parents.append(parent)
+        self.positions.append(position)
+        self.channels.append(() if is_end else ROOT_CHANNELS if parent < 0 else JOINT_CHANNELS)
+        self.end.append(is_end)
+
+    def position(self, entry, where: str) -> list[float]:
         p = entry.get("position") if isinstance(entry, dict) else None
         if not (isinstance(p, list) and len(p) == 3 and all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
                 for v in p)):
             raise MotionlapError(f"{where}: expected 'position': [x, y, z] of finite numbers",
-                                 path)
+                                 self.path)
         return [float(v) for v in p]
 
-    for i, j in enumerate(doc["joints"]):
-        where = f"joints[{i}]"
-        if not isinstance(j, dict) or not isinstance(j.get("name"), str):
-            raise MotionlapError(f"{where}: expected an object with a 'name'", path)
-        name, parent = j["name"], j.get("parent")
-        if name in index:
-            raise MotionlapError(f"{where}: joint {name!r} is listed twice", path)
-        if parent is None:
-            if names:
-                raise MotionlapError(f"{where}: a second root {name!r} (only one is supported)",
-                                     path)
-            p = -1
-        elif parent not in index:
-            raise MotionlapError(f"{where}: parent {parent!r} of {name!r} is not listed before "
-                                 "it", path)
-        else:
-            p = index[parent]
-        index[name] = len(names)
-        names.append(name)
-        parents.append(p)
-        positions.append(position(j, where))
-        channels.append(ROOT_CHANNELS if p < 0 else JOINT_CHANNELS)
-        end.append(False)
-    for i, e in enumerate(doc.get("end_sites", [])):
-        where = f"end_sites[{i}]"
-        parent = e.get("parent") if isinstance(e, dict) else None
-        if parent not in index:
-            raise MotionlapError(f"{where}: unknown parent {parent!r}", path)
-        base = parent + "_End"
-        n = sum(1 for k, nm in enumerate(names) if end[k] and parents[k] == index[parent])
-        name = base if n == 0 else f"{base}{n + 1}"
-        index[name] = len(names)
-        names.append(name)
-        parents.append(index[parent])
-        positions.append(position(e, where))
-        channels.append(())
-        end.append(True)
-    # End Sites were appended after all joints: reorder so parents precede children
-    # and each subtree stays together (depth-first, file order), like a BVH.
-    children = [[] for _ in names]
-    for k, p in enumerate(parents):
-        if p >= 0:
-            children[p].append(k)
+    def read_joints(self, joints: list) -> None:
+        path = self.path
+        for i, j in enumerate(joints):
+            where = f"joints[{i}]"
+            if not isinstance(j, dict) or not isinstance(j.get("name"), str):
+                raise MotionlapError(f"{where}: expected an object with a 'name'", path)
+            name, parent = j["name"], j.get("parent")
+            if name in self.index:
+                raise MotionlapError(f"{where}: joint {name!r} is listed twice", path)
+            if parent is None:
+                if self.names:
+                    raise MotionlapError(
+                        f"{where}: a second root {name!r} (only one is supported)", path)
+                p = -1
+            elif parent not in self.index:
+                raise MotionlapError(f"{where}: parent {parent!r} of {name!r} is not listed "
+                                     "before it", path)
+            else:
+                p = self.index[parent]
+            self.add(name, p, self.position(j, where), False)
+
+    def read_end_sites(self, end_sites: list) -> None:
+        for i, e in enumerate(end_sites):
+            where = f"end_sites[{i}]"
+            parent = e.get("parent") if isinstance(e, dict) else None
+            if parent not in self.index:
+                raise MotionlapError(f"{where}: unknown parent {parent!r}", self.path)
+            p = self.index[parent]
+            name = end_site_name(self.names, self.parents, self.end, p)
+            self.add(name, p, self.position(e, where), True)
+
+    def skeleton(self) -> Skeleton:
+        """In file order, offsets from the rest positions."""
+        P = np.array(self.positions)
+        par = np.array(self.parents)
+        offsets = P - np.where(par[:, None] >= 0, P[np.maximum(par, 0)], 0.0)
+        offsets[0] = P[0]
+        return Skeleton(self.names, par, offsets, self.channels, np.array(self.end))
+
+
+def _depth_first(sk: Skeleton) -> Skeleton:
+    """The same skeleton, joints in depth-first order (children in their order)."""
+    children = sk.child_lists()
     order, stack = [], [0]
     while stack:
         k = stack.pop()
         order.append(k)
         stack.extend(reversed(children[k]))
     new_of_old = {old: new for new, old in enumerate(order)}
-    P = np.array(positions)[order]
-    par = np.array([-1 if parents[k] < 0 else new_of_old[parents[k]] for k in order])
-    offsets = P - np.where(par[:, None] >= 0, P[np.maximum(par, 0)], 0.0)
-    offsets[0] = P[0]
-    sk = Skeleton([names[k] for k in order], par, offsets, [channels[k] for k in order],
-                  np.array([end[k] for k in order]))
-    meta = {"units": doc.get("units", "meters"), "up_axis": doc.get("up_axis", "+Y")}
-    return sk, meta
+    par = np.array([-1 if sk.parents[k] < 0 else new_of_old[sk.parents[k]] for k in order])
+    return Skeleton([sk.names[k] for k in order], par, sk.offsets[order],
+                    [sk.channels[k] for k in order], sk.end_site[order])
 
 
 def rest_motion(skeleton: Skeleton, num_frames: int = 1, frame_time: float = 1 / 30) -> Motion:

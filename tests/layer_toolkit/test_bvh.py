@@ -1,3 +1,4 @@
+"""BVH reading and writing: the CMU dialects in ../shared, and the bundled walk."""
 import subprocess
 import sys
 
@@ -17,9 +18,8 @@ ALL_CLIPS = [
 ]
 
 
-@pytest.mark.parametrize("name", ALL_CLIPS)
-def test_read_write_read_is_exact(cmu_clip, name, tmp_path):
-    m = read_bvh(cmu_clip(name))
+def check_read_write_read(path, tmp_path):
+    m = read_bvh(path)
     out = tmp_path / "out.bvh"
     write_bvh(out, m)
     m2 = read_bvh(out)
@@ -30,14 +30,33 @@ def test_read_write_read_is_exact(cmu_clip, name, tmp_path):
     assert np.abs(m2.positions() - m.positions()).max() <= 1e-6 * h
 
 
-def test_cmu_layout(cmu_clip):
-    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+@pytest.mark.parametrize("name", ALL_CLIPS)
+def test_read_write_read_is_exact(cmu_clip, name, tmp_path):
+    check_read_write_read(cmu_clip(name), tmp_path)
+
+
+def test_read_write_read_is_exact_on_the_bundled_walk(bundled_walk, tmp_path):
+    check_read_write_read(bundled_walk, tmp_path)
+    # unchanged values are written back as they were read: the same text
+    assert bvh_text(read_bvh(tmp_path / "out.bvh")) == (tmp_path / "out.bvh").read_text()
+
+
+def check_cmu_layout(m, frames):
     sk = m.skeleton
-    assert m.num_frames == 344 and sk.num_joints == 31 + 7 and sk.num_channels() == 96
+    assert m.num_frames == frames and sk.num_joints == 31 + 7 and sk.num_channels() == 96
     assert sk.channels[0] == ("Xposition", "Yposition", "Zposition",
                               "Zrotation", "Yrotation", "Xrotation")
     assert sk.end_site.sum() == 7 and sk.names[sk.index("Head_End")] == "Head_End"
     assert m.frame_time == pytest.approx(1 / 120, rel=1e-3)
+
+
+def test_cmu_layout(cmu_clip):
+    check_cmu_layout(read_bvh(cmu_clip("cmu_02_01_walk.bvh")), 344)
+
+
+def test_cmu_layout_of_the_bundled_walk(bundled_walk):
+    """The generated walk is on the CMU skeleton (scripts/walkgen.py): same layout."""
+    check_cmu_layout(read_bvh(bundled_walk), 360)
 
 
 def test_per_joint_rotation_orders_are_kept(cmu_clip, tmp_path):
@@ -57,18 +76,37 @@ def test_mixed_line_ends_and_scaled_files(cmu_clip):
     assert np.abs(b.positions()[:994] - 0.056444 * a.positions()).max() < 1e-4
 
 
-def test_positions_agree_with_an_independent_reader(cmu_clip):
-    path = cmu_clip("cmu_05_03_dance_arabesque_turn.bvh")
+def test_line_ends_of_any_kind_read_the_same(bundled_walk):
+    text = bundled_walk.read_text()
+    m = read_bvh(bundled_walk)
+    lines = text.splitlines()
+    mixed = "".join(line + ("\r\n" if i % 3 == 0 else "\r" if i % 3 == 1 else "\n")
+                    for i, line in enumerate(lines))
+    for variant in (text.replace("\n", "\r\n"), text.replace("\n", "\r"), mixed):
+        other = read_bvh("x.bvh", text=variant)
+        assert other.skeleton.names == m.skeleton.names
+        assert np.array_equal(other.source_channels, m.source_channels)
+
+
+def check_positions_against_bvhio(path, frames):
     m = read_bvh(path)
     joints = [j for j in range(m.skeleton.num_joints) if not m.skeleton.end_site[j]]
-    frames = [0, 1, 200, 338, 339, 434]
     ref = bvhio_positions(path, [m.skeleton.names[j] for j in joints], frames)
     ours = m.positions()[frames][:, joints]
     assert np.abs(ours - ref).max() < 1e-6 * m.skeleton.height() * 10  # bvhio is float32
 
 
-def _corrupt(cmu_clip, tmp_path, edit):
-    lines = cmu_clip("cmu_02_03_run_jog.bvh").read_text().splitlines()
+def test_positions_agree_with_an_independent_reader(cmu_clip):
+    check_positions_against_bvhio(cmu_clip("cmu_05_03_dance_arabesque_turn.bvh"),
+                                  [0, 1, 200, 338, 339, 434])
+
+
+def test_positions_of_the_bundled_walk_agree_with_an_independent_reader(bundled_walk):
+    check_positions_against_bvhio(bundled_walk, [0, 1, 90, 180, 359])
+
+
+def _corrupt(clip, tmp_path, edit):
+    lines = clip.read_text().splitlines()
     path = tmp_path / "bad.bvh"
     path.write_text("\n".join(edit(lines)) + "\n")
     return path, lines
@@ -80,7 +118,7 @@ def _motion_start(lines):
 
 @pytest.mark.parametrize("case", ["truncated", "short_line", "word", "nan", "no_motion",
                                   "bad_channel", "frames_header"])
-def test_bad_input_names_file_and_line(cmu_clip, tmp_path, case):
+def test_bad_input_names_file_and_line(bundled_walk, tmp_path, case):
     def edit(lines):
         s = _motion_start(lines)
         if case == "truncated":
@@ -104,7 +142,7 @@ def test_bad_input_names_file_and_line(cmu_clip, tmp_path, case):
             lines[s - 2] = "Frames: lots"
         return lines
 
-    path, lines = _corrupt(cmu_clip, tmp_path, edit)
+    path, lines = _corrupt(bundled_walk, tmp_path, edit)
     s = _motion_start(lines)
     expected_line = {"truncated": s + 51, "short_line": s + 11, "word": s + 8, "nan": s + 10,
                      "frames_header": s - 1}.get(case)
@@ -118,8 +156,8 @@ def test_bad_input_names_file_and_line(cmu_clip, tmp_path, case):
     assert msg.startswith(f"{path}:{e.value.line}: ") and "\n" not in msg
 
 
-def test_cli_bad_file_exit_2_no_traceback(cmu_clip, tmp_path):
-    path, _ = _corrupt(cmu_clip, tmp_path, lambda lines: lines[:-30])
+def test_cli_bad_file_exit_2_no_traceback(bundled_walk, tmp_path):
+    path, _ = _corrupt(bundled_walk, tmp_path, lambda lines: lines[:-30])
     r = subprocess.run([sys.executable, "-m", "toolkit.cli", "info", str(path)],
                        capture_output=True, text=True)
     assert r.returncode == 2

@@ -1,4 +1,5 @@
-"""The editor's judged properties, on real CMU clips, through the CLI contract."""
+"""The editor's judged properties through the CLI contract: on real CMU clips (walks of both
+conversions, a dance and a hop with large turns), and on the bundled walk."""
 import json
 import subprocess
 import sys
@@ -7,10 +8,12 @@ import numpy as np
 import pytest
 
 from helpers import bvhio_positions, write_json
-from toolkit.bvh import read_bvh
+from toolkit.bvh import read_bvh, write_bvh
 from toolkit.cli import main
 from toolkit.commands import run_edit
 from toolkit.edits import apply_edits, parse_edits
+from toolkit.rotations import axis_angle_to_matrix
+from toolkit.skeleton import Motion
 
 WALKS = ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh", "cmu_131_02_start_walk_stop.bvh"]
 
@@ -23,9 +26,7 @@ def foot_edit(F, h, frame, chunk=None, rotation="slerp"):
                              "offset": [0.0, 0.07 * h, 0.07 * h]}]}
 
 
-@pytest.mark.parametrize("clip", WALKS)
-def test_foot_edit_keeps_bones_and_reaches_target_also_in_written_bvh(cmu_clip, tmp_path, clip):
-    path = cmu_clip(clip)
+def check_foot_edit(path, tmp_path):
     m = read_bvh(path)
     F, h = m.num_frames, m.skeleton.height()
     frame = F // 2
@@ -57,10 +58,16 @@ def test_foot_edit_keeps_bones_and_reaches_target_also_in_written_bvh(cmu_clip, 
     assert np.abs(solved[frame, foot] - got[names.index(foot_name)]).max() < 1e-4 * h
 
 
-@pytest.mark.parametrize("clip", ["cmu_02_01_walk.bvh", "cmu_05_03_dance_arabesque_turn.bvh",
-                                  "cmu_131_03_start_hop_stop.bvh"])
-def test_offset_zero_gives_the_input_back(cmu_clip, tmp_path, clip):
-    path = cmu_clip(clip)
+@pytest.mark.parametrize("clip", WALKS)
+def test_foot_edit_keeps_bones_and_reaches_target_also_in_written_bvh(cmu_clip, tmp_path, clip):
+    check_foot_edit(cmu_clip(clip), tmp_path)
+
+
+def test_foot_edit_on_the_bundled_walk(bundled_walk, tmp_path):
+    check_foot_edit(bundled_walk, tmp_path)
+
+
+def check_offset_zero(path, tmp_path):
     m = read_bvh(path)
     F, h = m.num_frames, m.skeleton.height()
     doc = {"constraints": [{"frames": [0, 0], "fixed": True},
@@ -72,6 +79,16 @@ def test_offset_zero_gives_the_input_back(cmu_clip, tmp_path, clip):
     assert np.abs(read_bvh(out).positions() - m.positions()).max() <= 1e-6 * h
 
 
+@pytest.mark.parametrize("clip", ["cmu_02_01_walk.bvh", "cmu_05_03_dance_arabesque_turn.bvh",
+                                  "cmu_131_03_start_hop_stop.bvh"])
+def test_offset_zero_gives_the_input_back(cmu_clip, tmp_path, clip):
+    check_offset_zero(cmu_clip(clip), tmp_path)
+
+
+def test_offset_zero_gives_the_bundled_walk_back(bundled_walk, tmp_path):
+    check_offset_zero(bundled_walk, tmp_path)
+
+
 def turn_edit(a, rotation):
     return {"frames": [a, a + 119], "rotation": rotation, "iterations": 30,
             "constraints": [{"frames": [a, a], "fixed": True},
@@ -79,9 +96,7 @@ def turn_edit(a, rotation):
                              "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}]}
 
 
-@pytest.mark.parametrize("clip,start", [("cmu_02_01_walk.bvh", 100), ("cmu_12_03_walk.bvh", 200)])
-def test_rotation_control_prevents_distortion_of_a_turn(cmu_clip, clip, start):
-    path = cmu_clip(clip)
+def check_turn_distortion(path, start):
     dist = {}
     for mode in ("none", "slerp", "fit"):
         *_, report = run_edit(path, turn_edit(start, mode))
@@ -93,37 +108,46 @@ def test_rotation_control_prevents_distortion_of_a_turn(cmu_clip, clip, start):
     assert dist["fit"] * 3 <= dist["none"], dist
 
 
-def test_turn_carries_the_rest_of_the_clip_and_keeps_it_continuous(cmu_clip):
-    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+@pytest.mark.parametrize("clip,start", [("cmu_02_01_walk.bvh", 100), ("cmu_12_03_walk.bvh", 200)])
+def test_rotation_control_prevents_distortion_of_a_turn(cmu_clip, clip, start):
+    check_turn_distortion(cmu_clip(clip), start)
+
+
+def test_rotation_control_prevents_distortion_of_a_turn_of_the_bundled_walk(bundled_walk):
+    check_turn_distortion(bundled_walk, 100)
+
+
+def test_turn_carries_the_rest_of_the_clip_and_keeps_it_continuous(bundled_walk):
+    m = read_bvh(bundled_walk)
     spec = parse_edits(turn_edit(100, "slerp"), m.skeleton, m.num_frames)
     out = apply_edits(m, spec)
-    P, O = out.positions, out.original
-    assert np.abs(P[:100] - O[:100]).max() == 0.0
+    P, P0 = out.positions, out.original
+    assert np.abs(P[:100] - P0[:100]).max() == 0.0
     hips = m.skeleton.index("Hips")
-    d0 = O[240, hips] - O[221, hips]
+    d0 = P0[240, hips] - P0[221, hips]
     d1 = P[240, hips] - P[221, hips]
     # the walk after the chunk goes on in the turned direction: 90 degrees about y
     assert np.allclose([d1[0], d1[2]], [d0[2], -d0[0]], atol=1e-6 * m.skeleton.height())
     step = np.linalg.norm(np.diff(P[95:230], axis=0), axis=2).max()
-    assert step < 3 * np.linalg.norm(np.diff(O[95:230], axis=0), axis=2).max()
+    assert step < 3 * np.linalg.norm(np.diff(P0[95:230], axis=0), axis=2).max()
 
 
-def test_chunk_leaves_the_rest_untouched_and_continuous(cmu_clip):
-    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+def test_chunk_leaves_the_rest_untouched_and_continuous(bundled_walk):
+    m = read_bvh(bundled_walk)
     h = m.skeleton.height()
     doc = {"frames": [120, 200], "constraints": [
         {"joint": "RightFoot", "frame": 160, "offset": [0, 0.1 * h, 0]}]}
     out = apply_edits(m, parse_edits(doc, m.skeleton, m.num_frames))
-    P, O = out.positions, out.original
-    assert np.array_equal(P[:120], O[:120]) and np.array_equal(P[201:], O[201:])
+    P, P0 = out.positions, out.original
+    assert np.array_equal(P[:120], P0[:120]) and np.array_equal(P[201:], P0[201:])
     # the frames at the seams barely move: continuity with the unedited rest
-    assert np.abs(P[120] - O[120]).max() < 0.01 * h
-    assert np.abs(P[200] - O[200]).max() < 0.01 * h
-    assert np.abs(P[160] - O[160]).max() > 0.05 * h
+    assert np.abs(P[120] - P0[120]).max() < 0.01 * h
+    assert np.abs(P[200] - P0[200]).max() < 0.01 * h
+    assert np.abs(P[160] - P0[160]).max() > 0.05 * h
 
 
-def test_cli_edit_writes_positions_npz(cmu_clip, tmp_path):
-    path = cmu_clip("cmu_49_05_run_leap.bvh")
+def test_cli_edit_writes_positions_npz(bundled_walk, tmp_path):
+    path = bundled_walk
     m = read_bvh(path)
     doc = foot_edit(m.num_frames, m.skeleton.height(), 80)
     npz = tmp_path / "p.npz"
@@ -137,11 +161,8 @@ def test_cli_edit_writes_positions_npz(cmu_clip, tmp_path):
     assert list(d["joint_names"]) == m.skeleton.names
 
 
-@pytest.mark.parametrize("clip", ["cmu_05_03_dance_arabesque_turn.bvh",
-                                  "cmu_131_03_start_hop_stop.bvh"])
-def test_written_euler_angles_stay_continuous(cmu_clip, tmp_path, clip):
+def check_euler_continuity(path, tmp_path):
     """No 360-degree (or branch) flips that the source did not have."""
-    path = cmu_clip(clip)
     m = read_bvh(path)
     F, h = m.num_frames, m.skeleton.height()
     doc = {"constraints": [{"frames": [0, 0], "fixed": True},
@@ -161,3 +182,24 @@ def test_written_euler_angles_stay_continuous(cmu_clip, tmp_path, clip):
     jumps_src = (np.abs(np.diff(src[:, rot_cols], axis=0)) > 90).sum()
     jumps_got = (np.abs(np.diff(got[:, rot_cols], axis=0)) > 90).sum()
     assert jumps_got <= jumps_src
+
+
+@pytest.mark.parametrize("clip", ["cmu_05_03_dance_arabesque_turn.bvh",
+                                  "cmu_131_03_start_hop_stop.bvh"])
+def test_written_euler_angles_stay_continuous(cmu_clip, tmp_path, clip):
+    check_euler_continuity(cmu_clip(clip), tmp_path)
+
+
+def test_written_euler_angles_stay_continuous_through_a_spin(bundled_walk, tmp_path):
+    """The bundled walk turned a degree more every frame: a whole turn about the vertical,
+    through the ZYX root's gimbal configuration (Y at +-90 degrees) and past +-180."""
+    m = read_bvh(bundled_walk)
+    R = np.stack([axis_angle_to_matrix([0, 1, 0], float(f)) for f in range(m.num_frames)])
+    rotations = m.rotations.copy()
+    rotations[:, 0] = R @ rotations[:, 0]
+    translations = m.translations.copy()
+    translations[:, 0] = np.einsum("fab,fb->fa", R, translations[:, 0])
+    spin = tmp_path / "spin.bvh"
+    write_bvh(spin, Motion(m.skeleton, rotations, translations, m.frame_time))
+    assert np.ptp(read_bvh(spin).source_channels[:, 3]) > 300  # the root's Z angle goes round
+    check_euler_continuity(spin, tmp_path)

@@ -1,4 +1,7 @@
-"""Bad EDITS.json and bad clips: one line naming the place, exit 2, no output touched."""
+"""Bad EDITS.json and bad clips: one line naming the place, exit 2, no output touched.
+
+On the bundled walk: what is checked here is the reading, not the clip.
+"""
 import json
 import subprocess
 import sys
@@ -42,13 +45,13 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_edits_one_line_exit_2_and_nothing_written(cmu_clip, tmp_path, case):
+def test_bad_edits_one_line_exit_2_and_nothing_written(bundled_walk, tmp_path, case):
     text, line, words = CASES[case]
     edits = tmp_path / "EDITS.json"
     edits.write_text(text)
     out, rep = tmp_path / "out.bvh", tmp_path / "report.json"
     rep.write_text("previous report")  # must survive a failed run untouched
-    r = run_cli("edit", cmu_clip("cmu_02_03_run_jog.bvh"), "--edits", edits, "-o", out,
+    r = run_cli("edit", bundled_walk, "--edits", edits, "-o", out,
                 "--report", rep)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr
@@ -62,8 +65,8 @@ def test_bad_edits_one_line_exit_2_and_nothing_written(cmu_clip, tmp_path, case)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp files left
 
 
-def test_bad_clip_does_not_overwrite_previous_output(cmu_clip, tmp_path):
-    lines = cmu_clip("cmu_02_03_run_jog.bvh").read_text().splitlines()
+def test_bad_clip_does_not_overwrite_previous_output(bundled_walk, tmp_path):
+    lines = bundled_walk.read_text().splitlines()
     bad = tmp_path / "bad.bvh"
     bad.write_text("\n".join(lines[:-10]))  # Frames: says more than there are
     edits = tmp_path / "e.json"
@@ -75,18 +78,18 @@ def test_bad_clip_does_not_overwrite_previous_output(cmu_clip, tmp_path):
     assert out.read_text() == "keep me"
 
 
-def test_missing_output_folder_is_an_error(cmu_clip, tmp_path):
+def test_missing_output_folder_is_an_error(bundled_walk, tmp_path):
     edits = tmp_path / "e.json"
     edits.write_text(json.dumps(GOOD))
-    r = run_cli("edit", cmu_clip("cmu_02_03_run_jog.bvh"), "--edits", edits,
+    r = run_cli("edit", bundled_walk, "--edits", edits,
                 "-o", tmp_path / "nope" / "out.bvh")
     assert r.returncode == 2 and "does not exist" in r.stderr
 
 
-def test_good_edits_roundtrip_through_to_json(cmu_clip):
+def test_good_edits_roundtrip_through_to_json(bundled_walk):
     from toolkit.edits import parse_edits
 
-    m = read_bvh(cmu_clip("cmu_02_03_run_jog.bvh"))
+    m = read_bvh(bundled_walk)
     doc = {"frames": [1, 150], "weights": {"position": 5.0}, "temporal": {"alpha": 4, "beta": 2},
            "rotation": "fit", "iterations": 7, "constraints": [
                {"joint": "RightFoot", "frame": 120, "offset": [0.0, 2.5, 2.5]},
@@ -100,3 +103,50 @@ def test_good_edits_roundtrip_through_to_json(cmu_clip):
     assert again.to_json(m.skeleton) == spec.to_json(m.skeleton)
     assert spec.settings.position_weight == 5.0 and spec.settings.distance_weight == 20.0
     assert spec.settings.rotation == "fit" and len(spec.constraints) == 5
+
+
+SECTION_CASES = {
+    # name: (text of EDITS.json, expected line, words that must be in the message)
+    "weight": ('{"constraints": [],\n "weights": {"position": -1}}', 2,
+               ["weights.position", "positive"]),
+    "uniform": ('{"constraints": [],\n "temporal": {\n  "uniform": 1}}', 2,
+                ["temporal.uniform", "true or false"]),
+    "iterations": ('{"iterations": 2.5,\n "constraints": []}', 1, ["iterations", "2.5"]),
+    "tolerance": ('{"constraints": [], "tolerance": -1}', 1, ["tolerance", ">= 0"]),
+    "rotate_with_joint": ('{"constraints": [\n {"frame": 3, "joint": "Hips",\n'
+                          '  "rotate": {"degrees": 4}}]}', 2, ["constraints[0]", "remove 'joint'"]),
+    "zero_axis": ('{"constraints": [\n {"frame": 3,\n  "rotate": {"axis": [0, 0, 0], '
+                  '"degrees": 4}}]}', 3, ["constraints[0].rotate.axis", "non-zero"]),
+    "no_degrees": ('{"constraints": [{"frame": 3, "fixed": true}, {"frame": 4,\n'
+                   '  "rotate": {"axis": [0, 1, 0]}}]}',
+                   2, ["constraints[1].rotate", "'degrees'"]),
+    "pivot": ('{"constraints": [\n {"frame": 3, "rotate":\n  {"degrees": 4, "pivot": "Hup"}}]}',
+              3, ["rotate.pivot", "'Hup'"]),
+    "fixed_false": ('{"constraints": [\n {"frame": 3, "fixed": false}]}', 2,
+                    ["constraints[0].fixed", "expected true"]),
+    "distance_outside": ('{"frames": [5, 9], "constraints": [],\n "distances": [\n'
+                         '  {"a": ["Hips", 6],\n   "b": ["Head", 1]}]}', 3,
+                         ["distances[0].b", "outside the edited chunk"]),
+    "distance_end": ('{"constraints": [], "distances": [\n {"a": ["Hips", 6]}]}', 2,
+                     ["distances[0]", "missing key 'b'"]),
+    "distance_joint": ('{"constraints": [], "distances": [{"a": ["Hips", 6],\n'
+                       ' "b": ["Hed", 1]}]}', 1, ["distances[0].b", "unknown joint 'Hed'"]),
+    "distances": ('{"constraints": [],\n "distances": 4}', 1, ["distances", "a list"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SECTION_CASES))
+def test_every_section_names_its_line(bundled_walk, tmp_path, case):
+    from toolkit.edits import parse_edits
+    from toolkit.errors import MotionlapError
+
+    text, line, words = SECTION_CASES[case]
+    m = read_bvh(bundled_walk)
+    edits = tmp_path / "EDITS.json"
+    edits.write_text(text)
+    with pytest.raises(MotionlapError) as e:
+        parse_edits(edits, m.skeleton, m.num_frames)
+    message = e.value.format()
+    assert message.startswith(f"{edits}:{line}: "), message
+    for w in words:
+        assert w in message, message

@@ -1,16 +1,18 @@
+"""The edit metrics (DESIGN.md "Metrics") on the bundled walk: what they see, what they
+ignore."""
 import numpy as np
 import pytest
 
 from toolkit.bvh import read_bvh
-from toolkit.contacts import detect_contacts, foot_joints, horizontal_travel
-from toolkit.metrics import acceleration_change, foot_skate, pose_distortion, relative_distance_error
+from toolkit.metrics import (acceleration_change, bone_pairs, foot_skate, pose_distortion,
+                             relative_distance_error)
 from toolkit.rotations import axis_angle_to_matrix
 
 
 @pytest.fixture(scope="module")
-def walk(cmu_clip):
-    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
-    return m, m.positions()[1:]
+def walk(bundled_walk):
+    m = read_bvh(bundled_walk)
+    return m, m.positions()
 
 
 def test_rde_zero_on_the_clip_and_sees_a_stretched_bone(walk):
@@ -19,6 +21,19 @@ def test_rde_zero_on_the_clip_and_sees_a_stretched_bone(walk):
     Q = P.copy()
     Q[:, m.skeleton.index("LeftHand"):] += [0.5, 0, 0]  # moves the hand and what follows
     assert relative_distance_error(Q, m.skeleton) > 1e-4
+
+
+def test_bone_pairs_leave_out_the_zero_offsets(walk):
+    m, _ = walk
+    sk = m.skeleton
+    pairs = bone_pairs(sk)
+    assert np.array_equal(pairs[:, 0], sk.parents[pairs[:, 1]])
+    zero = {sk.names[j] for j in range(1, sk.num_joints) if j not in pairs[:, 1]}
+    assert zero == {"LHipJoint", "RHipJoint", "LowerBack", "Neck", "LeftShoulder",
+                    "RightShoulder", "LeftFingerBase", "RightFingerBase", "LThumb", "RThumb"}
+    # an explicit tolerance above a bone's length drops that bone too
+    shin = np.linalg.norm(sk.offsets[sk.index("LeftFoot")])
+    assert len(bone_pairs(sk, zero_tolerance=shin * 1.01)) < len(pairs)
 
 
 def test_pose_distortion_ignores_rigid_motion_but_not_bending(walk):
@@ -39,23 +54,19 @@ def test_acceleration_change_zero_for_translation_only(walk):
     assert acceleration_change(P, wobble, m.frame_time) > 1.0
 
 
-def test_contacts_on_a_real_walk(walk):
+def test_foot_skate_before_and_after(walk):
     m, P = walk
-    feet = foot_joints(m.skeleton)
-    assert set(feet) == {"left", "right"}
-    assert m.skeleton.index("LeftToeBase") in feet["left"]
-    for side, joints in feet.items():
-        c = detect_contacts(P, joints, m.frame_time, height=m.skeleton.height())
-        # a 2.9 s walk: each foot is down a large share of the time, and not always
-        assert 0.25 * len(P) < c.sum() < 0.8 * len(P), (side, c.sum())
-        # during contact the foot barely slides: under 1 cm per frame in CMU units (1/0.056 m)
-        travel = horizontal_travel(P, joints, c)
-        assert travel / c.sum() < 0.01 / 0.056444
-    sk = foot_skate(P, P, m.skeleton, m.frame_time)
-    assert sk["left"]["travel_after"] == sk["left"]["travel_before"]
-
-
-def test_feet_found_in_3dsmax_naming(cmu_clip):
-    m = read_bvh(cmu_clip("cmu_131_01_start_walk_stop.bvh"))
-    feet = foot_joints(m.skeleton)
-    assert "RightAnkle" in [m.skeleton.names[j] for j in feet["right"]]
+    same = foot_skate(P, P, m.skeleton, m.frame_time)
+    assert set(same) == {"left", "right"}
+    for side in same.values():
+        assert side["contact_frames"] > 0 and side["travel_after"] == side["travel_before"]
+    # dragging the whole clip sideways 0.05 more every frame makes every planted foot slide:
+    # at least 0.05 per pair of consecutive contact frames, less what it slid before
+    # (a 3 s walk at one cycle per second: at most 4 contact runs per foot)
+    step = 0.05
+    drift = P + np.arange(len(P))[:, None, None] * np.array([step, 0.0, 0.0])
+    moved = foot_skate(P, drift, m.skeleton, m.frame_time)
+    for r in moved.values():
+        pairs = r["contact_frames"] - 4
+        assert r["travel_after"] >= step * pairs - r["travel_before"], r
+        assert r["travel_after"] > 3 * r["travel_before"], r

@@ -1,4 +1,5 @@
-"""The 3D+t graph, its Laplacian and the solver's edge cases, on a real clip."""
+"""The 3D+t graph, its Laplacian and the solver's edge cases, on the bundled walk (the CMU
+skeleton: the zero offsets merged as in a CMU clip, checked on one too)."""
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -10,13 +11,12 @@ from toolkit.solver import MotionLaplacianEditor, SolverSettings
 
 
 @pytest.fixture(scope="module")
-def walk(cmu_clip):
-    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
-    return m, m.positions()[1:121]
+def walk(bundled_walk):
+    m = read_bvh(bundled_walk)
+    return m, m.positions()[:120]
 
 
-def test_zero_offset_joints_are_merged(walk):
-    m, P = walk
+def check_zero_offsets_merged(m, P):
     g = skeleton_graph(m.skeleton, P)
     merged = {m.skeleton.names[j] for j in range(1, m.skeleton.num_joints)
               if g.joint_vertex[j] == g.joint_vertex[m.skeleton.parents[j]]}
@@ -26,6 +26,18 @@ def test_zero_offset_joints_are_merged(walk):
     # every bone of the graph has a non-zero length in every frame
     vp = P[:, g.vertex_joint]
     assert np.linalg.norm(vp[:, g.bones[:, 1]] - vp[:, g.bones[:, 0]], axis=2).min() > 0.1
+    # a tolerance above a bone's length merges that bone too
+    shin = np.linalg.norm(m.skeleton.offsets[m.skeleton.index("LeftFoot")])
+    assert skeleton_graph(m.skeleton, P, zero_tolerance=1.01 * shin).num_vertices < 28
+
+
+def test_zero_offset_joints_are_merged(walk):
+    check_zero_offsets_merged(*walk)
+
+
+def test_zero_offset_joints_of_a_cmu_clip_are_merged(cmu_clip):
+    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+    check_zero_offsets_merged(m, m.positions()[1:121])  # frame 0 is CMU's T-pose
 
 
 def test_laplacian_structure_and_delta(walk):

@@ -1,0 +1,78 @@
+"""Retargeting (toolkit.retarget) without ../shared: the bundled walk onto other proportions.
+
+The thresholds are those of tests/layer_skinning/test_retarget.py (CMU clips onto the
+MakeHuman skeletons, in metres), converted to CMU units: the targets here are in the
+walk's units.
+"""
+import numpy as np
+import pytest
+
+from helpers import walkgen
+from toolkit.bvh import read_bvh
+from toolkit.metrics import relative_distance_error
+from toolkit.retarget import Character, retarget
+from toolkit.skeleton import Motion, Skeleton
+
+METRE = 1 / walkgen.CMU_UNIT_METRES  # in CMU units
+SLACK = 0.01 * METRE
+# wide hips, long thighs, short shins, a long back, short forearms
+PROPORTIONS = {"LeftUpLeg": 1.6, "RightUpLeg": 1.6, "LeftLeg": 1.35, "RightLeg": 1.35,
+               "LeftFoot": 0.85, "RightFoot": 0.85, "Spine": 1.2, "LeftForeArm": 0.8,
+               "RightForeArm": 0.8}
+
+
+def other_body(sk: Skeleton, size: float = 1.0) -> Skeleton:
+    offsets = sk.offsets.copy()
+    for name, k in PROPORTIONS.items():
+        offsets[sk.index(name)] *= k
+    return Skeleton(list(sk.names), sk.parents, offsets * size, list(sk.channels), sk.end_site)
+
+
+@pytest.fixture(scope="module")
+def walk(bundled_walk):
+    return read_bvh(bundled_walk)
+
+
+def check_contacts(report_char):
+    for side, m in report_char["contacts"].items():
+        src, ours = m["source_scaled"], m["retargeted"]
+        assert m["contact_frames"] > 20, side
+        assert ours["travel"] <= src["travel"] + SLACK, (side, m)
+        assert ours["height_max"] <= src["height_max"] + SLACK, (side, m)    # no floating
+        assert ours["height_min"] >= src["height_min"] - SLACK, (side, m)    # no sinking
+
+
+def test_walk_onto_other_proportions_keeps_the_feet_planted(walk):
+    target = other_body(walk.skeleton)
+    result = retarget([Character(walk, target)])
+    r = result.report
+    assert r["rde"] <= 1e-4
+    motion = result.motions[0]
+    assert motion.num_frames == walk.num_frames and motion.frame_time == walk.frame_time
+    # the rotations really reproduce the solved positions, bones at the target's lengths
+    P = motion.positions()
+    assert relative_distance_error(P, target) < 1e-9
+    assert np.abs(P - result.positions[0]).max() < 0.01 * METRE
+    c = r["characters"][0]
+    assert c["unmapped_target_joints"] == [] and c["leg_ratio"] > 1.1
+    check_contacts(c)
+    # the naive copy, measured the same way, is there beside it: on these legs it skates
+    for m in c["contacts"].values():
+        assert m["naive"]["travel"] > 2 * m["source_scaled"]["travel"], m
+
+
+def test_two_bodies_hand_in_hand_keep_what_touched(walk):
+    # a partner walking in step on the right: A's right hand near B's left hand
+    translations = walk.translations.copy()
+    translations[:, 0] -= [8.5, 0.0, 0.0]
+    partner = Motion(walk.skeleton, walk.rotations, translations, walk.frame_time)
+    result = retarget([Character(walk, other_body(walk.skeleton, 0.9)),
+                       Character(partner, other_body(walk.skeleton, 1.1))])
+    r = result.report
+    assert r["rde"] <= 1e-4
+    i = r["interactions"]
+    assert i["pairs"] > 0
+    assert i["error_max"] <= 0.02 * METRE
+    assert i["naive_error_max"] > 0.05 * METRE  # the copy alone loses the contact
+    for c in r["characters"]:
+        check_contacts(c)
