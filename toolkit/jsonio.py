@@ -23,7 +23,8 @@ class _Located(dict):
 
 
 def _parse_object_with_line(s_and_end, strict, scan_once, object_hook, object_pairs_hook,
-                            memo=None, _w=json.decoder.WHITESPACE.match, _ws=json.decoder.WHITESPACE_STR):
+                            memo=None, _w=json.decoder.WHITESPACE.match,
+                            _ws=json.decoder.WHITESPACE_STR):
     s, end = s_and_end
     line = s.count("\n", 0, end) + 1
     pairs, end = json.decoder.JSONObject(s_and_end, strict, scan_once, None, lambda p: p, memo)
