@@ -3,7 +3,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from toolkit.rotations import (axis_angle_to_matrix, euler_to_matrix, kabsch, matrix_to_euler,
-                               matrix_to_quat, quat_slerp, quat_to_matrix, swing_rotation)
+                               matrix_to_quat, matrix_to_rotvec, quat_slerp, quat_to_matrix,
+                               rotvec_to_matrix, swing_rotation)
 
 ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 RANDOM = Rotation.random(500, random_state=7).as_matrix()
@@ -80,3 +81,14 @@ def test_swing_maps_directions_including_opposite():
     assert np.allclose(np.linalg.det(R), 1.0)
     # swing is minimal: the axis is perpendicular to both
     assert np.allclose(swing_rotation(np.array([0, 0, 1.0]), np.array([0, 0, 2.0])), np.eye(3))
+
+
+def test_rotation_vectors_match_scipy_and_roundtrip():
+    rng = np.random.default_rng(5)
+    r = rng.normal(size=(50, 3))
+    r *= (rng.uniform(0, np.pi, 50) / np.linalg.norm(r, axis=1))[:, None]  # angles in [0, pi)
+    r[0] = 0.0                                                              # the identity
+    R = rotvec_to_matrix(r)
+    assert np.allclose(R, Rotation.from_rotvec(r).as_matrix())
+    assert np.allclose(matrix_to_rotvec(R), r)
+    assert np.allclose(rotvec_to_matrix(np.zeros(3)), np.eye(3))
