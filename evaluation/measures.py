@@ -1,4 +1,4 @@
-"""The measures of one edited clip that the evaluation compares (DESIGN.md "Metrics").
+"""The measures of one edited clip that the evaluation compares (:mod:`toolkit.metrics`).
 
 Every method's result is read against *our* outcome on the same edit: it
 supplies the chunk, the control vertices and the requested displacements,
@@ -68,7 +68,7 @@ def unedited_foot_skate(original: np.ndarray, edited: np.ndarray, motion: Motion
 
 def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, spec: EditSpec,
                  up_axis: str = "+Y") -> dict[str, float]:
-    """The compared metrics of one edited clip (DESIGN.md "Metrics").
+    """The compared metrics of one edited clip (:mod:`toolkit.metrics`).
 
     Parameters
     ----------

@@ -112,7 +112,7 @@ def character_mesh(skeleton: Skeleton, thickness: float = 1.0,
 
 
 def skeleton_json_doc(skeleton: Skeleton, units: str = "file units", up_axis: str = "+Y") -> dict:
-    """The SKELETON.json document of a skeleton's rest pose (DESIGN.md format).
+    """The SKELETON.json document of a skeleton's rest pose (format: :mod:`toolkit.skeleton_json`).
 
     End Sites (``<parent>_End`` joints) go to ``end_sites``; reading the
     document back with :func:`toolkit.skeleton_json.read_skeleton_json` gives

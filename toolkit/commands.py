@@ -160,7 +160,7 @@ def register(sub) -> None:
     q = sub.add_parser("edit", help="apply an EDITS.json to a clip and write the edited BVH")
     q.add_argument("clip")
     q.add_argument("--edits", required=True,
-                   help="EDITS.json (the format: README 'EDITS.json', docs/DESIGN.md)")
+                   help="EDITS.json (the format: README, section EDITS.json)")
     q.add_argument("-o", "--output", required=True, help="edited BVH")
     q.add_argument("--report", help="write REPORT.json here")
     q.add_argument("--positions", help="write the edited joint positions (.npz) here")

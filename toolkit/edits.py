@@ -1,6 +1,6 @@
 """EDITS.json: what to change in a clip, parsed strictly, and applied.
 
-The format (DESIGN.md; the viewer saves the same, so a session replays in
+The format (README, "EDITS.json"; the viewer saves the same, so a session replays in
 batch)::
 
     {

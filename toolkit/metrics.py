@@ -1,4 +1,4 @@
-"""Quality measures of an edit (DESIGN.md "Metrics"); tests and benchmarks use them.
+"""Quality measures of an edit (REPORT.json ``metrics``); tests and benchmarks use them.
 
 All functions take global joint positions ``(F, J, 3)`` in file units.
 """

@@ -1,4 +1,4 @@
-"""REPORT.json: what an edit did, measured (DESIGN.md contract)."""
+"""REPORT.json: what an edit did, measured (the fields: README, "REPORT.json")."""
 from __future__ import annotations
 
 import numpy as np

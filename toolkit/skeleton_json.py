@@ -1,4 +1,4 @@
-"""SKELETON.json: a rest pose without motion (DESIGN.md), as in ``../shared/meshes``.
+"""SKELETON.json: a rest pose without motion (as in ``../shared/meshes``).
 
 ``{"units": "meters", "up_axis": "+Y", "joints": [{"name", "parent": null | name,
 "position": [x, y, z]}, ...], "end_sites": [{"parent": name, "position": [...]}]}``;

@@ -1,4 +1,4 @@
-"""The edit metrics (DESIGN.md "Metrics") on the bundled walk: what they see, what they
+"""The edit metrics (toolkit.metrics) on the bundled walk: what they see, what they
 ignore."""
 import numpy as np
 import pytest
