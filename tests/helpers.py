@@ -40,3 +40,14 @@ def bvhio_positions(path: Path, names: list[str], frames) -> np.ndarray:
 def write_json(path: Path, doc) -> Path:
     path.write_text(json.dumps(doc, indent=1))
     return path
+
+
+def check_contacts(report_char: dict, slack: float) -> None:
+    """A retargeted character's feet during the source's contacts (its REPORT ``contacts``):
+    they slide no more than the source's, scaled, and neither float nor sink, within ``slack``."""
+    for side, m in report_char["contacts"].items():
+        src, ours = m["source_scaled"], m["retargeted"]
+        assert m["contact_frames"] > 20, side
+        assert ours["travel"] <= src["travel"] + slack, (side, m)
+        assert ours["height_max"] <= src["height_max"] + slack, (side, m)    # no floating
+        assert ours["height_min"] >= src["height_min"] - slack, (side, m)    # no sinking

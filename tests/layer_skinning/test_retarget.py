@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from helpers import check_contacts
 from toolkit.bvh import read_bvh
 from skinning.cli import load_target_skeleton
 from toolkit.cli import main
@@ -20,15 +21,6 @@ def targets(meshes_dir):
             for n in ("adult_male", "child")}
 
 
-def check_contacts(report_char):
-    for side, m in report_char["contacts"].items():
-        src, ours = m["source_scaled"], m["retargeted"]
-        assert m["contact_frames"] > 20, side
-        assert ours["travel"] <= src["travel"] + SLACK, (side, m)
-        assert ours["height_max"] <= src["height_max"] + SLACK, (side, m)    # no floating
-        assert ours["height_min"] >= src["height_min"] - SLACK, (side, m)    # no sinking
-
-
 @pytest.mark.parametrize("clip", ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh"])
 @pytest.mark.parametrize("who", ["adult_male", "child"])
 def test_walk_onto_makehuman(cmu_clip, targets, clip, who, tmp_path):
@@ -43,7 +35,7 @@ def test_walk_onto_makehuman(cmu_clip, targets, clip, who, tmp_path):
     P = motion.positions()
     assert relative_distance_error(P, tgt) < 1e-9
     assert np.abs(P - result.positions[0]).max() < 0.01
-    check_contacts(r["characters"][0])
+    check_contacts(r["characters"][0], SLACK)
     # the naive copy, measured the same way, is there beside it
     assert all("naive" in m for m in r["characters"][0]["contacts"].values())
 
@@ -67,7 +59,7 @@ def test_two_person_take_keeps_what_touched(cmu_clip, targets):
     assert i["error_max"] <= 0.02
     assert i["naive_error_max"] > 0.05  # the copy alone loses the contact
     for c in r["characters"]:
-        check_contacts(c)
+        check_contacts(c, SLACK)
 
 
 def test_cli_writes_bvh_report_and_rejects_unit_mismatch(cmu_clip, meshes_dir, tmp_path, capsys):

@@ -7,7 +7,7 @@ walk's units.
 import numpy as np
 import pytest
 
-from helpers import walkgen
+from helpers import check_contacts, walkgen
 from toolkit.bvh import read_bvh
 from toolkit.metrics import relative_distance_error
 from toolkit.retarget import Character, retarget
@@ -33,15 +33,6 @@ def walk(bundled_walk):
     return read_bvh(bundled_walk)
 
 
-def check_contacts(report_char):
-    for side, m in report_char["contacts"].items():
-        src, ours = m["source_scaled"], m["retargeted"]
-        assert m["contact_frames"] > 20, side
-        assert ours["travel"] <= src["travel"] + SLACK, (side, m)
-        assert ours["height_max"] <= src["height_max"] + SLACK, (side, m)    # no floating
-        assert ours["height_min"] >= src["height_min"] - SLACK, (side, m)    # no sinking
-
-
 def test_walk_onto_other_proportions_keeps_the_feet_planted(walk):
     target = other_body(walk.skeleton)
     result = retarget([Character(walk, target)])
@@ -55,7 +46,7 @@ def test_walk_onto_other_proportions_keeps_the_feet_planted(walk):
     assert np.abs(P - result.positions[0]).max() < 0.01 * METRE
     c = r["characters"][0]
     assert c["unmapped_target_joints"] == [] and c["leg_ratio"] > 1.1
-    check_contacts(c)
+    check_contacts(c, SLACK)
     # the naive copy, measured the same way, is there beside it: on these legs it skates
     for m in c["contacts"].values():
         assert m["naive"]["travel"] > 2 * m["source_scaled"]["travel"], m
@@ -75,4 +66,4 @@ def test_two_bodies_hand_in_hand_keep_what_touched(walk):
     assert i["error_max"] <= 0.02 * METRE
     assert i["naive_error_max"] > 0.05 * METRE  # the copy alone loses the contact
     for c in r["characters"]:
-        check_contacts(c)
+        check_contacts(c, SLACK)
