@@ -3,8 +3,9 @@
     python scripts/screenshot_viewer.py [CLIP] [--out docs/viewer.png]
 
 Starts Xvfb, opens ``motionlap view`` on the clip (default: the bundled walk)
-focused on the right foot mid-clip, pins the first frame's foot, drags the
-foot up with xdotool (first and last frames and the left foot's contact pinned), and saves a screenshot. Needs xvfb, xdotool, imagemagick.
+focused on the right foot mid-clip, the first and last frames and the left
+foot's contact pinned, drags the foot up with xdotool and saves a screenshot.
+Needs xvfb, xdotool, imagemagick.
 """
 from __future__ import annotations
 
@@ -18,38 +19,54 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from toolkit.io import load_motion  # noqa: E402
+from toolkit.paths import BUNDLED_CLIP  # noqa: E402
+from viewer.xdisplay import virtual_display  # noqa: E402
+
+
+def start_edits(path: Path, num_frames: int, frame: int) -> None:
+    """The session the screenshot starts from: both ends fixed, the left foot planted."""
+    last = num_frames - 1
+    path.write_text(json.dumps({"constraints": [
+        {"frames": [0, 0], "fixed": True}, {"frames": [last, last], "fixed": True},
+        {"joint": "LeftFoot", "frames": [frame - 25, frame + 25], "fixed": True}]}))
+
+
+def drag_and_shoot(x, wid: str, out: str, env: dict) -> None:
+    """Drag the vertex at the window's centre up and right, then screenshot the screen."""
+    x("windowmove", wid, 0, 0)
+    time.sleep(3)
+    x("mousemove", "--window", wid, 640, 400)
+    time.sleep(0.3)
+    x("mousedown", 1)
+    for i in range(1, 9):
+        time.sleep(0.2)
+        x("mousemove", "--window", wid, 640 + 5 * i, 400 - 10 * i)
+    x("mouseup", 1)
+    time.sleep(4)
+    subprocess.run(["import", "-window", "root", out], env=env, check=True)
 
 
 def main() -> int:
     p = argparse.ArgumentParser()
-    p.add_argument("clip", nargs="?", default=str(REPO / "data" / "walk.bvh"))
+    p.add_argument("clip", nargs="?", default=str(BUNDLED_CLIP))
     p.add_argument("--out", default=str(REPO / "docs" / "viewer.png"))
     p.add_argument("--frame", type=int, default=None)
     args = p.parse_args()
-    sys.path.insert(0, str(REPO))
-    from toolkit.bvh import read_bvh
-
-    m = read_bvh(args.clip)
+    m = load_motion(args.clip)
     frame = args.frame if args.frame is not None else m.num_frames // 2
-    from viewer.xdisplay import free_display, wait_for_display
+    with virtual_display(160) as display:
+        env = {**os.environ, "DISPLAY": display}
 
-    n = free_display(160)
-    xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    wait_for_display(n)
-    env = {**os.environ, "DISPLAY": f":{n}"}
+        def x(*a):
+            return subprocess.run(["xdotool", *map(str, a)], env=env, capture_output=True,
+                                  text=True).stdout.strip()
 
-    def x(*a):
-        return subprocess.run(["xdotool", *map(str, a)], env=env, capture_output=True,
-                              text=True).stdout.strip()
-
-    try:
         with tempfile.TemporaryDirectory() as tmp:
             edits = Path(tmp) / "start.json"
-            last = m.num_frames - 1
-            edits.write_text(json.dumps({"constraints": [
-                {"frames": [0, 0], "fixed": True}, {"frames": [last, last], "fixed": True},
-                {"joint": "LeftFoot", "frames": [frame - 25, frame + 25], "fixed": True}]}))
+            start_edits(edits, m.num_frames, frame)
             view = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "view", args.clip,
                                      "--edits", str(edits),
                                      "--focus", f"RightFoot@{frame}", "--out", tmp,
@@ -61,21 +78,9 @@ def main() -> int:
                 if wid:
                     break
                 time.sleep(0.25)
-            x("windowmove", wid, 0, 0)
-            time.sleep(3)
-            x("mousemove", "--window", wid, 640, 400)
-            time.sleep(0.3)
-            x("mousedown", 1)
-            for i in range(1, 9):
-                time.sleep(0.2)
-                x("mousemove", "--window", wid, 640 + 5 * i, 400 - 10 * i)
-            x("mouseup", 1)
-            time.sleep(4)
-            subprocess.run(["import", "-window", "root", args.out], env=env, check=True)
+            drag_and_shoot(x, wid, args.out, env)
             x("key", "--window", wid, "ctrl+q")
             view.wait(timeout=20)
-    finally:
-        xvfb.terminate()
     print(f"wrote {args.out}")
     return 0
 

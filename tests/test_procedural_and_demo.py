@@ -47,8 +47,11 @@ def test_bundled_clip_is_what_the_script_makes(bundled_walk, tmp_path):
     assert out.read_bytes() == bundled_walk.read_bytes()
 
 
-def test_demo_writes_results_that_replay(bundled_walk, tmp_path):
+def test_demo_writes_results_that_replay(bundled_walk, tmp_path, capfd):
     assert main(["demo", "--out", str(tmp_path)]) == 0
+    # its own lines only: Open3D's and Filament's start-up log only with --verbose
+    out = capfd.readouterr().out
+    assert out.startswith("demo: ") and "FEngine" not in out and "[Open3D" not in out, out
     report = json.loads((tmp_path / "walk.report.json").read_text())
     assert report["rde"] <= 1e-4 and report["target_error_relative_max"] <= 0.01
     edited = tmp_path / "walk.edited.bvh"

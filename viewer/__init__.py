@@ -1,1 +1,1 @@
-"""Open3D viewer: interactive window and offscreen renders; layers: viewer -> skinning -> toolkit."""
+"""Open3D viewer: interactive window, offscreen renders; layers: viewer -> skinning -> toolkit."""

@@ -1,9 +1,11 @@
-"""Import Open3D, or say exactly what the machine lacks (one line, exit 2)."""
+"""Import Open3D, or say exactly what the machine lacks (one line, exit 2); quiet its log."""
 from __future__ import annotations
 
 import ctypes.util
 import glob
 import os
+import sys
+import tempfile
 
 from toolkit.errors import MissingDependency, MotionlapError
 
@@ -32,7 +34,8 @@ def check_display() -> None:
 
 # Open3D's EngineInstance::SelectBackend(RenderingType), exported by libOpen3D but
 # not bound in Python; RenderingType is {kDefault, kOpenGL, kVulkan, kMetal}
-_SELECT_BACKEND = "_ZN6open3d13visualization9rendering14EngineInstance13SelectBackendENS1_13RenderingTypeE"
+_SELECT_BACKEND = ("_ZN6open3d13visualization9rendering14EngineInstance13SelectBackend"
+                   "ENS1_13RenderingTypeE")
 _OPENGL = 1
 BACKEND_ENV = "MOTIONLAP_VIEWER_BACKEND"
 
@@ -63,19 +66,16 @@ def check_opengl() -> None:
                              f"rendering, llvmpipe), or set {BACKEND_ENV}=vulkan")
 
 
-def glx_context_works() -> bool:
-    """Whether GLX makes a context on $DISPLAY (the driver loads at context creation).
-
-    Filament aborts the process when it cannot; asking first turns that into
-    a message.
-    """
+def _glx_libraries():
+    """libX11 and libGL with the prototypes :func:`glx_context_works` calls, or None."""
     x11_name, gl_name = ctypes.util.find_library("X11"), ctypes.util.find_library("GL")
     if x11_name is None or gl_name is None:
-        return False
+        return None
     x11, gl = ctypes.CDLL(x11_name), ctypes.CDLL(gl_name)
     x11.XOpenDisplay.restype = ctypes.c_void_p
     x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
-    x11.XDefaultScreen.argtypes = x11.XCloseDisplay.argtypes = x11.XFree.argtypes = [ctypes.c_void_p]
+    x11.XDefaultScreen.argtypes = x11.XCloseDisplay.argtypes = x11.XFree.argtypes = \
+        [ctypes.c_void_p]
     gl.glXChooseFBConfig.restype = ctypes.POINTER(ctypes.c_void_p)
     gl.glXChooseFBConfig.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_int),
                                      ctypes.POINTER(ctypes.c_int)]
@@ -84,6 +84,19 @@ def glx_context_works() -> bool:
                                        ctypes.c_void_p, ctypes.c_int]
     gl.glXDestroyContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     x11.XSync.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    return x11, gl
+
+
+def glx_context_works() -> bool:
+    """Whether GLX makes a context on $DISPLAY (the driver loads at context creation).
+
+    Filament aborts the process when it cannot; asking first turns that into
+    a message.
+    """
+    libraries = _glx_libraries()
+    if libraries is None:
+        return False
+    x11, gl = libraries
     errors = []
     # Xlib's default handler exits the process on a protocol error (a missing
     # driver makes GLX fall back to the server, which refuses the context)
@@ -177,3 +190,94 @@ def start_window_backend(open3d) -> str:
             return "opengl"
     check_vulkan()
     return "vulkan"
+
+
+# Open3D and Filament print their start-up log (engine, backend, device, feature
+# levels: about a dozen lines) from C++ straight to the process's standard output,
+# past Python's sys.stdout; their errors go to stderr (measured with Open3D 0.20:
+# offscreen with and without a display, the window on OpenGL and on Vulkan, stderr
+# stayed empty whenever nothing failed). Only stdout is silenced: a native abort
+# (Filament's PreconditionPanic, "Unable to open X11 display") ends the process
+# with nothing left to replay, and its explanation is on stderr, which stays.
+NATIVE_LOG_FDS = (1,)
+
+
+def _flush_standard_streams() -> None:
+    """Python's and the C library's buffered output, written out before a descriptor moves."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, ValueError, OSError):
+            pass
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+class NativeLog:
+    """Open3D's and Filament's log, hidden unless ``verbose`` (``--verbose`` of view, render, demo).
+
+    Between :meth:`hide` and :meth:`show` Open3D logs errors only and the
+    descriptors of :data:`NATIVE_LOG_FDS` write to a temporary file. As a
+    context manager it hides for the block and, when the block raises, writes
+    what was captured to stderr (it may explain the error). The window hides
+    from its start until its first tick (the Vulkan swapchain is made in the
+    first frame), so it calls the two methods itself.
+
+    Parameters
+    ----------
+    open3d : module
+    verbose : bool
+        Hide nothing.
+    """
+
+    def __init__(self, open3d, verbose: bool = False):
+        self.open3d = open3d
+        self.verbose = verbose
+        self._hidden = None   # (capture file, [(fd, saved copy)], Open3D's previous level)
+
+    @property
+    def hidden(self) -> bool:
+        return self._hidden is not None
+
+    def hide(self) -> None:
+        if self.verbose or self.hidden:
+            return
+        utility = self.open3d.utility
+        level = utility.get_verbosity_level()
+        utility.set_verbosity_level(utility.VerbosityLevel.Error)
+        _flush_standard_streams()
+        capture = tempfile.TemporaryFile()
+        saved = []
+        for fd in NATIVE_LOG_FDS:
+            saved.append((fd, os.dup(fd)))
+            os.dup2(capture.fileno(), fd)
+        self._hidden = (capture, saved, level)
+
+    def show(self, replay: bool = False) -> None:
+        """Put the descriptors and Open3D's level back; ``replay``: the captured text to stderr."""
+        if not self.hidden:
+            return
+        capture, saved, level = self._hidden
+        self._hidden = None
+        _flush_standard_streams()
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        self.open3d.utility.set_verbosity_level(level)
+        with capture:
+            if replay:
+                capture.seek(0)
+                text = capture.read()
+                if text:
+                    sys.stderr.write(text.decode("utf-8", "replace"))
+                    sys.stderr.flush()
+
+    def __enter__(self) -> "NativeLog":
+        self.hide()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        self.show(replay=exc_type is not None and issubclass(exc_type, Exception))
+        return False

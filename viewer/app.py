@@ -19,7 +19,7 @@ Ctrl+Q, Escape     quit (the session is autosaved)
 """
 from __future__ import annotations
 
-import json
+import functools
 import os
 import re
 import sys
@@ -27,8 +27,12 @@ import time
 
 import numpy as np
 
+from toolkit.atomic import write_text_atomic
+from toolkit.jsonio import dumps
+
+from . import drawing
 from . import scene as sc
-from ._open3d import import_open3d, start_window_backend
+from ._open3d import NativeLog, import_open3d, start_window_backend
 
 PICK_RADIUS_PX = 8
 # drawn paths may leave the graph by this fraction of the body height (under a
@@ -102,22 +106,40 @@ class EditorWindow:
         An autosaved EDITS document to offer back in a dialog.
     bench : str, optional
         Write playback and drag timings (JSON) to this path, then quit.
+    verbose : bool
+        Let Open3D and Filament print their start-up log (hidden until the
+        first tick otherwise, :class:`viewer._open3d.NativeLog`).
     """
 
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
-                 width: int = 1280, height: int = 800, offer_restore=None, bench=None):
+                 width: int = 1280, height: int = 800, offer_restore=None, bench=None,
+                 verbose: bool = False):
         o3d = import_open3d(window=True)
         self.backend = start_window_backend(o3d)
         self.o3d = o3d
         self.gui = o3d.visualization.gui
         self.rendering = o3d.visualization.rendering
+        self._init_state(session, focus, ghost_every, mesh, bench)
+        self.native_log = NativeLog(o3d, verbose)
+        self.native_log.hide()   # shown again at the first tick (_on_tick)
+        try:
+            self._open_window(f"motionlap - {session.clip.name}", width, height)
+            self._draw_first_frame(focus)
+            if offer_restore is not None:
+                self._offer_restore(offer_restore)
+        except BaseException as e:   # what Filament printed may explain it
+            self.native_log.show(replay=isinstance(e, Exception))
+            raise
+        if bench:
+            self._bench_state = {"phase": "warmup", "t0": time.perf_counter(), "n": 0}
+
+    def _init_state(self, session, focus, ghost_every, mesh, bench):
         self.session = session
         self.mesh = mesh
         self.ghost_every = ghost_every
         self.bench_path = bench
         self.show_ghosts = True
         self.show_trajectories = True
-        F = session.motion.num_frames
         self.frame = int(focus[0]) if focus else int(session.frames[0])
         self.playing = False
         self.play_clock = None
@@ -127,12 +149,14 @@ class EditorWindow:
         self.drag = None
         self.ctrl = self.shift = False
         self.fps = 1.0 / session.motion.frame_time
-        self.num_frames = F
+        self.num_frames = session.motion.num_frames
 
+    def _open_window(self, title, width, height):
+        """The application and its window: the 3D scene, the panel, the timeline, the callbacks."""
         app = self.gui.Application.instance
         app.initialize()
         self.app = app
-        self.window = app.create_window(f"motionlap - {session.clip.name}", width, height)
+        self.window = app.create_window(title, width, height)
         w = self.window
         self.widget = self.gui.SceneWidget()
         self.widget.scene = self.rendering.Open3DScene(w.renderer)
@@ -149,16 +173,14 @@ class EditorWindow:
         w.set_on_key(_guarded(self._on_key, True))
         w.set_on_tick_event(_guarded(self._on_tick, False))
         w.set_on_close(self._on_close)
+
+    def _draw_first_frame(self, focus):
         self._static_original()
         self._refresh_solution()
         self._refresh_frame()
         self._setup_camera(focus)
-        if mesh is not None:
+        if self.mesh is not None:
             self._refresh_frame()   # shade the mesh from the camera just set
-        if offer_restore is not None:
-            self._offer_restore(offer_restore)
-        if bench:
-            self._bench_state = {"phase": "warmup", "t0": time.perf_counter(), "n": 0}
 
     def _configure_view(self):
         """Only the passes unlit lines, points and vertex colours need.
@@ -181,20 +203,8 @@ class EditorWindow:
 
     # --------------------------------------------------------------- layout
     def _build_materials(self):
-        R = self.rendering
-
-        def line(width):
-            m = R.MaterialRecord()
-            m.shader = "unlitLine"
-            m.line_width = width
-            return m
-
-        def unlit(point_size):
-            m = R.MaterialRecord()
-            m.shader = "defaultUnlit"
-            m.point_size = point_size
-            return m
-
+        line = functools.partial(drawing.line_material, self.rendering)
+        unlit = functools.partial(drawing.unlit_material, self.rendering)
         # without antialiasing wide lines look thinner than their width: the
         # current skeletons get a pixel more than they would need otherwise
         self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(5.0),
@@ -211,19 +221,36 @@ class EditorWindow:
         self.status = gui.Label("")
         panel.add_child(gui.Label("3D+t motion Laplacian"))
         panel.add_child(self.status)
+        self._add_settings(panel)
+        self._add_toggles(panel)
+        self._add_buttons(panel)
+        panel.add_child(gui.Label("constraints"))
+        self.constraint_list = gui.ListView()
+        self.constraint_list.set_max_visible_items(8)
+        self.constraint_list.set_on_selection_changed(self._on_list_select)
+        panel.add_child(self.constraint_list)
+        panel.add_child(gui.Label("click a vertex, drag it; Space play,\n"
+                                  "P pin, Del remove, Ctrl+Z/Y, Ctrl+S"))
+        self.window.add_child(panel)
+
+    def _add_number(self, panel, label, path, value, integer=False, lo=0.0, hi=1e6):
+        """A row of the panel: ``label`` and a field that sets the setting at ``path``."""
+        gui = self.gui
+        row = gui.Horiz(0.3 * self.em)
+        row.add_child(gui.Label(label))
+        edit = gui.NumberEdit(gui.NumberEdit.INT if integer else gui.NumberEdit.DOUBLE)
+        edit.set_limits(lo, hi)
+        edit.set_value(value)
+        edit.set_on_value_changed(
+            lambda v, p=path, i=integer: self._set_setting(p, int(v) if i else float(v)))
+        row.add_child(edit)
+        panel.add_child(row)
+
+    def _add_settings(self, panel):
+        """The solver's settings, as EDITS.json spells them (weights, temporal, rotation...)."""
+        gui = self.gui
         s = self.session.settings
-
-        def number(label, path, value, integer=False, lo=0.0, hi=1e6):
-            row = gui.Horiz(0.3 * em)
-            row.add_child(gui.Label(label))
-            edit = gui.NumberEdit(gui.NumberEdit.INT if integer else gui.NumberEdit.DOUBLE)
-            edit.set_limits(lo, hi)
-            edit.set_value(value)
-            edit.set_on_value_changed(
-                lambda v, p=path, i=integer: self._set_setting(p, int(v) if i else float(v)))
-            row.add_child(edit)
-            panel.add_child(row)
-
+        number = functools.partial(self._add_number, panel)
         number("laplacian w", ("weights", "laplacian"), s["weights"]["laplacian"], lo=1e-6)
         number("position w", ("weights", "position"), s["weights"]["position"], lo=1e-6)
         number("distance w", ("weights", "distance"), s["weights"]["distance"], lo=1e-6)
@@ -234,7 +261,7 @@ class EditorWindow:
         uniform.checked = bool(s["temporal"].get("uniform", False))
         uniform.set_on_checked(lambda c: self._set_setting(("temporal", "uniform"), bool(c)))
         panel.add_child(uniform)
-        row = gui.Horiz(0.3 * em)
+        row = gui.Horiz(0.3 * self.em)
         row.add_child(gui.Label("rotation"))
         combo = gui.Combobox()
         for mode in ("none", "slerp", "fit"):
@@ -243,31 +270,27 @@ class EditorWindow:
         combo.set_on_selection_changed(lambda text, i: self._set_setting(("rotation",), text))
         row.add_child(combo)
         panel.add_child(row)
+
+    def _add_toggles(self, panel):
         boxes = []
         for text, fn in (("ghosts (G)", self._toggle_ghosts),
                          ("trajectories (T)", self._toggle_trajectories)):
-            cb = gui.Checkbox(text)
+            cb = self.gui.Checkbox(text)
             cb.checked = True
             cb.set_on_checked(lambda c, f=fn: f(bool(c)))
             panel.add_child(cb)
             boxes.append(cb)
         self.ghost_box, self.traj_box = boxes
-        buttons = gui.Horiz(0.3 * em)
+
+    def _add_buttons(self, panel):
+        buttons = self.gui.Horiz(0.3 * self.em)
         for text, fn in (("Pin (P)", self._pin_selected), ("Remove", self._remove_selected),
                          ("Undo", self._undo), ("Redo", self._redo), ("Save", self._save)):
-            b = gui.Button(text)
+            b = self.gui.Button(text)
             b.horizontal_padding_em = 0.3
             b.set_on_clicked(fn)
             buttons.add_child(b)
         panel.add_child(buttons)
-        panel.add_child(gui.Label("constraints"))
-        self.constraint_list = gui.ListView()
-        self.constraint_list.set_max_visible_items(8)
-        self.constraint_list.set_on_selection_changed(self._on_list_select)
-        panel.add_child(self.constraint_list)
-        panel.add_child(gui.Label("click a vertex, drag it; Space play,\n"
-                                  "P pin, Del remove, Ctrl+Z/Y, Ctrl+S"))
-        self.window.add_child(panel)
 
     def _build_timeline(self):
         gui = self.gui
@@ -304,17 +327,10 @@ class EditorWindow:
 
     # ------------------------------------------------------------- geometry
     def _lineset(self, points, lines, color):
-        o3d = self.o3d
-        ls = o3d.geometry.LineSet(o3d.utility.Vector3dVector(points),
-                                  o3d.utility.Vector2iVector(np.asarray(lines, dtype=np.int32)))
-        ls.paint_uniform_color(color)
-        return ls
+        return drawing.line_set(self.o3d, points, lines, color)
 
     def _points(self, points, colors):
-        o3d = self.o3d
-        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
-        pc.colors = o3d.utility.Vector3dVector(np.array(np.broadcast_to(colors, (len(points), 3))))
-        return pc
+        return drawing.point_cloud(self.o3d, points, colors)
 
     def _put(self, name, geometry, material, visible=True):
         scene = self.widget.scene
@@ -376,11 +392,15 @@ class EditorWindow:
         ones: elsewhere they would be hidden under them anyway, and every line
         costs a software renderer frame time.
         """
+        self.edited_vertices = self._vertices(self.session.outcome.positions)
+        self._draw_chunk(self.edited_vertices)
+        self._draw_controls(self.edited_vertices)
+        self._show_status()
+
+    def _draw_chunk(self, V):
+        """Ghosts and paths of the original and the edited chunk."""
         s = self.session
-        out = s.outcome
         bones = s.editor.graph.bones
-        V = self._vertices(out.positions)
-        self.edited_vertices = V
         a, b = s.frames
         V0 = self.original_vertices
         moved = np.linalg.norm(V[a:b + 1] - V0[a:b + 1], axis=2) > self.draw_tolerance
@@ -396,13 +416,20 @@ class EditorWindow:
         keep = sc.simplify_paths(V[a:b + 1], self.draw_tolerance)
         self._put("edit_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1], keep), sc.TRAJECTORY),
                   "traj", self.show_trajectories)
-        controls = s.control_points()
+
+    def _draw_controls(self, V):
+        controls = self.session.control_points()
         if controls:
             pts = np.array([V[f, v] for f, v, _ in controls])
             cols = np.array([sc.MOVING if moving else sc.FIXED for _, _, moving in controls])
             self._put("controls", self._points(pts, cols), "controls")
         else:
             self._put("controls", None, "controls")
+
+    def _show_status(self):
+        """The last solve's numbers and the constraint list."""
+        s = self.session
+        out = s.outcome
         res = out.result
         self.status.text = (f"{out.editor.n} vertices, {res.iterations} iterations\n"
                             f"RDE {res.rde_history[-1]:.2e}   solve {1e3 * s.last_solve_s:.1f} ms")
@@ -429,6 +456,15 @@ class EditorWindow:
         V = self.edited_vertices[f]
         self._posed_skeleton("orig_current", V0, bones, sc.ORIGINAL, "orig_current")
         self._posed_skeleton("edit_current", V, bones, sc.EDITED, "current", "joints")
+        self._draw_selected()
+        if self.mesh is not None:
+            self._draw_mesh(s.outcome.positions[f])
+        self.frame_label.text = f"frame {f:5d}"
+        if self.slider.int_value != f:
+            self.slider.int_value = f
+
+    def _draw_selected(self):
+        """The selected vertex, a big yellow point (made once, moved by its transform)."""
         scene = self.widget.scene
         if not scene.has_geometry("selected"):
             scene.add_geometry("selected", self._points(np.zeros((1, 3)), sc.SELECTED),
@@ -439,41 +475,36 @@ class EditorWindow:
             M[:3, 3] = self.edited_vertices[sf, sv]
             scene.set_geometry_transform("selected", M)
         scene.show_geometry("selected", self.selected is not None)
-        if self.mesh is not None:
-            verts = self.mesh.deform(s.outcome.positions[f])
-            m = self.o3d.geometry.TriangleMesh(self.o3d.utility.Vector3dVector(verts),
-                                               self.o3d.utility.Vector3iVector(self.mesh.faces))
-            m.compute_vertex_normals()
-            view, _ = self.camera_matrices()
-            m.vertex_colors = self.o3d.utility.Vector3dVector(
-                sc.headlight_colors(np.asarray(m.vertex_normals), view))
-            self._put("mesh", m, "mesh")
-        self.frame_label.text = f"frame {f:5d}"
-        if self.slider.int_value != f:
-            self.slider.int_value = f
+
+    def _draw_mesh(self, positions):
+        """The character deformed to ``positions`` (J, 3), shaded from the camera."""
+        o3d = self.o3d
+        verts = self.mesh.deform(positions)
+        m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts),
+                                      o3d.utility.Vector3iVector(self.mesh.faces))
+        m.compute_vertex_normals()
+        view, _ = self.camera_matrices()
+        m.vertex_colors = o3d.utility.Vector3dVector(
+            sc.headlight_colors(np.asarray(m.vertex_normals), view))
+        self._put("mesh", m, "mesh")
 
     # --------------------------------------------------------------- camera
     def _setup_camera(self, focus):
         s = self.session
         a, b = s.frames
-        V = self.edited_vertices[a:b + 1].reshape(-1, 3)
+        chunk = self.edited_vertices[a:b + 1]
+        V = chunk.reshape(-1, 3)
         lo, hi = V.min(0), V.max(0)
         height = s.motion.skeleton.height()
         if focus:
-            center = self.edited_vertices[focus[0], s.editor.graph.joint_vertex[
-                s.motion.skeleton.index(focus[1])]]
+            center = self.edited_vertices[focus[0], s.local_vertex(focus[1])]
             dist = 3.2 * height
         else:
             center = self.edited_vertices[self.frame].mean(0)
             dist = 1.2 * max(np.linalg.norm(hi - lo), 1.5 * height)
         # from the side of the walk, a little above
-        heading = V.reshape(-1, self.session.editor.Jg, 3)[-1, 0] - V.reshape(
-            -1, self.session.editor.Jg, 3)[0, 0]
-        heading[1] = 0
-        side = np.cross([0.0, 1.0, 0.0], heading) if np.linalg.norm(heading) > 1e-9 \
-            else np.array([1.0, 0.0, 0.0])
-        side = side / max(np.linalg.norm(side), 1e-12)
-        eye = center + dist * (0.93 * side + 0.3 * np.array([0.0, 1.0, 0.0]) +
+        heading, side = sc.side_view(chunk)
+        eye = center + dist * (0.93 * side + 0.3 * sc.UP +
                                0.2 * heading / max(np.linalg.norm(heading), 1e-12))
         bbox = self.o3d.geometry.AxisAlignedBoundingBox(lo - height, hi + height)
         self.widget.setup_camera(50.0, bbox, center)
@@ -513,28 +544,8 @@ class EditorWindow:
         gui = self.gui
         T = gui.MouseEvent.Type
         if e.type == T.BUTTON_DOWN and e.is_button_down(gui.MouseButton.LEFT):
-            hit = self.pick_at(e.x, e.y)
-            if hit is None:
+            if not self._grab(e.x, e.y):
                 return gui.Widget.EventCallbackResult.IGNORED
-            self.selected = hit
-            f, v = hit
-            view, proj = self.camera_matrices()
-            r = self.widget.frame
-            p = self.edited_vertices[f, v]
-            px, z = sc.project(p[None], view, proj, r.width, r.height)
-            joint = self.session.joint_name_of_vertex(v)
-            i = self.session.find(f, joint)
-            c = self.session.constraints[i] if i is not None else None
-            start = np.array(c["offset"]) if c is not None and "offset" in c else \
-                p - self.session.editor.original[self.session.vertex_of(f, joint)]
-            self.drag = {"frame": f, "vertex": v, "joint": joint, "z": float(z[0]),
-                         "grab": p - sc.unproject((e.x - r.x, e.y - r.y), float(z[0]), view,
-                                                  proj, r.width, r.height),
-                         "start_offset": start, "moved": False}
-            if self.frame != f:
-                self.frame = f
-            self._refresh_frame()
-            self._redraw()
             return gui.Widget.EventCallbackResult.CONSUMED
         if e.type == T.DRAG and self.drag is not None:
             self._drag_to(e.x, e.y)
@@ -546,6 +557,32 @@ class EditorWindow:
             self.drag = None
             return gui.Widget.EventCallbackResult.CONSUMED
         return gui.Widget.EventCallbackResult.IGNORED
+
+    def _grab(self, x, y) -> bool:
+        """Select the vertex under window pixel (x, y) and start dragging it; False if none."""
+        hit = self.pick_at(x, y)
+        if hit is None:
+            return False
+        self.selected = hit
+        f, v = hit
+        view, proj = self.camera_matrices()
+        r = self.widget.frame
+        p = self.edited_vertices[f, v]
+        px, z = sc.project(p[None], view, proj, r.width, r.height)
+        joint = self.session.joint_name_of_vertex(v)
+        i = self.session.find(f, joint)
+        c = self.session.constraints[i] if i is not None else None
+        start = np.array(c["offset"]) if c is not None and "offset" in c else \
+            p - self.session.editor.original[self.session.vertex_of(f, joint)]
+        self.drag = {"frame": f, "vertex": v, "joint": joint, "z": float(z[0]),
+                     "grab": p - sc.unproject((x - r.x, y - r.y), float(z[0]), view,
+                                              proj, r.width, r.height),
+                     "start_offset": start, "moved": False}
+        if self.frame != f:
+            self.frame = f
+        self._refresh_frame()
+        self._redraw()
+        return True
 
     def _drag_to(self, x, y):
         d = self.drag
@@ -651,8 +688,6 @@ class EditorWindow:
         Open3D 0.20 can crash while it tears its renderer down after a window
         closes; everything is saved by now, so the process ends here instead.
         """
-        import os
-
         self.session.autosave()
         sys.stdout.flush()
         sys.stderr.flush()
@@ -666,8 +701,7 @@ class EditorWindow:
         for c in self.session.constraints:
             if self._describe(c) == text and "joint" in c:
                 f = c.get("frame", c.get("frames", [self.frame])[0])
-                self.selected = (f, int(self.session.editor.graph.joint_vertex[
-                    self.session.motion.skeleton.index(c["joint"])]))
+                self.selected = (f, self.session.local_vertex(c["joint"]))
                 self._goto(f)
                 return
 
@@ -687,6 +721,7 @@ class EditorWindow:
         self.play_clock = (time.perf_counter(), self.frame)
 
     def _on_tick(self):
+        self.native_log.show()   # the start-up is over: the first frame is on screen
         if self.bench_path:
             return self._bench_tick()
         # the renderer presents a frame or more late (swapchain of 4 images): after a
@@ -735,55 +770,66 @@ class EditorWindow:
     def _bench_tick(self):
         """Warm up, play for BENCH_PLAY_SECONDS (one clip frame per tick), then drag."""
         st = self._bench_state
-        now = time.perf_counter()
-        if st["phase"] == "warmup":
-            if now - st["t0"] > BENCH_WARMUP_SECONDS:
-                st.update(phase="play", t0=now, n=0, stamps=[now], rows=presented_rows())
-            return True
-        if st["phase"] == "play":
-            a, b = self.session.frames
-            self.frame = a + (self.frame - a + 1) % (b - a + 1)
-            self._refresh_frame()
-            st["n"] += 1
-            st["stamps"].append(time.perf_counter())
-            if now - st["t0"] >= BENCH_PLAY_SECONDS:
-                gaps = np.diff(st["stamps"])
-                rows = presented_rows()
-                # the first period after the start straddles the warm-up
-                played = rows[len(st["rows"] or []) + 1:] if rows is not None else []
-                st["result"] = {
-                    "tick_fps": st["n"] / (now - st["t0"]),
-                    "tick_ms_median": float(1e3 * np.median(gaps)),
-                    "present_fps": float(np.mean(played)) if len(played) else None,
-                    "present_fps_min": float(np.min(played)) if len(played) else None,
-                    "present_periods": len(played),
-                    "backend": self.backend}
-                st.update(phase="drag", n=0, drag_ms=[])
-            return True
-        if st["phase"] == "drag":
-            s = self.session
-            f = (s.frames[0] + s.frames[1]) // 2
-            joint = s.motion.skeleton.names[s.motion.skeleton.index("RightFoot")]
-            h = s.motion.skeleton.height()
-            t = time.perf_counter()
-            s.set_offset(f, joint, [0.0, 0.002 * h * st["n"], 0.001 * h * st["n"]])
-            self._refresh_solution()
-            self._refresh_frame()
-            st["drag_ms"].append(1e3 * (time.perf_counter() - t))
-            st["n"] += 1
-            if st["n"] >= 30:
-                width, height = self.window.size.width, self.window.size.height
-                result = dict(st["result"], **{
-                    "drag_step_ms_median": float(np.median(st["drag_ms"][1:])),
-                    "drag_step_ms_max": float(np.max(st["drag_ms"][1:])),
-                    "vertices": s.editor.n, "frames": s.frames[1] - s.frames[0] + 1,
-                    "joints": s.motion.skeleton.num_joints, "ghost_every": self.ghost_every,
-                    "window": [width, height]})
-                from toolkit.atomic import write_text_atomic
-                write_text_atomic(self.bench_path, json.dumps(result, indent=1) + "\n")
-                self._quit()
-            return True
-        return False
+        phase = {"warmup": self._bench_warmup, "play": self._bench_play,
+                 "drag": self._bench_drag}.get(st["phase"])
+        if phase is None:
+            return False
+        phase(st, time.perf_counter())
+        return True
+
+    def _bench_warmup(self, st, now):
+        if now - st["t0"] > BENCH_WARMUP_SECONDS:
+            st.update(phase="play", t0=now, n=0, stamps=[now], rows=presented_rows())
+
+    def _bench_play(self, st, now):
+        """One clip frame per tick; after BENCH_PLAY_SECONDS, the rates and on to the drag."""
+        a, b = self.session.frames
+        self.frame = a + (self.frame - a + 1) % (b - a + 1)
+        self._refresh_frame()
+        st["n"] += 1
+        st["stamps"].append(time.perf_counter())
+        if now - st["t0"] >= BENCH_PLAY_SECONDS:
+            st["result"] = self._bench_playback(st, now)
+            st.update(phase="drag", n=0, drag_ms=[])
+
+    def _bench_playback(self, st, now) -> dict:
+        gaps = np.diff(st["stamps"])
+        rows = presented_rows()
+        # the first period after the start straddles the warm-up
+        played = rows[len(st["rows"] or []) + 1:] if rows is not None else []
+        return {"tick_fps": st["n"] / (now - st["t0"]),
+                "tick_ms_median": float(1e3 * np.median(gaps)),
+                "present_fps": float(np.mean(played)) if len(played) else None,
+                "present_fps_min": float(np.min(played)) if len(played) else None,
+                "present_periods": len(played),
+                "backend": self.backend}
+
+    def _bench_drag(self, st, now):
+        """Move the right foot mid-chunk a little further each tick; after 30 steps, write."""
+        s = self.session
+        f = (s.frames[0] + s.frames[1]) // 2
+        joint = s.motion.skeleton.names[s.motion.skeleton.index("RightFoot")]
+        h = s.motion.skeleton.height()
+        t = time.perf_counter()
+        s.set_offset(f, joint, [0.0, 0.002 * h * st["n"], 0.001 * h * st["n"]])
+        self._refresh_solution()
+        self._refresh_frame()
+        st["drag_ms"].append(1e3 * (time.perf_counter() - t))
+        st["n"] += 1
+        if st["n"] >= 30:
+            self._bench_write(st)
+
+    def _bench_write(self, st):
+        s = self.session
+        width, height = self.window.size.width, self.window.size.height
+        result = dict(st["result"], **{
+            "drag_step_ms_median": float(np.median(st["drag_ms"][1:])),
+            "drag_step_ms_max": float(np.max(st["drag_ms"][1:])),
+            "vertices": s.editor.n, "frames": s.frames[1] - s.frames[0] + 1,
+            "joints": s.motion.skeleton.num_joints, "ghost_every": self.ghost_every,
+            "window": [width, height]})
+        write_text_atomic(self.bench_path, dumps(result))
+        self._quit()
 
     def _redraw(self):
         self.dirty = 3

@@ -5,6 +5,7 @@ Registered as the ``viewer`` section of ``motionlap bench`` (entry-point group
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -18,7 +19,7 @@ import numpy as np
 from toolkit.bench import LONG_CLIP, BenchSection
 from toolkit.paths import shared_file
 
-from .xdisplay import free_display, wait_for_display
+from .xdisplay import virtual_display
 
 TARGETS = {"present_fps": 30.0, "drag_step_ms": 50.0}
 
@@ -27,6 +28,61 @@ VIEWER_RUNS = (  # name, frames of the chunk, window size
     ("playback_1000_frames_640x400", "0:999", (640, 400)),
     ("drag_10000_vertices", "0:356", (1280, 800)),
 )
+
+
+def _mesa_counters(env: dict, counts: Path) -> dict:
+    """``env`` with Mesa counting presented frames into ``counts`` (OpenGL and Vulkan)."""
+    return dict(env, GALLIUM_HUD="fps", GALLIUM_HUD_PERIOD="0.5", GALLIUM_HUD_VISIBLE="false",
+                GALLIUM_HUD_DUMP_DIR=os.fspath(counts),
+                VK_INSTANCE_LAYERS="VK_LAYER_MESA_overlay",
+                VK_LAYER_MESA_OVERLAY_CONFIG="no_display,fps,fps_sampling_period=500,output_file="
+                + os.fspath(counts / "overlay.csv"))
+
+
+def _bench_once(clip: Path, frames: str, size, env: dict, tmp: str, name: str) -> dict:
+    """One ``motionlap view --bench-json`` run: its JSON, or ``{"error": [last line]}``."""
+    out = Path(tmp) / f"{name}.json"
+    counts = Path(tmp) / name
+    counts.mkdir()
+    width, height = size
+    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", os.fspath(clip), "--frames",
+                        frames, "--restore", "no", "--width", str(width), "--height", str(height),
+                        "--out", tmp, "--bench-json", os.fspath(out)],
+                       env=_mesa_counters(env, counts), capture_output=True, text=True,
+                       timeout=600)
+    if r.returncode != 0 or not out.exists():
+        return {"error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
+    return json.loads(out.read_text())
+
+
+def _medians(done: list[dict]) -> dict:
+    """The runs, and the median of each number over the runs that worked."""
+    ok = [x for x in done if "error" not in x]
+    summary = {"runs": done}
+    if ok:
+        for key in ("present_fps", "present_fps_min", "tick_fps", "drag_step_ms_median",
+                    "drag_step_ms_max"):
+            values = [x[key] for x in ok if x.get(key) is not None]
+            summary[key] = float(np.median(values)) if values else None
+        for key in ("vertices", "window", "backend"):
+            summary[key] = ok[0][key]
+    return summary
+
+
+@contextlib.contextmanager
+def _some_display(env: dict):
+    """Yield ``env`` with a display: the current one, else a private Xvfb for the block.
+
+    Yields None when there is neither a display nor Xvfb.
+    """
+    if env.get("DISPLAY"):
+        yield env
+        return
+    if shutil.which("Xvfb") is None:
+        yield None
+        return
+    with virtual_display() as display:
+        yield dict(env, DISPLAY=display)
 
 
 def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
@@ -39,55 +95,17 @@ def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
     (``GALLIUM_HUD`` for OpenGL, the ``VK_LAYER_MESA_overlay`` layer for
     Vulkan): a tick that asks for a redraw is not a presented frame.
     """
-    env = dict(os.environ)
-    xvfb = None
-    if not env.get("DISPLAY"):
-        if shutil.which("Xvfb") is None:
-            return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
-        n = free_display()
-        xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten",
-                                 "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        wait_for_display(n)
-        env["DISPLAY"] = f":{n}"
     results = {}
-    try:
+    with _some_display(dict(os.environ)) as env:
+        if env is None:
+            return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
         with tempfile.TemporaryDirectory() as tmp:
-            for name, frames, (width, height) in VIEWER_RUNS:
+            for name, frames, size in VIEWER_RUNS:
                 done = []
                 for k in range(runs):
                     log(f"  viewer: {name} (run {k + 1}/{runs})")
-                    out = Path(tmp) / f"{name}{k}.json"
-                    counts = Path(tmp) / f"{name}{k}"
-                    counts.mkdir()
-                    run_env = dict(env, GALLIUM_HUD="fps", GALLIUM_HUD_PERIOD="0.5",
-                                   GALLIUM_HUD_VISIBLE="false",
-                                   GALLIUM_HUD_DUMP_DIR=os.fspath(counts),
-                                   VK_INSTANCE_LAYERS="VK_LAYER_MESA_overlay",
-                                   VK_LAYER_MESA_OVERLAY_CONFIG="no_display,fps,"
-                                   "fps_sampling_period=500,output_file="
-                                   + os.fspath(counts / "overlay.csv"))
-                    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view",
-                                        os.fspath(clip), "--frames", frames, "--restore", "no",
-                                        "--width", str(width), "--height", str(height),
-                                        "--out", tmp, "--bench-json", os.fspath(out)],
-                                       env=run_env, capture_output=True, text=True, timeout=600)
-                    if r.returncode != 0 or not out.exists():
-                        done.append({"error": (r.stderr or r.stdout).strip().splitlines()[-1:]})
-                        continue
-                    done.append(json.loads(out.read_text()))
-                ok = [x for x in done if "error" not in x]
-                results[name] = {"runs": done}
-                if ok:
-                    for key in ("present_fps", "present_fps_min", "tick_fps",
-                                "drag_step_ms_median", "drag_step_ms_max"):
-                        values = [x[key] for x in ok if x.get(key) is not None]
-                        results[name][key] = float(np.median(values)) if values else None
-                    for key in ("vertices", "window", "backend"):
-                        results[name][key] = ok[0][key]
-    finally:
-        if xvfb is not None:
-            xvfb.terminate()
-            xvfb.wait(timeout=10)
+                    done.append(_bench_once(clip, frames, size, env, tmp, f"{name}{k}"))
+                results[name] = _medians(done)
     return results
 
 

@@ -101,7 +101,7 @@ def run_view(args) -> int:
     mesh = _mesh_for_view(args, motion)
     win = EditorWindow(session, focus=focus, ghost_every=args.ghosts, mesh=mesh,
                        width=args.width, height=args.height, offer_restore=offer,
-                       bench=args.bench_json)
+                       bench=args.bench_json, verbose=args.verbose)
     win.run()
     return 0
 
@@ -116,7 +116,7 @@ def run_render(args) -> int:
     if ext not in (".png", ".mp4"):
         raise MotionlapError("expected an output ending in .png or .mp4", args.output)
     render_clip(motion, edits, args.output, width=args.width, height=args.height,
-                ghost_every=args.ghosts, frame=args.frame)
+                ghost_every=args.ghosts, frame=args.frame, verbose=args.verbose)
     print(f"wrote {args.output}")
     return 0
 
@@ -156,7 +156,8 @@ def demo_edits(motion) -> dict:
             "constraints": constraints}
 
 
-def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Path) -> list[str]:
+def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Path,
+                 verbose: bool = False) -> list[str]:
     """With the upper layers' extras installed: the skinned character (.glb) and a render."""
     from toolkit.errors import MissingDependency
 
@@ -178,7 +179,7 @@ def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Pa
     png = out / f"{stem}.edited.png"
     try:
         render_clip(load_motion(clip), load_json_with_lines(edits_path.read_text()),
-                    os.fspath(png))
+                    os.fspath(png), verbose=verbose)
         made.append(os.fspath(png))
     except MotionlapError as e:  # no Open3D or no Vulkan driver: the rest of the demo stands
         print(f"  (no render: {e.format()})")
@@ -215,7 +216,7 @@ def cmd_demo(args) -> int:
     print(f"  replay: motionlap edit {clip} --edits {out}/{stem}.edits.json -o edited.bvh "
           f"--report report.json")
     for path in _demo_extras(clip, out, stem, out / f"{stem}.edits.json",
-                             out / f"{stem}.edited.bvh"):
+                             out / f"{stem}.edited.bvh", verbose=args.verbose):
         print(f"  wrote {path}")
     return 0
 
@@ -223,6 +224,12 @@ def cmd_demo(args) -> int:
 # ------------------------------------------------------------------ parser
 def register(sub) -> None:
     """Add ``view``, ``render`` and ``demo`` to the root parser (``motionlap.commands``)."""
+    _add_view(sub)
+    _add_render(sub)
+    _add_demo(sub)
+
+
+def _add_view(sub) -> None:
     q = sub.add_parser("view", help="the interactive editor: pick and drag vertices of the "
                                     "3D+t graph (Open3D window)")
     q.add_argument("clip")
@@ -244,6 +251,8 @@ def register(sub) -> None:
     q.add_argument("--bench-json", help=argparse.SUPPRESS)
     q.set_defaults(func=run_view)
 
+
+def _add_render(sub) -> None:
     q = sub.add_parser("render", help="offscreen pictures: before/after PNG or an MP4")
     q.add_argument("clip")
     q.add_argument("--edits", help="EDITS.json to apply (else the clip alone)")
@@ -256,6 +265,8 @@ def register(sub) -> None:
     q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
     q.set_defaults(func=run_render)
 
+
+def _add_demo(sub) -> None:
     q = sub.add_parser("demo", help="edit the bundled clip, write results under out/")
     q.add_argument("--clip", help="another clip instead of the bundled walk")
     q.add_argument("--out", default="out", help="output folder (default out/)")

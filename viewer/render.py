@@ -15,58 +15,43 @@ import numpy as np
 
 from toolkit.atomic import atomic_path
 
+from . import drawing
 from . import scene as sc
-from ._open3d import import_open3d
+from ._open3d import NativeLog, import_open3d
 
 
 class _Drawer:
-    def __init__(self, width, height):
+    def __init__(self, width, height, verbose=False):
         o3d = import_open3d(window=False)
         self.o3d = o3d
         R = o3d.visualization.rendering
-        self.renderer = R.OffscreenRenderer(width, height)
+        with NativeLog(o3d, verbose):
+            self.renderer = R.OffscreenRenderer(width, height)
         self.scene = self.renderer.scene
         self.scene.set_background([1.0, 1.0, 1.0, 1.0])
         self.scene.view.set_post_processing(False)
-        self.mats = {}
-        for name, shader, size in (("ghost", "unlitLine", 1.5), ("current", "unlitLine", 5.0),
-                                   ("traj", "unlitLine", 1.0), ("points", "defaultUnlit", 12.0),
-                                   ("joints", "defaultUnlit", 7.0)):
-            m = R.MaterialRecord()
-            m.shader = shader
-            if shader == "unlitLine":
-                m.line_width = size
-            else:
-                m.point_size = size
-            self.mats[name] = m
+        line, unlit = drawing.line_material, drawing.unlit_material
+        self.mats = {"ghost": line(R, 1.5), "current": line(R, 5.0), "traj": line(R, 1.0),
+                     "points": unlit(R, 12.0), "joints": unlit(R, 7.0)}
+
+    def _replace(self, name, geometry, mat):
+        if self.scene.has_geometry(name):
+            self.scene.remove_geometry(name)
+        if geometry is not None:
+            self.scene.add_geometry(name, geometry, self.mats[mat])
 
     def lines(self, name, points, lines, color, mat):
-        o3d = self.o3d
-        if self.scene.has_geometry(name):
-            self.scene.remove_geometry(name)
-        ls = o3d.geometry.LineSet(o3d.utility.Vector3dVector(points),
-                                  o3d.utility.Vector2iVector(np.asarray(lines, dtype=np.int32)))
-        ls.paint_uniform_color(color)
-        self.scene.add_geometry(name, ls, self.mats[mat])
+        self._replace(name, drawing.line_set(self.o3d, points, lines, color), mat)
 
     def points(self, name, points, colors, mat="points"):
-        o3d = self.o3d
-        if self.scene.has_geometry(name):
-            self.scene.remove_geometry(name)
-        if not len(points):
-            return
-        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
-        pc.colors = o3d.utility.Vector3dVector(np.array(np.broadcast_to(colors, (len(points), 3))))
-        self.scene.add_geometry(name, pc, self.mats[mat])
+        self._replace(name, drawing.point_cloud(self.o3d, points, colors) if len(points) else None,
+                      mat)
 
     def camera(self, vertices, height, fov=40.0):
         """Look at the chunk from its side, a little above."""
         lo, hi = vertices.reshape(-1, 3).min(0), vertices.reshape(-1, 3).max(0)
         center = 0.5 * (lo + hi)
-        heading = vertices[-1, 0] - vertices[0, 0]
-        heading[1] = 0
-        n = np.linalg.norm(heading)
-        side = np.cross([0.0, 1.0, 0.0], heading / n) if n > 1e-9 else np.array([1.0, 0, 0])
+        _, side = sc.side_view(vertices)
         extent = max(np.linalg.norm(hi - lo), height)
         dist = 0.5 * extent / np.tan(np.radians(fov) / 2) * 0.75
         eye = center + dist * (side + np.array([0.0, 0.35, 0.0]))
@@ -91,8 +76,77 @@ def _solve(motion, edits):
     return out.original, out.positions, out.chunk, controls, ed
 
 
+class _ChunkPicture:
+    """The original and edited chunk drawn offscreen: ghosts, paths and control points
+    fixed, the skeletons of one frame drawn strong (:meth:`show_frame`)."""
+
+    def __init__(self, motion, edits, width, height, ghost_every, verbose=False):
+        from toolkit.graph import skeleton_graph
+
+        original, edited, (a, b), controls, _ = _solve(motion, edits)
+        g = skeleton_graph(motion.skeleton, original)
+        self.motion, self.chunk, self.bones = motion, (a, b), g.bones
+        self.size = (width, height)
+        self.V0, self.V1 = original[:, g.vertex_joint], edited[:, g.vertex_joint]
+        self.drawer = _Drawer(width, height, verbose)
+        self._draw_background(ghost_every, controls)
+
+    def _draw_background(self, ghost_every, controls):
+        d, (a, b), V0, V1, bones = self.drawer, self.chunk, self.V0, self.V1, self.bones
+        ghosts = sc.ghost_frames(a, b, ghost_every)
+        d.lines("orig_ghosts", *sc.skeleton_lines(V0[ghosts], bones), sc.ORIGINAL_GHOST, "ghost")
+        d.lines("edit_ghosts", *sc.skeleton_lines(V1[ghosts], bones), sc.EDITED_GHOST, "ghost")
+        d.lines("orig_traj", *sc.trajectory_lines(V0[a:b + 1]), sc.ORIGINAL_GHOST, "traj")
+        d.lines("edit_traj", *sc.trajectory_lines(V1[a:b + 1]), sc.TRAJECTORY, "traj")
+        if controls:
+            d.points("controls", np.array([p for p, _ in controls]),
+                     np.array([sc.MOVING if m else sc.FIXED for _, m in controls]))
+        d.camera(np.concatenate([V0[a:b + 1], V1[a:b + 1]], axis=1), self.motion.skeleton.height())
+
+    def show_frame(self, f):
+        d, V0, V1, bones = self.drawer, self.V0, self.V1, self.bones
+        d.lines("orig_current", *sc.skeleton_lines(V0[f:f + 1], bones), sc.ORIGINAL, "current")
+        d.lines("edit_current", *sc.skeleton_lines(V1[f:f + 1], bones), sc.EDITED, "current")
+        d.points("joints", V1[f], sc.EDITED, "joints")
+
+    def write_png(self, output, frame=None):
+        """The middle of the chunk (or ``frame``) drawn strong."""
+        a, b = self.chunk
+        self.show_frame((a + b) // 2 if frame is None
+                        else int(np.clip(frame, 0, self.motion.num_frames - 1)))
+        img = self.drawer.image()
+        o3d = self.drawer.o3d
+        with atomic_path(output) as tmp:
+            o3d.io.write_image(tmp, o3d.geometry.Image(np.ascontiguousarray(img)))
+
+    def write_mp4(self, output):
+        """The chunk played in real time, every ``round(fps / 30)``-th frame (30 frames/s
+        of a 120 Hz clip)."""
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            from toolkit.errors import MissingDependency
+            raise MissingDependency("imageio-ffmpeg", "viewer", "MP4 output") from None
+        a, b = self.chunk
+        fps = 1.0 / self.motion.frame_time
+        step = max(int(round(fps / 30.0)), 1)
+        with atomic_path(output) as tmp:
+            writer = imageio_ffmpeg.write_frames(tmp, self.size, fps=fps / step,
+                                                 macro_block_size=1, quality=7)
+            writer.send(None)
+            try:
+                frames = range(a, b + 1, step)
+                for i, f in enumerate(frames):
+                    self.show_frame(f)
+                    writer.send(np.ascontiguousarray(self.drawer.image()))
+                    if i % 20 == 0 or i == len(frames) - 1:
+                        print(f"render: frame {i + 1}/{len(frames)}", file=sys.stderr, flush=True)
+            finally:
+                writer.close()
+
+
 def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720,
-                ghost_every: int = 15, frame: int | None = None) -> None:
+                ghost_every: int = 15, frame: int | None = None, verbose: bool = False) -> None:
     """Render a before/after PNG, or an MP4 of the edited clip, atomically.
 
     Parameters
@@ -106,52 +160,11 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
     ghost_every : int
     frame : int, optional
         PNG: the frame drawn strong (default: the middle of the chunk).
+    verbose : bool
+        Let Open3D and Filament print their start-up log (:class:`viewer._open3d.NativeLog`).
     """
-    from toolkit.graph import skeleton_graph
-
-    original, edited, (a, b), controls, _ = _solve(motion, edits)
-    g = skeleton_graph(motion.skeleton, original)
-    V0, V1 = original[:, g.vertex_joint], edited[:, g.vertex_joint]
-    d = _Drawer(width, height)
-    ghosts = sc.ghost_frames(a, b, ghost_every)
-    d.lines("orig_ghosts", *sc.skeleton_lines(V0[ghosts], g.bones), sc.ORIGINAL_GHOST, "ghost")
-    d.lines("edit_ghosts", *sc.skeleton_lines(V1[ghosts], g.bones), sc.EDITED_GHOST, "ghost")
-    d.lines("orig_traj", *sc.trajectory_lines(V0[a:b + 1]), sc.ORIGINAL_GHOST, "traj")
-    d.lines("edit_traj", *sc.trajectory_lines(V1[a:b + 1]), sc.TRAJECTORY, "traj")
-    if controls:
-        d.points("controls", np.array([p for p, _ in controls]),
-                 np.array([sc.MOVING if m else sc.FIXED for _, m in controls]))
-    d.camera(np.concatenate([V0[a:b + 1], V1[a:b + 1]], axis=1), motion.skeleton.height())
-
-    def current(f):
-        d.lines("orig_current", *sc.skeleton_lines(V0[f:f + 1], g.bones), sc.ORIGINAL, "current")
-        d.lines("edit_current", *sc.skeleton_lines(V1[f:f + 1], g.bones), sc.EDITED, "current")
-        d.points("joints", V1[f], sc.EDITED, "joints")
-
-    ext = os.path.splitext(output)[1].lower()
-    if ext == ".png":
-        current((a + b) // 2 if frame is None else int(np.clip(frame, 0, motion.num_frames - 1)))
-        img = d.image()
-        with atomic_path(output) as tmp:
-            d.o3d.io.write_image(tmp, d.o3d.geometry.Image(np.ascontiguousarray(img)))
-        return
-    try:
-        import imageio_ffmpeg
-    except ImportError:
-        from toolkit.errors import MissingDependency
-        raise MissingDependency("imageio-ffmpeg", "viewer", "MP4 output") from None
-    fps = 1.0 / motion.frame_time
-    step = max(int(round(fps / 30.0)), 1)  # 30 frames/s video of a 120 Hz clip
-    with atomic_path(output) as tmp:
-        writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps / step,
-                                             macro_block_size=1, quality=7)
-        writer.send(None)
-        try:
-            frames = range(a, b + 1, step)
-            for i, f in enumerate(frames):
-                current(f)
-                writer.send(np.ascontiguousarray(d.image()))
-                if i % 20 == 0 or i == len(frames) - 1:
-                    print(f"render: frame {i + 1}/{len(frames)}", file=sys.stderr, flush=True)
-        finally:
-            writer.close()
+    picture = _ChunkPicture(motion, edits, width, height, ghost_every, verbose)
+    if os.path.splitext(output)[1].lower() == ".png":
+        picture.write_png(output, frame)
+    else:
+        picture.write_mp4(output)

@@ -16,6 +16,7 @@ FIXED = np.array([0.10, 0.25, 0.95])
 MOVING = np.array([0.92, 0.10, 0.10])
 SELECTED = np.array([1.00, 0.80, 0.00])
 MESH = np.array([0.85, 0.72, 0.62])
+UP = np.array([0.0, 1.0, 0.0])
 
 
 def skeleton_lines(positions: np.ndarray, bones: np.ndarray,
@@ -175,6 +176,29 @@ def headlight_colors(normals: np.ndarray, view: np.ndarray, color: np.ndarray = 
     towards = towards / np.linalg.norm(towards)
     lambert = np.clip(normals @ towards, 0.0, 1.0)
     return np.clip((ambient + (1 - ambient) * lambert)[:, None] * color, 0.0, 1.0)
+
+
+def side_view(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Directions to look at a chunk from: where it walks, and its side.
+
+    Parameters
+    ----------
+    vertices : (F, Jg, 3) float
+        The chunk's graph vertices; vertex 0 (the root) gives the heading.
+
+    Returns
+    -------
+    heading : (3,) float
+        The root's horizontal displacement from the first frame to the last
+        (not normalised).
+    side : (3,) float
+        ``UP x heading``, unit; +x when the root stays in place.
+    """
+    heading = vertices[-1, 0] - vertices[0, 0]
+    heading[1] = 0
+    n = np.linalg.norm(heading)
+    side = np.cross(UP, heading / n) if n > 1e-9 else np.array([1.0, 0.0, 0.0])
+    return heading, side
 
 
 def ghost_frames(first: int, last: int, every: int) -> np.ndarray:

@@ -17,6 +17,8 @@ import numpy as np
 
 from toolkit.atomic import write_text_atomic
 from toolkit.edits import EditSession, parse_edits
+from toolkit.io import write_outputs
+from toolkit.jsonio import dumps
 from toolkit.skeleton import Motion
 from toolkit.solver import SolverSettings
 
@@ -103,19 +105,21 @@ class ViewerSession:
         """Global graph vertex of (frame, joint) in the current editor."""
         return self.editor.vertex(frame - self.session.graph_frames[0], joint)
 
+    def local_vertex(self, joint: str) -> int:
+        """The graph vertex (within a frame) of a joint, by name (merged joints share one)."""
+        return int(self.editor.graph.joint_vertex[self.motion.skeleton.index(joint)])
+
     def joint_name_of_vertex(self, local_vertex: int) -> str:
         """The joint a graph vertex (within a frame) is saved as."""
         return self.motion.skeleton.names[int(self.editor.graph.vertex_joint[local_vertex])]
 
     def find(self, frame: int, joint: str) -> int | None:
         """Index of the single-frame constraint on (frame, joint), if any."""
-        sk = self.motion.skeleton
-        j = sk.index(joint)
-        v = self.editor.graph.joint_vertex
+        vertex = self.local_vertex(joint)
         for i, c in enumerate(self.constraints):
             if c.get("frame") == frame and "joint" in c and \
-                    v[sk.index(c["joint"])] == v[j] and ("offset" in c or "fixed" in c
-                                                         or "position" in c):
+                    self.local_vertex(c["joint"]) == vertex and ("offset" in c or "fixed" in c
+                                                                 or "position" in c):
                 return i
         return None
 
@@ -186,26 +190,22 @@ class ViewerSession:
     def control_points(self) -> list[tuple[int, int, bool]]:
         """(frame, local vertex, moving) of every single-joint constraint."""
         out = []
-        sk = self.motion.skeleton
-        v = self.editor.graph.joint_vertex
         for c in self.constraints:
             if "joint" not in c:
                 continue
             frames = [c["frame"]] if "frame" in c else range(c["frames"][0], c["frames"][1] + 1)
             moving = ("offset" in c and any(abs(x) > 0 for x in c["offset"])) or "position" in c
             for f in frames:
-                out.append((int(f), int(v[sk.index(c["joint"])]), bool(moving)))
+                out.append((int(f), self.local_vertex(c["joint"]), bool(moving)))
         return out
 
     # ---------------------------------------------------------- saving
     def autosave(self) -> None:
         """Write the session to ``NAME.autosave.json`` (every committed change)."""
-        write_text_atomic(self.paths["autosave"], json.dumps(self.document(), indent=1) + "\n")
+        write_text_atomic(self.paths["autosave"], dumps(self.document()))
 
     def save(self, view: dict | None = None) -> dict[str, Path]:
         """Save EDITS.json and the edited BVH (and the camera), atomically."""
-        from toolkit.io import write_outputs
-        from toolkit.jsonio import dumps
         from toolkit.fitting import motion_from_positions
 
         out = self.outcome

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from viewer.xdisplay import free_display, wait_for_display
+from viewer.xdisplay import virtual_display
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
 
@@ -29,14 +29,8 @@ W, H = 1280, 800
 def display():
     if MISSING:
         pytest.skip(f"missing {MISSING}")
-    n = free_display(90)
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", f"{W + 100}x{H + 100}x24",
-                             "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    wait_for_display(n)
-    yield f":{n}"
-    proc.terminate()
-    proc.wait(timeout=10)
+    with virtual_display(90, f"{W + 100}x{H + 100}x24") as d:
+        yield d
 
 
 def x(display, *args, check=True):
