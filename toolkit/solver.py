@@ -163,6 +163,17 @@ def slerp_rotations(num_frames: int, keys: dict[int, np.ndarray]) -> np.ndarray:
     return quat_to_matrix(quat_slerp(quats[lo], quats[hi], t))
 
 
+def _checked_positions(positions, skeleton: Skeleton) -> np.ndarray:
+    """``positions`` as float64 (F, J, 3), finite, or ValueError."""
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.ndim != 3 or positions.shape[1:] != (skeleton.num_joints, 3):
+        raise ValueError(f"positions must be (F, {skeleton.num_joints}, 3), "
+                         f"got {positions.shape}")
+    if not np.isfinite(positions).all():
+        raise ValueError("positions contain NaN or infinity")
+    return positions
+
+
 class MotionLaplacianEditor:
     """An editing session on one clip (or chunk): build once, update many times.
 
@@ -201,28 +212,47 @@ class MotionLaplacianEditor:
                  extra_edges: np.ndarray | None = None):
         t0 = time.perf_counter()
         self.settings = settings or SolverSettings()
-        s = self.settings
-        positions = np.asarray(positions, dtype=np.float64)
-        if positions.ndim != 3 or positions.shape[1:] != (skeleton.num_joints, 3):
-            raise ValueError(f"positions must be (F, {skeleton.num_joints}, 3), "
-                             f"got {positions.shape}")
-        if not np.isfinite(positions).all():
-            raise ValueError("positions contain NaN or infinity")
+        positions = _checked_positions(positions, skeleton)
         self.skeleton = skeleton
         self.graph = skeleton_graph(skeleton, positions)
-        g = self.graph
-        self.num_frames = F = positions.shape[0]
-        self.Jg = Jg = g.num_vertices
-        self.n = n = F * Jg
-        V0 = positions[:, g.vertex_joint]
-        self.original = V0.reshape(n, 3)
+        self.num_frames = positions.shape[0]
+        self.Jg = self.graph.num_vertices
+        self.n = self.num_frames * self.Jg
+        V0 = positions[:, self.graph.vertex_joint]
+        self.original = V0.reshape(self.n, 3)
         self.height = max(skeleton.height(), 1e-12)
-        # Laplacian of the 3D+t graph and the differential coordinates
+        self._build_laplacian(V0, extra_edges)
+        self._build_distance_rows(bone_lengths, distances)
+        self._build_normal_matrix()
+        self.build_s = time.perf_counter() - t0
+        self.factor_s = 0.0
+        # constraint state
+        self.control_vertices = np.zeros(0, dtype=np.int64)
+        self.control_weights = np.zeros(0)
+        self.control_targets = np.zeros((0, 3))
+        self.key_rotations: dict[int, np.ndarray] = {}
+        self._factor: Factorization | None = None
+        self._factored_diag: np.ndarray | None = None
+        self._regularized = False
+        self.last: SolveResult | None = None
+
+    # ------------------------------------------------------------------ build
+    def _build_laplacian(self, V0: np.ndarray, extra_edges: np.ndarray | None) -> None:
+        """The Laplacian of the 3D+t graph (paper eq. 2, sec. 4.1 weights) and ``delta = L V0``."""
+        s = self.settings
         self.temporal = temporal_weights(V0, s.alpha, s.beta, s.uniform)
-        edges, weights = edge_list(g, F, self.temporal, extra_edges)
-        self.L = laplacian(edges, weights, n)
+        edges, weights = edge_list(self.graph, self.num_frames, self.temporal, extra_edges)
+        self.L = laplacian(edges, weights, self.n)
         self.delta = np.asarray(self.L @ self.original)
-        # distance rows: per frame the bones then the braces, then user distances
+
+    def _build_distance_rows(self, bone_lengths: np.ndarray | None, distances) -> None:
+        """Rows of ``D`` (paper eq. 8): per frame the bones then the braces, user distances last.
+
+        Sets ``pairs`` (R, 2), ``lengths`` (R,), ``orig_vectors`` (R, 3),
+        ``frame_of_row`` (R,) (the frame whose ``T_k`` turns the row's
+        original vector) and ``is_bone_row`` (R,) (the rows the RDE is taken over).
+        """
+        g, F, Jg = self.graph, self.num_frames, self.Jg
         structural = np.concatenate([g.bones, g.braces])
         per_frame = len(structural)
         pairs = (np.arange(F)[:, None, None] * Jg + structural[None]).reshape(-1, 2)
@@ -243,7 +273,7 @@ class MotionLaplacianEditor:
             dpairs = np.array([(self.vertex(fa, ja), self.vertex(fb, jb))
                                for fa, ja, fb, jb, _ in distances], dtype=np.int64)
             dlen = np.array([float(d[-1]) for d in distances])
-            if dpairs.min() < 0 or dpairs.max() >= n:
+            if dpairs.min() < 0 or dpairs.max() >= self.n:
                 raise ValueError("distance constraint frame out of range")
             pairs = np.concatenate([pairs, dpairs])
             ov = self.original[dpairs[:, 1]] - self.original[dpairs[:, 0]]
@@ -255,9 +285,12 @@ class MotionLaplacianEditor:
         self.pairs = pairs
         self.lengths = np.maximum(lengths, 0.0)
         self.orig_vectors = orig_vec
-        self.D = difference_operator(pairs, n)
-        wl, wd = s.laplacian_weight, s.distance_weight
-        # A0 = wl^2 L'L + wd^2 D'D in one product of the stacked operator
+        self.D = difference_operator(pairs, self.n)
+
+    def _build_normal_matrix(self) -> None:
+        """``A0 = w_l^2 L'L + w_d^2 D'D``: the normal matrix without the position rows."""
+        wl, wd = self.settings.laplacian_weight, self.settings.distance_weight
+        # one product of the stacked operator
         stacked = sp.vstack([wl * self.L, wd * self.D]).tocsr()
         self._A0 = sp.csr_matrix(stacked.T @ stacked)
         self._band0: np.ndarray | None = None
@@ -265,17 +298,6 @@ class MotionLaplacianEditor:
         n_bones = max(int(self.is_bone_row.sum()), 1)
         self._bone_mean = self.is_bone_row / n_bones
         self._safe_lengths = np.where(self.lengths > 0, self.lengths, 1.0)
-        self.build_s = time.perf_counter() - t0
-        self.factor_s = 0.0
-        # constraint state
-        self.control_vertices = np.zeros(0, dtype=np.int64)
-        self.control_weights = np.zeros(0)
-        self.control_targets = np.zeros((0, 3))
-        self.key_rotations: dict[int, np.ndarray] = {}
-        self._factor: Factorization | None = None
-        self._factored_diag: np.ndarray | None = None
-        self._regularized = False
-        self.last: SolveResult | None = None
 
     # ------------------------------------------------------------------ lookup
     def vertex(self, frame: int, joint: str | int) -> int:
