@@ -160,8 +160,12 @@ class _Reader:
             self.fail(obj, where, f"unknown key {unknown[0]!r}: expected one of {sorted(allowed)}")
 
 
-def _load_edits(source: str | os.PathLike | dict) -> tuple[str, dict]:
-    """The path (for errors) and the document of an EDITS.json, or of an already parsed dict."""
+def read_edits_document(source: str | os.PathLike | dict) -> tuple[str, dict]:
+    """The path (for errors) and the JSON document of an EDITS.json file, not yet checked.
+
+    Objects in the document remember their line (:func:`toolkit.jsonio.load_json_with_lines`);
+    a dict is returned as it is, named ``<edits>``. :func:`parse_edits` checks it.
+    """
     if isinstance(source, dict):
         return "<edits>", source
     path = os.fspath(source)
@@ -287,16 +291,19 @@ def _read_distance(r: _Reader, i: int, d: dict, frames: tuple[int, int]):
     return ends[0], ends[1], ends[2], ends[3], length
 
 
-def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames: int) -> EditSpec:
+def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames: int,
+                path: str | None = None) -> EditSpec:
     """Read and check an EDITS.json against a clip.
 
     Parameters
     ----------
     source : path or dict
-        A file, or an already parsed document.
+        A file, or an already parsed document (:func:`read_edits_document`).
     skeleton : Skeleton
     num_frames : int
         Frames of the clip (constraint frames must lie in the edited chunk).
+    path : str, optional
+        The file a parsed ``source`` came from, for the messages.
 
     Returns
     -------
@@ -307,8 +314,8 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     MotionlapError
         With the file and line of the offending entry.
     """
-    path, doc = _load_edits(source)
-    r = _Reader(path, skeleton, num_frames)
+    name, doc = read_edits_document(source)
+    r = _Reader(path or name, skeleton, num_frames)
     r.keys(doc, "EDITS", TOP_KEYS)
     if "constraints" not in doc:
         r.fail(doc, "EDITS", "missing key 'constraints' (a list, possibly empty)")

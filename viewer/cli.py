@@ -17,7 +17,7 @@ from toolkit.commands import SCALE_HELP, run_edit
 from toolkit.contacts import contact_runs, detect_contacts, foot_joints
 from toolkit.errors import MotionlapError
 from toolkit.io import load_motion, write_outputs
-from toolkit.jsonio import dumps, load_json_with_lines
+from toolkit.jsonio import dumps
 from toolkit.paths import BUNDLED_CLIP, DATA_DIR
 
 
@@ -55,12 +55,12 @@ def parse_frames(text: str | None, num_frames: int):
 
 
 def load_edits_document(path, skeleton, num_frames):
-    """An EDITS.json as a dict, checked (errors name the line)."""
-    from toolkit.edits import parse_edits
+    """An EDITS.json as a dict, checked against the clip (errors name the file and line)."""
+    from toolkit.edits import parse_edits, read_edits_document
 
-    parse_edits(path, skeleton, num_frames)  # raises with file and line
-    with open(path, encoding="utf-8") as fh:
-        return load_json_with_lines(fh.read())
+    name, doc = read_edits_document(path)
+    parse_edits(doc, skeleton, num_frames, path=name)
+    return doc
 
 
 def _mesh_for_view(args, motion):
@@ -156,7 +156,7 @@ def demo_edits(motion) -> dict:
             "constraints": constraints}
 
 
-def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Path,
+def _demo_extras(clip: str, out: Path, stem: str, edits: dict, bvh_path: Path,
                  verbose: bool = False) -> list[str]:
     """With the upper layers' extras installed: the skinned character (.glb) and a render."""
     from toolkit.errors import MissingDependency
@@ -178,8 +178,7 @@ def _demo_extras(clip: str, out: Path, stem: str, edits_path: Path, bvh_path: Pa
 
     png = out / f"{stem}.edited.png"
     try:
-        render_clip(load_motion(clip), load_json_with_lines(edits_path.read_text()),
-                    os.fspath(png), verbose=verbose)
+        render_clip(load_motion(clip), edits, os.fspath(png), verbose=verbose)
         made.append(os.fspath(png))
     except MotionlapError as e:  # no Open3D or no Vulkan driver: the rest of the demo stands
         print(f"  (no render: {e.format()})")
@@ -215,8 +214,8 @@ def cmd_demo(args) -> int:
           f"factor {1e3 * t['factor_s']:.1f} ms, update {1e3 * t['solve_s']:.1f} ms")
     print(f"  replay: motionlap edit {clip} --edits {out}/{stem}.edits.json -o edited.bvh "
           f"--report report.json")
-    for path in _demo_extras(clip, out, stem, out / f"{stem}.edits.json",
-                             out / f"{stem}.edited.bvh", verbose=args.verbose):
+    for path in _demo_extras(clip, out, stem, edits, out / f"{stem}.edited.bvh",
+                             verbose=args.verbose):
         print(f"  wrote {path}")
     return 0
 
