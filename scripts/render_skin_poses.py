@@ -24,7 +24,8 @@ sys.path.insert(0, str(REPO_ROOT))
 
 from skinning.bind import METHODS, bind  # noqa: E402
 from skinning.mesh_io import load_mesh  # noqa: E402
-from skinning.poses import artist_lbs, load_artist_weights, posed_motion, standard_poses  # noqa: E402
+from skinning.poses import (artist_lbs, load_artist_weights, posed_motion,  # noqa: E402
+                            standard_poses)
 from toolkit.skeleton_json import read_skeleton_json  # noqa: E402
 
 VIEWS = {"front": (np.eye(3), None),
@@ -82,7 +83,9 @@ def _subfaces(F, keep):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--meshes", default=str(REPO_ROOT.parent / "shared" / "meshes"))
+    from toolkit.paths import shared_dir
+
+    ap.add_argument("--meshes", default=str(shared_dir() / "meshes"))
     ap.add_argument("--out", default=str(REPO_ROOT / "out" / "skin_poses"))
     ap.add_argument("--bind-cache", default=None)
     args = ap.parse_args(argv)
@@ -107,7 +110,8 @@ def main(argv=None) -> int:
         fig, axes = plt.subplots(len(rows), 3, figsize=(9, 3.2 * len(rows)), dpi=110)
         for r, (label, X) in enumerate(rows.items()):
             err = None if r == 0 else np.linalg.norm(X - ref, axis=1)
-            sub = "" if err is None else f" mean {err.mean() * 1000:.1f} mm, max {err.max() * 1000:.0f} mm"
+            sub = "" if err is None else \
+                f" mean {err.mean() * 1000:.1f} mm, max {err.max() * 1000:.0f} mm"
             draw(axes[r, 0], X, F, VIEWS["front"][0], err, title=f"{label} front{sub}")
             draw(axes[r, 1], X, F, VIEWS["side"][0], err, title=f"{label} side")
             # the left elbow seen along the normal of its bending plane, plain

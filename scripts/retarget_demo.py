@@ -59,7 +59,9 @@ def render(meshes, out_png, width=1600, height=800):
 
 def main() -> int:
     p = argparse.ArgumentParser()
-    p.add_argument("--shared", default=str(REPO.parent / "shared"))
+    from toolkit.paths import shared_dir
+
+    p.add_argument("--shared", default=str(shared_dir()))
     p.add_argument("--out", default=str(REPO / "out" / "retarget"))
     p.add_argument("--method", default="bbw")
     args = p.parse_args()
@@ -104,7 +106,8 @@ def main() -> int:
             shown.append((v, live.faces, colours[w]))
     render(shown, out / "side_by_side.png")
     print(f"wrote {out}/side_by_side.png; pair interaction error max "
-          f"{rep['interactions']['error_max']:.4f} m (naive {rep['interactions']['naive_error_max']:.3f})")
+          f"{rep['interactions']['error_max']:.4f} m "
+          f"(naive {rep['interactions']['naive_error_max']:.3f})")
     return 0
 
 

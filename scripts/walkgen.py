@@ -94,6 +94,7 @@ _CMU_LIKE_JOINTS = (
     + _LEFT_LEG + _mirrored(_LEFT_LEG) + _SPINE_AND_HEAD + _LEFT_ARM + _mirrored(_LEFT_ARM)
 )
 
+
 def cmu_like_skeleton() -> Skeleton:
     """The CMU MotionBuilder-friendly hierarchy with this project's own offsets.
 

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from toolkit.paths import BUNDLED_CLIP, REPO_ROOT, SHARED_ENV, shared_dir as shared_location
+
 SHARED_FIXTURES = {"shared_dir", "mocap_dir", "meshes_dir", "cmu_clip"}
 
 
@@ -24,8 +25,8 @@ def _missing_shared(message: str) -> None:
     """Skip the test, or fail it when the shared data is required (CI)."""
     if os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1":
         pytest.fail(f"{message} (MOTIONLAP_REQUIRE_SHARED=1 makes this an error; "
-                    "MOTIONLAP_SHARED sets the shared folder)", pytrace=False)
-    pytest.skip(f"{message} (MOTIONLAP_SHARED sets the shared folder)")
+                    f"{SHARED_ENV} sets the shared folder)", pytrace=False)
+    pytest.skip(f"{message} ({SHARED_ENV} sets the shared folder)")
 
 
 def _require_dir(path: Path) -> Path:
@@ -43,8 +44,7 @@ def pytest_collection_modifyitems(items):
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:
     """The shared data folder: $MOTIONLAP_SHARED, else ../shared beside the repository."""
-    env = os.environ.get("MOTIONLAP_SHARED")
-    return _require_dir(Path(env).expanduser().resolve() if env else REPO_ROOT.parent / "shared")
+    return _require_dir(shared_location())
 
 
 @pytest.fixture(scope="session")
@@ -74,7 +74,6 @@ def cmu_clip(mocap_dir: Path):
 @pytest.fixture(scope="session")
 def bundled_walk() -> Path:
     """``data/walk.bvh``: the clip the project generates and ships."""
-    path = REPO_ROOT / "data" / "walk.bvh"
-    if not path.is_file():
-        pytest.skip(f"bundled clip {path.relative_to(REPO_ROOT)} not generated yet")
-    return path
+    if not BUNDLED_CLIP.is_file():
+        pytest.skip(f"bundled clip {BUNDLED_CLIP.relative_to(REPO_ROOT)} not generated yet")
+    return BUNDLED_CLIP

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from toolkit.paths import REPO_ROOT
 
 
 def load_script(name: str):

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from toolkit.paths import REPO_ROOT
+
 LAYERS = {"toolkit": set(), "skinning": {"toolkit"}, "evaluation": {"toolkit"},
           "viewer": {"toolkit", "skinning"}}
 # what the core may import beyond the standard library: numpy, scipy, optional speed-ups
@@ -116,6 +117,14 @@ def test_the_reader_sees_imports_inside_functions_and_relative_ones(tmp_path):
                    "    import skinning.bind as b\n")
     found = imports_of(src, "toolkit.mod")
     assert {"numpy", "toolkit.graph", "toolkit.io", "viewer.app", "skinning.bind"} <= found
+
+
+def test_flake8_is_clean():
+    """One style for the whole tree (settings in .flake8): unused imports, names, lines."""
+    pytest.importorskip("flake8", reason="flake8 is in the [test] extra")
+    r = subprocess.run([sys.executable, "-m", "flake8"], capture_output=True, text=True,
+                       cwd=REPO_ROOT)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-1000:]
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -2,19 +2,16 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
 from toolkit.contacts import detect_contacts, foot_joints
-from helpers import walkgen
+from helpers import REPO_ROOT, walkgen
 
 CMU_UNIT_METRES = walkgen.CMU_UNIT_METRES
 cmu_like_skeleton, procedural_walk = walkgen.cmu_like_skeleton, walkgen.procedural_walk
-
-REPO = Path(__file__).resolve().parent.parent
 
 
 def test_skeleton_is_the_cmu_tree(cmu_clip):
@@ -41,7 +38,8 @@ def test_walk_is_deterministic_walks_forward_and_touches_the_floor():
 
 def test_bundled_clip_is_what_the_script_makes(bundled_walk, tmp_path):
     out = tmp_path / "walk.bvh"
-    r = subprocess.run([sys.executable, str(REPO / "scripts" / "make_walk.py"), "--out", str(out)],
+    r = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "make_walk.py"),
+                        "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert out.read_bytes() == bundled_walk.read_bytes()

@@ -1,8 +1,9 @@
 """The README's Python example runs as written (on a real clip)."""
 import re
-from pathlib import Path
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+from toolkit.paths import REPO_ROOT
+
+README = REPO_ROOT / "README.md"
 
 
 def test_readme_python_example_runs(cmu_clip):

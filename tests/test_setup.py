@@ -2,14 +2,14 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
+
+from toolkit.paths import REPO_ROOT
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 
 EXTRAS = {
     "viewer": {"open3d>=0.18", "imageio-ffmpeg"},

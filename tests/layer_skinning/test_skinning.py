@@ -303,6 +303,7 @@ def test_glb_animation_reproduces_bbw_cache(meshes_dir, exported):
         else:
             local[node][:3, 3] = out
     world = {}
+
     def visit(i, parent):
         world[i] = parent @ local[i]
         for c in nodes[i].get("children", []):

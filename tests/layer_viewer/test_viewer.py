@@ -18,7 +18,7 @@ pytest.importorskip("open3d", reason="the viewer extra (open3d) is not installed
 NEEDED = ("Xvfb", "xdotool", "import")
 MISSING = [t for t in NEEDED if shutil.which(t) is None]
 needs_x = pytest.mark.skipif(bool(MISSING), reason=f"missing {MISSING}: apt-get install xvfb "
-                                                     "xdotool imagemagick")
+                             "xdotool imagemagick")
 CLIP = "cmu_02_01_walk.bvh"
 FOCUS_FRAME = 120
 CHUNK = (60, 180)
