@@ -42,6 +42,19 @@ def write_json(path: Path, doc) -> Path:
     return path
 
 
+def check_retargeted(result, source, target, tolerance: float) -> None:
+    """A one-character retarget: converged, same frames, and the written rotations
+    reproduce the solved positions (within ``tolerance``) with the target's bone lengths."""
+    from toolkit.metrics import relative_distance_error
+
+    assert result.report["rde"] <= 1e-4
+    motion = result.motions[0]
+    assert motion.num_frames == source.num_frames and motion.frame_time == source.frame_time
+    P = motion.positions()
+    assert relative_distance_error(P, target) < 1e-9
+    assert np.abs(P - result.positions[0]).max() < tolerance
+
+
 def check_contacts(report_char: dict, slack: float) -> None:
     """A retargeted character's feet during the source's contacts (its REPORT ``contacts``):
     they slide no more than the source's, scaled, and neither float nor sink, within ``slack``."""

@@ -1,14 +1,12 @@
 """Retargeting CMU clips onto the MakeHuman adult and child (issue 5's properties)."""
 import json
 
-import numpy as np
 import pytest
 
-from helpers import check_contacts
+from helpers import check_contacts, check_retargeted
 from toolkit.bvh import read_bvh
 from skinning.cli import load_target_skeleton
 from toolkit.cli import main
-from toolkit.metrics import relative_distance_error
 from toolkit.retarget import Character, joint_map, retarget
 
 CMU_TO_M = 0.056444
@@ -28,13 +26,7 @@ def test_walk_onto_makehuman(cmu_clip, targets, clip, who, tmp_path):
     tgt = targets[who]
     result = retarget([Character(src, tgt, CMU_TO_M)])
     r = result.report
-    assert r["rde"] <= 1e-4
-    motion = result.motions[0]
-    assert motion.num_frames == src.num_frames and motion.frame_time == src.frame_time
-    # the rotations really reproduce the solved positions, bones at the target's lengths
-    P = motion.positions()
-    assert relative_distance_error(P, tgt) < 1e-9
-    assert np.abs(P - result.positions[0]).max() < 0.01
+    check_retargeted(result, src, tgt, 0.01)
     check_contacts(r["characters"][0], SLACK)
     # the naive copy, measured the same way, is there beside it
     assert all("naive" in m for m in r["characters"][0]["contacts"].values())

@@ -4,12 +4,10 @@ The thresholds are those of tests/layer_skinning/test_retarget.py (CMU clips ont
 MakeHuman skeletons, in metres), converted to CMU units: the targets here are in the
 walk's units.
 """
-import numpy as np
 import pytest
 
-from helpers import check_contacts, walkgen
+from helpers import check_contacts, check_retargeted, walkgen
 from toolkit.bvh import read_bvh
-from toolkit.metrics import relative_distance_error
 from toolkit.retarget import Character, retarget
 from toolkit.skeleton import Motion, Skeleton
 
@@ -37,13 +35,7 @@ def test_walk_onto_other_proportions_keeps_the_feet_planted(walk):
     target = other_body(walk.skeleton)
     result = retarget([Character(walk, target)])
     r = result.report
-    assert r["rde"] <= 1e-4
-    motion = result.motions[0]
-    assert motion.num_frames == walk.num_frames and motion.frame_time == walk.frame_time
-    # the rotations really reproduce the solved positions, bones at the target's lengths
-    P = motion.positions()
-    assert relative_distance_error(P, target) < 1e-9
-    assert np.abs(P - result.positions[0]).max() < 0.01 * METRE
+    check_retargeted(result, walk, target, 0.01 * METRE)
     c = r["characters"][0]
     assert c["unmapped_target_joints"] == [] and c["leg_ratio"] > 1.1
     check_contacts(c, SLACK)
