@@ -151,19 +151,20 @@ def read_joint_map(path: str) -> dict:
     return mapping
 
 
-def _retarget_outputs(args) -> tuple[list[str], list[str]]:
+def _retarget_outputs(clips: list[str], outputs: list[str], meshes: list[str],
+                      report: str | None) -> tuple[list[str], list[str]]:
     """The ``-o`` files split into BVHs (one per clip) and GLBs (one per --mesh), checked."""
-    bvh_out = [o for o in args.output if o.lower().endswith(".bvh")]
-    glb_out = [o for o in args.output if o.lower().endswith(".glb")]
-    other = [o for o in args.output if o not in bvh_out + glb_out]
+    bvh_out = [o for o in outputs if o.lower().endswith(".bvh")]
+    glb_out = [o for o in outputs if o.lower().endswith(".glb")]
+    other = [o for o in outputs if o not in bvh_out + glb_out]
     if other:
         raise MotionlapError("-o: expected .bvh (one per clip) or .glb (one per --mesh) files",
                              other[0])
-    if len(bvh_out) != len(args.clips):
-        raise MotionlapError(f"give one -o OUT.bvh per clip ({len(args.clips)})")
-    if len(glb_out) != len(args.mesh or []):
+    if len(bvh_out) != len(clips):
+        raise MotionlapError(f"give one -o OUT.bvh per clip ({len(clips)})")
+    if len(glb_out) != len(meshes):
         raise MotionlapError("give one -o OUT.glb per --mesh")
-    for o in args.output + ([args.report] if args.report else []):
+    for o in outputs + ([report] if report else []):
         check_output_path(o, "-o")
     return bvh_out, glb_out
 
@@ -186,34 +187,60 @@ def _print_retarget_summary(clips: list[str], r: dict) -> None:
               f"max {i['error_max']:.3f} (naive copy {i['naive_error_max']:.3f})")
 
 
-def cmd_retarget(args) -> int:
+def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
+                   meshes: list[str] = (), method: str = "bbw", mapping: str | None = None,
+                   scale: float = 1.0, up: str = "+Y", report: str | None = None) -> dict:
+    """``motionlap retarget`` as a function: read, retarget, write, skin; returns the report.
+
+    Parameters
+    ----------
+    clips, targets : list of str
+        One target (SKELETON.json or BVH) per clip; several clips are one take.
+    outputs : list of str
+        One ``.bvh`` per clip, and one ``.glb`` per mesh.
+    meshes : list of str
+        Meshes of the first targets, skinned with ``method`` (paired in order).
+    mapping : str, optional
+        A joint map JSON ``{target: source}``.
+    scale : float
+        Source units to target units.
+    up : str
+    report : str, optional
+        Also write the measurements (JSON) here.
+    """
     from toolkit.retarget import Character, retarget
 
-    clips = args.clips
-    if len(args.to) != len(clips):
-        raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(args.to)} --to")
-    bvh_out, glb_out = _retarget_outputs(args)
-    mapping = read_joint_map(args.map) if args.map else None
+    meshes = list(meshes or [])
+    if len(targets) != len(clips):
+        raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(targets)} --to")
+    bvh_out, glb_out = _retarget_outputs(clips, outputs, meshes, report)
+    joint_map = read_joint_map(mapping) if mapping else None
     chars = []
-    for clip, to in zip(clips, args.to):
+    for clip, to in zip(clips, targets):
         source = load_motion(clip)
         target = load_target_skeleton(to)
-        ratio = source.skeleton.height() * args.scale / target.height()
+        ratio = source.skeleton.height() * scale / target.height()
         if not 1 / 2.5 < ratio < 2.5:
             raise MotionlapError(
                 f"the source is {ratio:.3g} times the target's height after --scale "
-                f"{args.scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
+                f"{scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
                 clip)
-        chars.append(Character(source, target, args.scale, mapping))
-    result = retarget(chars, up_axis=args.up)
-    outputs = [(o, m) for o, m in zip(bvh_out, result.motions)]
-    if args.report:
-        outputs.append((args.report, dumps(result.report)))
-    write_outputs(outputs)
-    for mesh, glb, to, bvh in zip(args.mesh or [], glb_out, args.to, bvh_out):
+        chars.append(Character(source, target, scale, joint_map))
+    result = retarget(chars, up_axis=up)
+    written = [(o, m) for o, m in zip(bvh_out, result.motions)]
+    if report:
+        written.append((report, dumps(result.report)))
+    write_outputs(written)
+    for mesh, glb, to, bvh in zip(meshes, glb_out, targets, bvh_out):
         # the retargeted BVH is on the target skeleton: skin it like `motionlap skin`
-        skin(mesh, to, bvh, glb, method=args.method)
-    _print_retarget_summary(clips, result.report)
+        skin(mesh, to, bvh, glb, method=method)
+    return result.report
+
+
+def cmd_retarget(args) -> int:
+    report = retarget_files(args.clips, args.to, args.output, args.mesh or [], args.method,
+                            args.map, args.scale, args.up, args.report)
+    _print_retarget_summary(args.clips, report)
     return 0
 
 

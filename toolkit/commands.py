@@ -99,23 +99,41 @@ def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
     return motion, spec, outcome, written, report
 
 
-def cmd_edit(args) -> int:
-    for path, flag in ((args.output, "-o"), (args.report, "--report"),
-                       (args.positions, "--positions")):
+def edit_files(clip: str, edits: str, output: str, report: str | None = None,
+               positions: str | None = None, up: str = "+Y", scale: float = 1.0) -> dict:
+    """``motionlap edit`` as a function: read, edit, write every output; returns the report.
+
+    Parameters
+    ----------
+    clip, edits : str
+        The clip and its EDITS.json.
+    output : str
+        The edited clip (a format of :data:`toolkit.io.WRITERS`).
+    report, positions : str, optional
+        Also write REPORT.json, and the edited positions (.npz), here.
+    up, scale
+        As :func:`run_edit`.
+    """
+    for path, flag in ((output, "-o"), (report, "--report"), (positions, "--positions")):
         check_output_path(path, flag)
-    if not os.path.exists(args.edits):
-        raise MotionlapError("no such file", args.edits)
-    motion, spec, outcome, written, report = run_edit(args.clip, args.edits, args.up,
-                                                      args.scale)
-    outputs = [(args.output, written)]
-    if args.report:
-        outputs.append((args.report, dumps(report)))
-    if args.positions:
-        outputs.append((args.positions, {
+    if not os.path.exists(edits):
+        raise MotionlapError("no such file", edits)
+    motion, spec, outcome, written, result = run_edit(clip, edits, up, scale)
+    outputs = [(output, written)]
+    if report:
+        outputs.append((report, dumps(result)))
+    if positions:
+        outputs.append((positions, {
             "positions": outcome.positions, "original": outcome.original,
             "joint_names": np.array(motion.skeleton.names), "frame_time": motion.frame_time,
             "chunk": np.array(outcome.chunk)}))
     write_outputs(outputs)
+    return result
+
+
+def cmd_edit(args) -> int:
+    report = edit_files(args.clip, args.edits, args.output, args.report, args.positions,
+                        args.up, args.scale)
     if not args.quiet:
         t = report["timings"]
         print(f"{args.output}: frames {report['chunk'][0]}..{report['chunk'][1]}, "

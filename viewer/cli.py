@@ -106,17 +106,24 @@ def run_view(args) -> int:
     return 0
 
 
-def run_render(args) -> int:
+def render_file(clip: str, output: str, edits: str | None = None, width: int = 1280,
+                height: int = 720, ghosts: int = 15, frame: int | None = None,
+                scale: float = 1.0, verbose: bool = False) -> None:
+    """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit."""
     from .render import render_clip
 
-    motion = load_motion(args.clip, args.scale)
-    edits = load_edits_document(args.edits, motion.skeleton, motion.num_frames) \
-        if args.edits else None
-    ext = os.path.splitext(args.output)[1].lower()
+    motion = load_motion(clip, scale)
+    document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
+    ext = os.path.splitext(output)[1].lower()
     if ext not in (".png", ".mp4"):
-        raise MotionlapError("expected an output ending in .png or .mp4", args.output)
-    render_clip(motion, edits, args.output, width=args.width, height=args.height,
-                ghost_every=args.ghosts, frame=args.frame, verbose=args.verbose)
+        raise MotionlapError("expected an output ending in .png or .mp4", output)
+    render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
+                frame=frame, verbose=verbose)
+
+
+def run_render(args) -> int:
+    render_file(args.clip, args.output, args.edits, args.width, args.height, args.ghosts,
+                args.frame, args.scale, args.verbose)
     print(f"wrote {args.output}")
     return 0
 
