@@ -18,11 +18,11 @@ import pytest
 from toolkit.paths import REPO_ROOT
 
 LAYERS = {"toolkit": set(), "skinning": {"toolkit"}, "evaluation": {"toolkit"},
-          "viewer": {"toolkit", "skinning"}}
+          "viewer": {"toolkit", "skinning"}, "batch": {"toolkit", "skinning", "viewer"}}
 # what the core may import beyond the standard library: numpy, scipy, optional speed-ups
 CORE_THIRD_PARTY = {"numpy", "scipy", "threadpoolctl"}
 COMMANDS = ("info", "edit", "bench", "demo", "view", "render", "compare", "evaluate", "skin",
-            "retarget")
+            "retarget", "batch")
 
 
 def module_name(path: Path) -> str:

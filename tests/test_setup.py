@@ -28,7 +28,7 @@ def test_pyproject_declares_cli_packages_and_extras():
     assert set(project["dependencies"]) == {"numpy>=1.24", "scipy>=1.10"}
 
     packages = meta["tool"]["setuptools"]["packages"]
-    assert set(packages) == {"toolkit", "skinning", "viewer", "evaluation"}
+    assert set(packages) == {"toolkit", "skinning", "viewer", "evaluation", "batch"}
     for package in packages:
         assert (REPO_ROOT / package / "__init__.py").is_file(), package
 

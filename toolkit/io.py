@@ -62,9 +62,9 @@ def write_outputs(outputs: list[tuple[str, object]]) -> None:
     Parameters
     ----------
     outputs : list of (path, payload)
-        ``str``: text (UTF-8, ``\\n`` line ends); ``dict``: arrays saved as a
-        compressed ``.npz``; :class:`Motion`: a clip in the format of the
-        path's extension (:data:`WRITERS`).
+        ``str``: text (UTF-8, ``\\n`` line ends); ``bytes``: as they are;
+        ``dict``: arrays saved as a compressed ``.npz``; :class:`Motion`: a
+        clip in the format of the path's extension (:data:`WRITERS`).
     """
     with contextlib.ExitStack() as stack:
         for path, payload in outputs:
@@ -73,6 +73,9 @@ def write_outputs(outputs: list[tuple[str, object]]) -> None:
             tmp = stack.enter_context(atomic_path(path))
             if isinstance(payload, str):
                 with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+                    fh.write(payload)
+            elif isinstance(payload, bytes):
+                with open(tmp, "wb") as fh:
                     fh.write(payload)
             elif isinstance(payload, dict):
                 with open(tmp, "wb") as fh:

@@ -1,0 +1,228 @@
+"""Run a list of jobs on a Dask cluster: local by default, or an existing scheduler.
+
+* **Local**: a ``distributed.LocalCluster`` of ``workers`` processes with one
+  thread each and BLAS pinned to one thread (the solver is fastest so on two
+  cores), started only when there is work to do.
+* **Remote**: ``scheduler="tcp://HOST:PORT"`` submits to a running cluster
+  (``dask scheduler`` and ``dask worker``, dask-jobqueue, Kubernetes). With
+  ``ship_inputs`` the inputs' bytes travel with the jobs and the outputs come
+  back, for workers that do not share this filesystem.
+* **Failures**: a job's bad input is its record's one-line error; a worker
+  that dies mid-job has its job rescheduled by the scheduler on another
+  worker (outputs are written atomically, so nothing half-written remains).
+* **Resuming**: ``OUT/batch.json`` keeps each job's content hash
+  (:func:`batch.jobs.job_key`); a job whose hash is unchanged, that succeeded
+  and whose outputs are there is not run again (``force`` runs all).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from pathlib import Path
+
+from toolkit.atomic import remove_stale_temporaries, write_text_atomic
+from toolkit.errors import MissingDependency, MotionlapError
+from toolkit.io import write_outputs
+from toolkit.jsonio import dumps
+
+from .jobs import job_key, run_job
+
+SUMMARY = "batch.json"
+#: environment of every local worker process: one BLAS/OpenMP thread each
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise MissingDependency("distributed", "batch", "motionlap batch") from None
+    return distributed
+
+
+@contextlib.contextmanager
+def dask_client(workers: int, scheduler: str | None = None):
+    """A ``distributed.Client``: on ``scheduler``, else on a new local cluster of ``workers``."""
+    distributed = _distributed()
+    import dask
+
+    if scheduler:
+        try:
+            client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as e:
+            raise MotionlapError(f"--scheduler: cannot reach {scheduler}: {e}") from None
+        with client:
+            yield client
+        return
+    import logging
+
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV)}):
+        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=True, dashboard_address=None,
+                                           silence_logs=logging.ERROR)
+    with cluster, distributed.Client(cluster) as client:
+        yield client
+
+
+def check_outputs(jobs: list[dict]) -> None:
+    """Before any work: no output is an input of any job, and no two jobs write one file."""
+    inputs = {os.path.realpath(p): j["id"] for j in jobs for p in j["inputs"].values()}
+    seen: dict[str, str] = {}
+    for job in jobs:
+        for path in job["outputs"].values():
+            real = os.path.realpath(path)
+            if real in inputs:
+                raise MotionlapError(f"job {job['id']}: the output is an input of job "
+                                     f"{inputs[real]}: expected another --out", path)
+            if real in seen:
+                raise MotionlapError(f"jobs {seen[real]} and {job['id']} write the same file: "
+                                     "expected inputs with different names", path)
+            seen[real] = job["id"]
+
+
+def previous_records(out_dir: str) -> dict[str, dict]:
+    """The records of the last run into ``out_dir``, by job id (none if no readable summary)."""
+    import json
+
+    try:
+        doc = json.loads(Path(out_dir, SUMMARY).read_text(encoding="utf-8"))
+        return {r["id"]: r for r in doc["jobs"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
+def _done_before(job: dict, key: str, before: dict | None) -> bool:
+    """Nothing to redo: the same inputs and settings either succeeded (outputs still there)
+    or failed on their own (bad input fails again); a lost worker's job is redone."""
+    if before is None or before.get("key") != key:
+        return False
+    if before.get("status") == "ok":
+        return all(os.path.isfile(p) for p in job["outputs"].values())
+    return not before.get("transient", False)
+
+
+def _record(job: dict, key: str, result: dict) -> dict:
+    out = {"id": job["id"], "kind": job["kind"], "key": key, "inputs": job["inputs"],
+           "params": job["params"], "outputs": job["outputs"]}
+    out.update({k: v for k, v in result.items() if k != "files"})
+    if out["status"] != "ok":
+        out["outputs"] = {}
+    return out
+
+
+def _write_summary(out_dir: str, records: dict[str, dict], started: float, settings: dict):
+    jobs = list(records.values())
+    doc = {"summary": {"jobs": len(jobs), "ok": sum(r["status"] == "ok" for r in jobs),
+                       "failed": sum(r["status"] != "ok" for r in jobs),
+                       "cached": sum(bool(r.get("cached")) for r in jobs),
+                       "elapsed_s": time.perf_counter() - started, **settings},
+           "jobs": jobs}
+    write_text_atomic(os.path.join(out_dir, SUMMARY), dumps(doc))
+    return doc
+
+
+def run_batch(jobs: list[dict], out_dir: str, workers: int | None = None,
+              scheduler: str | None = None, ship_inputs: bool = False, force: bool = False,
+              quiet: bool = False) -> dict:
+    """Run ``jobs``, skipping those done before; returns the summary (also in OUT/batch.json).
+
+    Parameters
+    ----------
+    jobs : list of dict
+        :mod:`batch.jobs` jobs, outputs under ``out_dir``.
+    out_dir : str
+    workers : int, optional
+        Local worker processes (default: the cores); ignored with ``scheduler``.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running Dask scheduler.
+    ship_inputs : bool
+        Send the inputs' bytes with each job and write the outputs here.
+    force : bool
+        Run every job, done before or not.
+    quiet : bool
+        No progress bar.
+    """
+    started = time.perf_counter()
+    check_outputs(jobs)
+    os.makedirs(out_dir, exist_ok=True)
+    before = {} if force else previous_records(out_dir)
+    records, todo = {}, []
+    for job in jobs:
+        key = job_key(job)
+        if _done_before(job, key, before.get(job["id"])):
+            records[job["id"]] = dict(before[job["id"]], cached=True)
+        else:
+            records[job["id"]] = None
+            todo.append((job, key))
+            for path in job["outputs"].values():  # OUT/<target>/: made here, for every worker
+                os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    settings = {"workers": None if scheduler else (workers or os.cpu_count()),
+                "scheduler": scheduler, "ship_inputs": ship_inputs}
+    if todo:
+        _run_on_cluster(todo, records, out_dir, workers or os.cpu_count() or 1, scheduler,
+                        ship_inputs, quiet, lambda: _write_summary(out_dir, _known(records),
+                                                                   started, settings))
+    for job in jobs:  # a worker killed mid-write leaves its temporary file: not an output
+        for path in job["outputs"].values():
+            remove_stale_temporaries(path)
+    return _write_summary(out_dir, records, started, settings)
+
+
+def _known(records: dict) -> dict:
+    return {k: v for k, v in records.items() if v is not None}
+
+
+def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, quiet, save):
+    from tqdm import tqdm
+
+    distributed = _distributed()
+    with dask_client(workers, scheduler) as client:
+        futures = {}
+        for job, key in todo:
+            shipped = {k: Path(p).read_bytes() for k, p in job["inputs"].items()
+                       if os.path.isfile(p)} if ship_inputs else None
+            if ship_inputs and len(shipped) < len(job["inputs"]):
+                records[job["id"]] = _record(job, key, {
+                    "status": "error", "seconds": 0.0, "error": "missing input: " + ", ".join(
+                        p for p in job["inputs"].values() if not os.path.isfile(p))})
+                continue
+            fut = client.submit(run_job, job, shipped, key=f"motionlap-{key[:16]}", pure=False)
+            futures[fut] = (job, key)
+        failed = sum(r is not None and r["status"] != "ok" for r in records.values())
+        with tqdm(total=len(todo), initial=len(todo) - len(futures), unit="job",
+                  disable=quiet, file=sys.stderr, desc="batch") as bar:
+            bar.set_postfix(failed=failed)
+            for fut in distributed.as_completed(futures):
+                job, key = futures[fut]
+                try:
+                    result = fut.result()
+                except Exception as e:  # the cluster gave up on it (workers kept dying)
+                    result = {"status": "error", "transient": True, "seconds": None,
+                              "error": f"not run: {type(e).__name__}: {' '.join(str(e).split())}"}
+                if ship_inputs and result["status"] == "ok":
+                    write_outputs([(job["outputs"][k], data)
+                                   for k, data in result["files"].items()])
+                records[job["id"]] = _record(job, key, result)
+                failed += result["status"] != "ok"
+                bar.set_postfix(failed=failed)
+                bar.update(1)
+                save()
+
+
+def format_table(summary: dict) -> str:
+    """The table printed at the end of a batch: one line per job, then the totals."""
+    lines = [f"{'status':7} {'job':48} {'seconds':>8} {'RDE':>9} {'foot skate':>10}"]
+    for r in summary["jobs"]:
+        status = "before" if r.get("cached") else r["status"]
+        rde = "-" if r.get("rde") is None else f"{r['rde']:.1e}"
+        skate = "-" if r.get("foot_skate") is None else f"{r['foot_skate']:.3f}"
+        seconds = "-" if r.get("seconds") is None else f"{r['seconds']:.2f}"
+        lines.append(f"{status:7} {r['id'][:48]:48} {seconds:>8} {rde:>9} {skate:>10}")
+        if r["status"] != "ok":
+            lines.append(f"        {r['error']}")
+    s = summary["summary"]
+    lines.append(f"{s['jobs']} jobs: {s['ok']} ok ({s['cached']} done before), {s['failed']} "
+                 f"failed, {s['elapsed_s']:.1f} s")
+    return "\n".join(lines)

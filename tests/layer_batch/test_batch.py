@@ -1,0 +1,222 @@
+"""``motionlap batch``: a library onto two characters, failures isolated, resumable, a real
+Dask scheduler with a worker killed mid-run, inputs shipped to workers without our files."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed", reason="the batch extra (distributed) is not installed")
+
+from toolkit.bvh import read_bvh  # noqa: E402
+from toolkit.cli import main  # noqa: E402
+from toolkit.metrics import relative_distance_error  # noqa: E402
+from toolkit.skeleton_json import read_skeleton_json  # noqa: E402
+
+CMU_TO_M = "0.056444"
+TARGETS = ("mh_child_skeleton.json", "mh_adult_male_skeleton.json")
+QUICK_CLIPS = ("cmu_02_01_walk.bvh", "cmu_02_03_run_jog.bvh", "cmu_49_05_run_leap.bvh",
+               "cmu_12_03_walk.bvh")
+
+
+def cmu_unit_clips(mocap_dir: Path) -> list[Path]:
+    """The shared CMU clips in CMU units (the ``_scaled_m`` ones are in metres)."""
+    clips = sorted(p for p in mocap_dir.glob("cmu_*.bvh") if "scaled_m" not in p.name)
+    assert len(clips) >= 10, clips
+    return clips
+
+
+def truncated_copy(clip: Path, folder: Path) -> Path:
+    out = folder / "truncated_walk.bvh"
+    data = clip.read_bytes()
+    out.write_bytes(data[: len(data) // 3])
+    return out
+
+
+def check_output(path: Path, source: Path, target) -> None:
+    """A retargeted clip that reads back, with the source's frames and the target's bones."""
+    m = read_bvh(path)
+    assert m.num_frames == read_bvh(source).num_frames
+    assert m.skeleton.names == target.names
+    assert relative_distance_error(m.positions(), target) < 1e-4
+
+
+def batch_args(clips, meshes_dir, out, *extra):
+    return ["batch", "retarget", *map(str, clips),
+            *[a for t in TARGETS for a in ("--to", str(meshes_dir / t))],
+            "--scale", CMU_TO_M, "--out", str(out), "-q", *extra]
+
+
+@pytest.mark.slow
+def test_library_onto_two_characters_isolates_the_bad_file_and_resumes(
+        mocap_dir, meshes_dir, tmp_path, capsys):
+    clips = cmu_unit_clips(mocap_dir) + [truncated_copy(mocap_dir / QUICK_CLIPS[0], tmp_path)]
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    assert main(batch_args(clips, meshes_dir, out, "--workers", "2")) == 1
+    first = time.perf_counter() - t0
+    summary = json.loads((out / "batch.json").read_text())
+    records = {r["id"]: r for r in summary["jobs"]}
+    assert len(records) == len(summary["jobs"]) == 2 * len(clips)     # one record per job
+    for t in TARGETS:
+        target = read_skeleton_json(meshes_dir / t)[0]
+        for clip in clips:
+            r = records[f"retarget:{Path(t).stem}/{clip.stem}"]
+            bvh = out / Path(t).stem / f"{clip.stem}.bvh"
+            if clip.name == "truncated_walk.bvh":
+                assert r["status"] == "error" and "truncated_walk.bvh:" in r["error"]
+                assert "\n" not in r["error"] and not bvh.exists() and r["outputs"] == {}
+            else:
+                assert r["status"] == "ok", r
+                assert r["rde"] < 1e-4 and r["foot_skate"] >= 0 and r["seconds"] > 0
+                check_output(bvh, clip, target)
+    assert not [p for p in out.rglob(".*")]                          # no temporaries left
+    table = capsys.readouterr().out
+    assert "2 failed" in table and "truncated_walk.bvh:" in table
+    # the same command again: every job is known, nothing runs
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")}
+    t0 = time.perf_counter()
+    assert main(batch_args(clips, meshes_dir, out)) == 1
+    again = time.perf_counter() - t0
+    assert again < 0.15 * first, (again, first)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")} == stamps
+    resumed = json.loads((out / "batch.json").read_text())["summary"]
+    assert resumed["cached"] == 2 * len(clips) and resumed["failed"] == 2
+
+
+def test_changed_input_is_redone_and_force_redoes_all(bundled_walk, tmp_path):
+    edits = tmp_path / "lift.json"
+    edits.write_text(json.dumps({"frames": [0, 359], "constraints": [
+        {"frames": [0, 0], "fixed": True},
+        {"joint": "RightFoot", "frame": 180, "offset": [0.0, 2.0, 0.0]}]}))
+    clips = []
+    for name in ("a", "b"):
+        clips.append(tmp_path / f"{name}.bvh")
+        clips[-1].write_bytes(bundled_walk.read_bytes())
+    out = tmp_path / "out"
+    args = ["batch", "edit", *map(str, clips), "--edits", str(edits), "--out", str(out), "-q",
+            "--workers", "1"]
+    assert main(args) == 0
+    first = json.loads((out / "batch.json").read_text())
+    assert [r["status"] for r in first["jobs"]] == ["ok", "ok"]
+    edited = read_bvh(out / "lift" / "a.bvh")
+    foot = edited.skeleton.index("RightFoot")
+    lift = edited.positions()[180, foot] - read_bvh(bundled_walk).positions()[180, foot]
+    assert abs(lift[1] - 2.0) < 0.05 and first["jobs"][0]["target_error"] < 0.05
+    text = clips[1].read_text().replace("Frame Time: 0.008333", "Frame Time: 0.01", 1)
+    assert text != clips[1].read_text()
+    clips[1].write_text(text)                                          # b changes, a does not
+    assert main(args) == 0
+    second = {r["id"]: r for r in json.loads((out / "batch.json").read_text())["jobs"]}
+    assert second["edit:lift/a"].get("cached") and not second["edit:lift/b"].get("cached")
+    assert main(args + ["--force"]) == 0
+    third = json.loads((out / "batch.json").read_text())["jobs"]
+    assert not any(r.get("cached") for r in third)
+
+
+def test_jobs_file_and_errors_before_any_work(bundled_walk, tmp_path, capsys):
+    jobs = tmp_path / "jobs.json"
+    edits = tmp_path / "pin.json"
+    edits.write_text(json.dumps({"constraints": [{"frames": [0, 0], "fixed": True}]}))
+    jobs.write_text(json.dumps({"jobs": [
+        {"edit": {"clip": str(bundled_walk), "edits": "pin.json"}},
+        {"edit": {"clip": "missing.bvh", "edits": "pin.json"}}]}, indent=1))
+    out = tmp_path / "out"
+    assert main(["batch", str(jobs), "--out", str(out), "-q", "--workers", "1"]) == 1
+    recs = json.loads((out / "batch.json").read_text())["jobs"]
+    assert recs[0]["status"] == "ok" and (out / "pin" / "walk.bvh").is_file()
+    assert recs[1]["status"] == "error" and "missing.bvh: no such file" in recs[1]["error"]
+    capsys.readouterr()
+    # a job that is not one: the file and its line, exit 2, nothing written
+    jobs.write_text('{"jobs": [\n  {"edit": {"clip": "a.bvh"}}\n]}')
+    assert main(["batch", str(jobs), "--out", str(tmp_path / "o2")]) == 2
+    assert f"{jobs}:2: edit: expected the keys" in capsys.readouterr().err
+    assert not (tmp_path / "o2").exists()
+    # an output that is an input
+    assert main(["batch", "edit", str(out / "pin" / "walk.bvh"), "--edits", str(edits),
+                 "--out", str(out / "pin" / ".."), "-q"]) == 2
+    assert "the output is an input" in capsys.readouterr().err
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(args, log: Path):
+    return subprocess.Popen([sys.executable, "-m", *args], stdout=log.open("w"),
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (no nanny:
+    a killed worker stays dead)."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [_start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
+                     str(port), "--no-dashboard"], tmp_path / "scheduler.log")]
+    time.sleep(1.0)
+    for i in range(2):
+        procs.append(_start(["distributed.cli.dask_worker", address, "--nthreads", "1",
+                             "--no-nanny", "--no-dashboard", "--name", f"w{i}"],
+                            tmp_path / f"worker{i}.log"))
+    from distributed import Client
+    with Client(address, timeout="30s") as c:
+        c.wait_for_workers(2, timeout=60)
+    try:
+        yield address, procs[1:]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ship", [False, True], ids=["shared-files", "ship-inputs"])
+def test_scheduler_with_a_worker_killed_mid_run(dask_cluster, mocap_dir, meshes_dir, tmp_path,
+                                                ship):
+    address, workers = dask_cluster
+    clips = [mocap_dir / c for c in QUICK_CLIPS]
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "toolkit.cli",
+           *batch_args(clips, meshes_dir, out, "--scheduler", address),
+           *(["--ship-inputs"] if ship else [])]
+    run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    summary = out / "batch.json"
+    deadline = time.time() + 120
+    while time.time() < deadline and run.poll() is None:     # the first job has finished
+        if summary.exists() and json.loads(summary.read_text())["jobs"]:
+            break
+        time.sleep(0.1)
+    done_at_kill = len(json.loads(summary.read_text())["jobs"]) if summary.exists() else 0
+    os.killpg(workers[0].pid, signal.SIGKILL)
+    stdout, stderr = run.communicate(timeout=300)
+    assert run.returncode == 0, stderr[-2000:] + stdout[-2000:]
+    assert workers[0].wait(timeout=10) != 0 and done_at_kill < 2 * len(clips)
+    log = (tmp_path / "scheduler.log").read_text()
+    assert "Remove worker" in log and "name: w0" in log          # it was lost mid-run
+    records = json.loads(summary.read_text())["jobs"]
+    ids = [r["id"] for r in records]
+    assert len(ids) == len(set(ids)) == 2 * len(clips)              # complete, no duplicates
+    for t in TARGETS:
+        target = read_skeleton_json(meshes_dir / t)[0]
+        for clip in clips:
+            check_output(out / Path(t).stem / f"{clip.stem}.bvh", clip, target)
+    assert sorted(p.name for p in out.rglob("*") if p.is_file()) == sorted(
+        ["batch.json"] + [f"{c.stem}.bvh" for c in clips] * 2)          # nothing else written
+    assert all(r["status"] == "ok" and np.isfinite(r["rde"]) for r in records)
