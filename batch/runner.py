@@ -160,10 +160,13 @@ def run_batch(jobs: list[dict], out_dir: str, workers: int | None = None,
                 os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     settings = {"workers": None if scheduler else (workers or os.cpu_count()),
                 "scheduler": scheduler, "ship_inputs": ship_inputs}
+    # the largest inputs first: the long jobs do not end up alone at the end
+    todo.sort(key=lambda jk: -sum(os.path.getsize(p) for p in jk[0]["inputs"].values()
+                                  if os.path.isfile(p)))
     if todo:
-        _run_on_cluster(todo, records, out_dir, workers or os.cpu_count() or 1, scheduler,
-                        ship_inputs, quiet, lambda: _write_summary(out_dir, _known(records),
-                                                                   started, settings))
+        settings.update(_run_on_cluster(
+            todo, records, out_dir, workers or os.cpu_count() or 1, scheduler, ship_inputs,
+            quiet, lambda: _write_summary(out_dir, _known(records), started, settings)))
     for job in jobs:  # a worker killed mid-write leaves its temporary file: not an output
         for path in job["outputs"].values():
             remove_stale_temporaries(path)
@@ -174,11 +177,15 @@ def _known(records: dict) -> dict:
     return {k: v for k, v in records.items() if v is not None}
 
 
-def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, quiet, save):
+def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, quiet,
+                    save) -> dict:
+    """Submit ``todo``, collect the records as they come; returns the timings."""
     from tqdm import tqdm
 
     distributed = _distributed()
+    t0 = time.perf_counter()
     with dask_client(workers, scheduler) as client:
+        t1 = time.perf_counter()
         futures = {}
         for job, key in todo:
             shipped = {k: Path(p).read_bytes() for k, p in job["inputs"].items()
@@ -209,6 +216,8 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
                 bar.set_postfix(failed=failed)
                 bar.update(1)
                 save()
+        t2 = time.perf_counter()
+    return {"cluster_start_s": t1 - t0, "jobs_s": t2 - t1}
 
 
 def format_table(summary: dict) -> str:
