@@ -106,7 +106,8 @@ def _run_retarget(inputs: dict, params: dict, outputs: dict) -> dict:
     files = [outputs["bvh"]] + ([outputs["glb"]] if "glb" in outputs else [])
     meshes = [inputs["mesh"]] if "mesh" in inputs else []
     report = retarget_files([inputs["clip"]], [inputs["target"]], files, meshes,
-                            params.get("method", "bbw"), scale=params["scale"], up=params["up"])
+                            params.get("method", "bbw"), scale=params["scale"], up=params["up"],
+                            quiet=True)
     contacts = report["characters"][0]["contacts"]
     return {"rde": report["rde"], "target_error": None,
             "foot_skate": sum(m["retargeted"]["travel"] for m in contacts.values())}

@@ -39,6 +39,10 @@ def _distributed():
         import distributed
     except ImportError:
         raise MissingDependency("distributed", "batch", "motionlap batch") from None
+    try:
+        import tqdm  # noqa: F401  (the progress bar)
+    except ImportError:
+        raise MissingDependency("tqdm", "batch", "motionlap batch") from None
     return distributed
 
 

@@ -189,7 +189,8 @@ def _print_retarget_summary(clips: list[str], r: dict) -> None:
 
 def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
                    meshes: list[str] = (), method: str = "bbw", mapping: str | None = None,
-                   scale: float = 1.0, up: str = "+Y", report: str | None = None) -> dict:
+                   scale: float = 1.0, up: str = "+Y", report: str | None = None,
+                   quiet: bool = False) -> dict:
     """``motionlap retarget`` as a function: read, retarget, write, skin; returns the report.
 
     Parameters
@@ -207,6 +208,8 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
     up : str
     report : str, optional
         Also write the measurements (JSON) here.
+    quiet : bool
+        No skinning progress on stderr.
     """
     from toolkit.retarget import Character, retarget
 
@@ -233,7 +236,7 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
     write_outputs(written)
     for mesh, glb, to, bvh in zip(meshes, glb_out, targets, bvh_out):
         # the retargeted BVH is on the target skeleton: skin it like `motionlap skin`
-        skin(mesh, to, bvh, glb, method=method)
+        skin(mesh, to, bvh, glb, method=method, quiet=quiet)
     return result.report
 
 

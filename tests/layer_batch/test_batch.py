@@ -220,3 +220,36 @@ def test_scheduler_with_a_worker_killed_mid_run(dask_cluster, mocap_dir, meshes_
     assert sorted(p.name for p in out.rglob("*") if p.is_file()) == sorted(
         ["batch.json"] + [f"{c.stem}.bvh" for c in clips] * 2)          # nothing else written
     assert all(r["status"] == "ok" and np.isfinite(r["rde"]) for r in records)
+
+
+def test_mixed_jobs_with_shipped_inputs(bundled_walk, tmp_path):
+    """edit, skin and render jobs from a JOBS.json, the files sent with the jobs."""
+    pytest.importorskip("igl", reason="the skin job needs the skinning extra")
+    pytest.importorskip("open3d", reason="the render job needs the viewer extra")
+    from toolkit.paths import DATA_DIR
+
+    edits = tmp_path / "lift.json"
+    edits.write_text(json.dumps({"constraints": [
+        {"frames": [0, 0], "fixed": True},
+        {"joint": "RightFoot", "frame": 180, "offset": [0.0, 2.0, 0.0]}]}))
+    jobs = tmp_path / "jobs.json"
+    jobs.write_text(json.dumps({"jobs": [
+        {"edit": {"clip": str(bundled_walk), "edits": "lift.json"}},
+        {"skin": {"mesh": str(DATA_DIR / "walk_character.obj"),
+                  "skeleton": str(DATA_DIR / "walk_character_skeleton.json"),
+                  "motion": str(bundled_walk), "method": "bbw"}},
+        {"render": {"clip": str(bundled_walk), "edits": "lift.json", "width": 320,
+                    "height": 200}}]}))
+    out = tmp_path / "out"
+    assert main(["batch", str(jobs), "--out", str(out), "--ship-inputs", "-q",
+                 "--workers", "2"]) == 0
+    records = {r["kind"]: r for r in json.loads((out / "batch.json").read_text())["jobs"]}
+    assert all(r["status"] == "ok" for r in records.values()), records
+    edited = read_bvh(out / "lift" / "walk.bvh")
+    assert edited.num_frames == read_bvh(bundled_walk).num_frames
+    glb = (out / "walk_character_skeleton" / "walk.glb").read_bytes()
+    assert glb[:4] == b"glTF" and int.from_bytes(glb[8:12], "little") == len(glb)
+    png = (out / "lift" / "walk.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    # the worker's private copies are not named anywhere in the records
+    assert str(tmp_path) in json.dumps(records) and "motionlap-job-" not in json.dumps(records)
