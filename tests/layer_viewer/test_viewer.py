@@ -75,7 +75,8 @@ class Viewer:
              "--width", str(W), "--height", str(H), *extra],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.wid = None
-        for _ in range(120):
+        end = time.time() + 90   # a loaded machine starts Open3D slowly: a bound, not a timing
+        while time.time() < end:
             out_ = x(display, "search", "--name", "motionlap - ", check=False)
             if out_:
                 self.wid = out_.splitlines()[0]
@@ -83,7 +84,10 @@ class Viewer:
             if self.proc.poll() is not None:
                 break
             time.sleep(0.25)
-        assert self.wid, self.proc.communicate(timeout=5)[0]
+        if not self.wid:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            pytest.fail(f"no viewer window: {self.proc.communicate()[0][-2000:]}")
         x(display, "windowmove", self.wid, 0, 0)
         time.sleep(2.5)  # first frames under lavapipe
 
