@@ -114,6 +114,8 @@ class EditorWindow:
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
                  width: int = 1280, height: int = 800, offer_restore=None, bench=None,
                  verbose: bool = False):
+        sc.check_size(width, height, "the window")
+        sc.check_ghosts(ghost_every)
         o3d = import_open3d(window=True)
         self.backend = start_window_backend(o3d)
         self.o3d = o3d

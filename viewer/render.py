@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from toolkit.atomic import atomic_path
+from toolkit.errors import MotionlapError
 
 from . import drawing
 from . import scene as sc
@@ -163,6 +164,11 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
     verbose : bool
         Let Open3D and Filament print their start-up log (:class:`viewer._open3d.NativeLog`).
     """
+    sc.check_size(width, height)
+    sc.check_ghosts(ghost_every)
+    if frame is not None and not 0 <= frame < motion.num_frames:
+        raise MotionlapError(f"--frame: frame {frame} is out of range: the clip has frames "
+                             f"0..{motion.num_frames - 1}")
     picture = _ChunkPicture(motion, edits, width, height, ghost_every, verbose)
     if os.path.splitext(output)[1].lower() == ".png":
         picture.write_png(output, frame)

@@ -273,3 +273,26 @@ def pick(pixels: np.ndarray, ndc_z: np.ndarray, click: tuple[float, float], radi
     # lexicographic: preferred first, then screen distance (1/4 pixel bins), then depth
     order = np.lexsort((ndc_z[inside], np.round(d[inside] * 4), ~pref[inside]))
     return int(inside[order[0]])
+
+
+#: Sizes a window or a render may have, in pixels: below, Filament aborts (a zero
+#: width); above, a software renderer would take minutes a frame and gigabytes.
+MIN_SIZE, MAX_SIZE = 16, 8192
+
+
+def check_size(width: int, height: int, what: str = "the picture") -> None:
+    """Refuse a window or picture size Filament cannot draw, before it sees it."""
+    from toolkit.errors import MotionlapError
+
+    for name, v in (("--width", width), ("--height", height)):
+        if isinstance(v, bool) or not isinstance(v, int) or not MIN_SIZE <= v <= MAX_SIZE:
+            raise MotionlapError(f"{name}: {what} must be {MIN_SIZE} to {MAX_SIZE} pixels, "
+                                 f"found {v}")
+
+
+def check_ghosts(every: int) -> None:
+    """A ghost skeleton every ``every`` frames: a whole number >= 1."""
+    from toolkit.errors import MotionlapError
+
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise MotionlapError(f"--ghosts: expected a whole number of frames >= 1, found {every}")

@@ -108,3 +108,26 @@ def test_native_log_verbose_hides_nothing(capfd):
     log.show()
     assert capfd.readouterr().out == "FEngine created\n"
     assert o3d.levels == ["Info"]
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--width", "0"], "--width: the picture must be 16 to 8192 pixels, found 0"),
+    (["--height", "-3"], "--height: the picture must be 16 to 8192 pixels, found -3"),
+    (["--width", "100000"], "--width: the picture must be 16 to 8192 pixels"),
+    (["--frame", "99999"], "--frame: frame 99999 is out of range: the clip has frames 0..359"),
+    (["--ghosts", "0"], "--ghosts: expected a whole number of frames >= 1"),
+])
+def test_render_refuses_what_filament_cannot_draw(bundled_walk, tmp_path, capsys, flags,
+                                                  message):
+    """Before Filament sees them (a zero width aborted the process): one line, exit 2."""
+    out = tmp_path / "r.png"
+    assert main(["render", str(bundled_walk), "-o", str(out), *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("motionlap: ") and message in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_view_refuses_a_window_it_cannot_open(bundled_walk, tmp_path, capsys):
+    assert main(["view", str(bundled_walk), "--out", str(tmp_path), "--restore", "no",
+                 "--width", "0"]) == 2
+    assert "--width: the window must be 16 to 8192 pixels" in capsys.readouterr().err
