@@ -24,6 +24,7 @@ from pathlib import Path
 
 from toolkit.atomic import remove_stale_temporaries, write_text_atomic
 from toolkit.errors import MissingDependency, MotionlapError
+from toolkit import io
 from toolkit.io import write_outputs
 from toolkit.jsonio import dumps
 
@@ -71,19 +72,12 @@ def dask_client(workers: int, scheduler: str | None = None):
 
 
 def check_outputs(jobs: list[dict]) -> None:
-    """Before any work: no output is an input of any job, and no two jobs write one file."""
-    inputs = {os.path.realpath(p): j["id"] for j in jobs for p in j["inputs"].values()}
-    seen: dict[str, str] = {}
-    for job in jobs:
-        for path in job["outputs"].values():
-            real = os.path.realpath(path)
-            if real in inputs:
-                raise MotionlapError(f"job {job['id']}: the output is an input of job "
-                                     f"{inputs[real]}: expected another --out", path)
-            if real in seen:
-                raise MotionlapError(f"jobs {seen[real]} and {job['id']} write the same file: "
-                                     "expected inputs with different names", path)
-            seen[real] = job["id"]
+    """Before any work, the output rule (:func:`toolkit.io.check_outputs`) over every job's
+    outputs: none is an input of any job, no two jobs write one file, each can be written
+    (its folder OUT/<target>/ is made here when missing)."""
+    inputs = [p for j in jobs for p in j["inputs"].values()]
+    io.check_outputs([(path, f"job {job['id']}: {name}") for job in jobs
+                      for name, path in job["outputs"].items()], inputs, make_folders=True)
 
 
 def previous_records(out_dir: str) -> dict[str, dict]:

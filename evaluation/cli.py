@@ -11,8 +11,12 @@ import os
 
 def cmd_compare(args) -> int:
     """``motionlap compare CLIP --edits EDITS.json [-o DIR] [--up AXIS]``."""
-    from .compare import compare_clip, format_table
+    from toolkit.io import check_output_folder
 
+    from .compare import PLOTS, compare_clip, format_table
+
+    check_output_folder(args.out, "-o", [args.clip, args.edits],
+                        names=[*PLOTS.values(), "details.json", "summary.json"])
     res = compare_clip(args.clip, args.edits, args.out, args.up)
     print(format_table(res["summary"], res["details"]["foot_skate_original"]))
     print(f"wrote {os.path.join(args.out, 'summary.json')} and "
@@ -22,8 +26,11 @@ def cmd_compare(args) -> int:
 
 def cmd_evaluate(args) -> int:
     """``motionlap evaluate [-o DIR] [--mocap DIR] [--quick]``."""
+    from toolkit.io import check_output_folder
+
     from .evaluate import evaluate
 
+    check_output_folder(args.out, "-o")  # a folder (made when missing)
     print(evaluate(args.out, args.mocap, args.quick))
     return 0
 

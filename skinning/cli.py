@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.bvh import read_bvh
+from toolkit.bvh import bvh_text, read_bvh
 from toolkit.errors import MotionlapError
-from toolkit.io import check_output_path, load_motion, write_outputs
+from toolkit.io import check_output_folder, check_outputs, load_motion, write_outputs
 from toolkit.jsonio import dumps
 from toolkit.skeleton import Motion, Skeleton
 from toolkit.skeleton_json import read_skeleton_json
@@ -97,31 +97,58 @@ def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biha
     int
         The exit status (0).
     """
-    from .bind import bind
-    from .gltf import write_glb, write_point_cache, write_sequence
-    from .mesh_io import load_mesh
+    from .gltf import write_sequence
 
     out = os.fspath(output)
-    if not out.lower().endswith(".glb"):
-        raise MotionlapError("expected a .glb output (glTF 2.0 binary)", out)
-    sk, _ = read_skeleton_json(skeleton)
-    V, F = load_mesh(mesh)
-    clip = motion_on_skeleton(read_bvh(motion), sk, motion, skeleton)
-    binding = bind(V, F, sk, method, cache_dir=bind_cache, quiet=quiet, path=os.fspath(mesh))
-    t = time.perf_counter()
-    vertices = binding.deform(clip.positions(), sk, twist_source=clip)
-    if not quiet:
-        print(f"motionlap skin: deformed {clip.num_frames} frames in "
-              f"{time.perf_counter() - t:.2f} s", file=sys.stderr)
-    write_glb(out, V, F, binding.joint_weights, clip)
-    if cache:
-        write_point_cache(cache, vertices, F, clip.frame_time)
+    inputs = [mesh, skeleton, motion]
+    check_outputs([(out, "-o"), (cache, "--cache")], inputs)
+    _check_glb(out)
+    source = read_bvh(motion)
+    if sequence:
+        frames = [f"frame_{f:05d}.{sequence_format}" for f in range(source.num_frames)]
+        check_output_folder(sequence, "--sequence", inputs + [out, cache], names=frames)
+    outputs, vertices, F = skin_payloads(mesh, skeleton, source, motion, out, method,
+                                         cache=cache, bind_cache=bind_cache, quiet=quiet)
+    write_outputs(outputs)
     if sequence:
         write_sequence(sequence, vertices, F, sequence_format)
     if not quiet:
         print(f"motionlap skin: wrote {out}" + (f", {cache}" if cache else "")
               + (f", {sequence}/" if sequence else ""), file=sys.stderr)
     return 0
+
+
+def _check_glb(out: str) -> None:
+    if not out.lower().endswith(".glb"):
+        raise MotionlapError("expected a .glb output (glTF 2.0 binary)", out)
+
+
+def skin_payloads(mesh: str, skeleton: str, source: Motion, motion_path: str, output: str,
+                  method: str = "biharmonic", cache: str | None = None,
+                  bind_cache: str | None = None, quiet: bool = False):
+    """Bind and deform, write nothing: returns ``([(path, payload)], vertices, faces)``.
+
+    The payloads (the .glb's bytes, the point cache) go to
+    :func:`toolkit.io.write_outputs` with the command's other outputs, so a
+    bad mesh or skeleton leaves every output as it was.
+    """
+    from .bind import bind
+    from .gltf import glb_payload, point_cache_payload
+    from .mesh_io import load_mesh
+
+    sk, _ = read_skeleton_json(skeleton)
+    V, F = load_mesh(mesh)
+    clip = motion_on_skeleton(source, sk, motion_path, skeleton)
+    binding = bind(V, F, sk, method, cache_dir=bind_cache, quiet=quiet, path=os.fspath(mesh))
+    t = time.perf_counter()
+    vertices = binding.deform(clip.positions(), sk, twist_source=clip)
+    if not quiet:
+        print(f"motionlap skin: deformed {clip.num_frames} frames in "
+              f"{time.perf_counter() - t:.2f} s", file=sys.stderr)
+    outputs = [(output, glb_payload(output, V, F, binding.joint_weights, clip))]
+    if cache:
+        outputs.append((cache, point_cache_payload(vertices, F, clip.frame_time)))
+    return outputs, vertices, F
 
 
 def run_skin(args) -> int:
@@ -152,8 +179,9 @@ def read_joint_map(path: str) -> dict:
 
 
 def _retarget_outputs(clips: list[str], outputs: list[str], meshes: list[str],
-                      report: str | None) -> tuple[list[str], list[str]]:
+                      report: str | None, inputs: list[str]) -> tuple[list[str], list[str]]:
     """The ``-o`` files split into BVHs (one per clip) and GLBs (one per --mesh), checked."""
+    check_outputs([(o, "-o") for o in outputs] + [(report, "--report")], inputs)
     bvh_out = [o for o in outputs if o.lower().endswith(".bvh")]
     glb_out = [o for o in outputs if o.lower().endswith(".glb")]
     other = [o for o in outputs if o not in bvh_out + glb_out]
@@ -164,8 +192,6 @@ def _retarget_outputs(clips: list[str], outputs: list[str], meshes: list[str],
         raise MotionlapError(f"give one -o OUT.bvh per clip ({len(clips)})")
     if len(glb_out) != len(meshes):
         raise MotionlapError("give one -o OUT.glb per --mesh")
-    for o in outputs + ([report] if report else []):
-        check_output_path(o, "-o")
     return bvh_out, glb_out
 
 
@@ -216,12 +242,16 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
     meshes = list(meshes or [])
     if len(targets) != len(clips):
         raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(targets)} --to")
-    bvh_out, glb_out = _retarget_outputs(clips, outputs, meshes, report)
+    bvh_out, glb_out = _retarget_outputs(clips, outputs, meshes, report,
+                                         list(clips) + list(targets) + meshes + [mapping])
     joint_map = read_joint_map(mapping) if mapping else None
     chars = []
     for clip, to in zip(clips, targets):
         source = load_motion(clip)
         target = load_target_skeleton(to)
+        if not target.height() > 0:
+            raise MotionlapError("the target has no height (its rest pose is flat along the "
+                                 "up axis): expected a standing skeleton", to)
         ratio = source.skeleton.height() * scale / target.height()
         if not 1 / 2.5 < ratio < 2.5:
             raise MotionlapError(
@@ -230,13 +260,17 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
                 clip)
         chars.append(Character(source, target, scale, joint_map))
     result = retarget(chars, up_axis=up)
-    written = [(o, m) for o, m in zip(bvh_out, result.motions)]
+    texts = [bvh_text(m) for m in result.motions]
+    written = list(zip(bvh_out, texts))
     if report:
         written.append((report, dumps(result.report)))
+    for mesh, glb, to, bvh, text in zip(meshes, glb_out, targets, bvh_out, texts):
+        # the retargeted BVH is on the target skeleton: skin it like `motionlap skin` (the
+        # clip as written, read back from its text), before anything is written
+        payloads, _, _ = skin_payloads(mesh, to, read_bvh(bvh, text=text), bvh, glb,
+                                       method=method, quiet=quiet)
+        written += payloads
     write_outputs(written)
-    for mesh, glb, to, bvh in zip(meshes, glb_out, targets, bvh_out):
-        # the retargeted BVH is on the target skeleton: skin it like `motionlap skin`
-        skin(mesh, to, bvh, glb, method=method, quiet=quiet)
     return result.report
 
 

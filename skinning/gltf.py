@@ -17,8 +17,8 @@ import struct
 
 import numpy as np
 
-from toolkit.atomic import atomic_path
 from toolkit.errors import MotionlapError
+from toolkit.io import write_outputs
 from toolkit.rotations import matrix_to_quat
 from toolkit.skeleton import Motion, Skeleton
 
@@ -219,29 +219,38 @@ def _pack_glb(doc: dict, binary: bytes) -> bytes:
             + struct.pack("<I4s", len(binary), b"BIN\0") + binary)
 
 
+def glb_payload(path: str | os.PathLike, V, F, joint_weights, motion: Motion) -> bytes:
+    """:func:`glb_bytes` for the file ``path`` (its stem names the character)."""
+    return glb_bytes(np.asarray(V, np.float64), np.asarray(F, np.int64), joint_weights, motion,
+                     name=os.path.splitext(os.path.basename(os.fspath(path)))[0] or "character")
+
+
 def write_glb(path: str | os.PathLike, V, F, joint_weights, motion: Motion) -> None:
     """Write :func:`glb_bytes` atomically."""
-    data = glb_bytes(np.asarray(V, np.float64), np.asarray(F, np.int64), joint_weights, motion,
-                     name=os.path.splitext(os.path.basename(os.fspath(path)))[0] or "character")
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
+    write_outputs([(os.fspath(path), glb_payload(path, V, F, joint_weights, motion))])
 
 
-def write_point_cache(path: str | os.PathLike, vertices: np.ndarray, F: np.ndarray,
-                      frame_time: float | None = None) -> None:
-    """Per-frame point cache (.npz): ``vertices`` (F,V,3) float32, ``faces`` (M,3) int32.
+def point_cache_payload(vertices: np.ndarray, F: np.ndarray, frame_time: float | None = None):
+    """The point cache as a :func:`toolkit.io.write_outputs` payload (writes an ``.npz``).
 
-    float32 keeps a 13k-vertex, 1000-frame clip near 160 MB; positions
-    round to ~1e-7 relative, far below a millimetre on a body.
+    ``vertices`` (F,V,3) float32, ``faces`` (M,3) int32, uncompressed: float32
+    keeps a 13k-vertex, 1000-frame clip near 160 MB; positions round to ~1e-7
+    relative, far below a millimetre on a body.
     """
     arrays = {"vertices": np.asarray(vertices, dtype=np.float32),
               "faces": np.asarray(F, dtype=np.int32)}
     if frame_time is not None:
         arrays["frame_time"] = np.float64(frame_time)
-    with atomic_path(path, suffix=".npz") as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
+
+    def write(fh) -> None:
+        np.savez(fh, **arrays)
+    return write
+
+
+def write_point_cache(path: str | os.PathLike, vertices: np.ndarray, F: np.ndarray,
+                      frame_time: float | None = None) -> None:
+    """Per-frame point cache (.npz), written atomically: see :func:`point_cache_payload`."""
+    write_outputs([(os.fspath(path), point_cache_payload(vertices, F, frame_time))])
 
 
 def write_sequence(folder: str | os.PathLike, vertices: np.ndarray, F: np.ndarray,

@@ -16,6 +16,10 @@ import numpy as np
 
 from toolkit.atomic import atomic_path
 from toolkit.errors import MissingDependency, MotionlapError
+from toolkit.inputs import MAX_CLIP_BYTES, check_regular_file, read_bytes
+
+#: Largest mesh file read (bytes), as for clips.
+MAX_MESH_BYTES = MAX_CLIP_BYTES
 
 MESH_FORMATS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 REPAIR_HINT = ("repair it first, e.g. with pymeshfix (`pymeshfix.MeshFix(v, f).repair()`) "
@@ -57,8 +61,11 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """
     trimesh = _trimesh()
     path, ext = _mesh_format(path)
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise MotionlapError("mesh file not found", path)
+    check_regular_file(path, MAX_MESH_BYTES)
+    if ext == ".obj":
+        _check_obj_vertices(path)
     try:
         loaded = trimesh.load(path, process=False, force=None)
     except Exception as e:  # trimesh raises many types on malformed files
@@ -73,9 +80,31 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         raise MotionlapError("expected a triangle mesh with faces", path)
     V = np.asarray(loaded.vertices, dtype=np.float64)
     F = np.asarray(loaded.faces, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise MotionlapError(f"expected vertices of 3 coordinates, found shape {V.shape}", path)
+    if F.ndim != 2 or F.shape[1] != 3 or F.min() < 0 or F.max() >= len(V):
+        raise MotionlapError(f"expected triangles indexing the {len(V)} vertices", path)
     if not np.all(np.isfinite(V)):
         raise MotionlapError("vertex coordinates are not all finite", path)
     return V, F
+
+
+def _check_obj_vertices(path: str) -> None:
+    """Every ``v`` line of an OBJ holds x y z (optionally w, or an r g b colour): else its line."""
+    raw = read_bytes(path, MAX_MESH_BYTES)
+    for n, line in enumerate(raw.split(b"\n"), start=1):
+        if not line.startswith(b"v") or line[1:2] not in (b" ", b"\t"):
+            continue
+        fields = line.split()[1:]
+        if len(fields) not in (3, 4, 6, 7):
+            raise MotionlapError(f"expected 'v x y z' (3 coordinates), found {len(fields)} "
+                                 "numbers", path, n)
+        try:
+            [float(f) for f in fields]
+        except ValueError:
+            raise MotionlapError(f"expected 'v x y z' of numbers, found "
+                                 f"{line.decode('utf-8', 'replace').strip()[:60]!r}", path,
+                                 n) from None
 
 
 def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray) -> None:

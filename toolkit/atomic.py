@@ -60,6 +60,23 @@ def _temporary_prefix(path: str) -> str:
     return "." + os.path.basename(path) + "."
 
 
+#: characters ``tempfile.mkstemp`` puts between the prefix and the suffix
+TEMPORARY_RANDOM_CHARS = 8
+
+
+def temporary_name_bytes(path: str | os.PathLike, suffix: str | None = None) -> int:
+    """Length in bytes of the temporary file name :func:`atomic_path` makes for ``path``.
+
+    The name is ``"." + basename + "." + random + suffix``; a file system
+    refuses names over 255 bytes, so an output whose temporary name is longer
+    cannot be written even when its own name fits.
+    """
+    path = os.fspath(path)
+    if suffix is None:
+        suffix = os.path.splitext(path)[1]
+    return len(os.fsencode(_temporary_prefix(path) + "x" * TEMPORARY_RANDOM_CHARS + suffix))
+
+
 def remove_stale_temporaries(path: str | os.PathLike) -> list[str]:
     """Delete the temporary files a killed writer of ``path`` left beside it; returns them.
 

@@ -6,6 +6,16 @@ or 6 channels, End Sites, tabs, CRLF or mixed line ends, numbers with
 exponents. The motion section is parsed in one vectorised pass; errors name
 the file, the line and what was expected.
 
+Hostile input is refused where it is read, with its line (limits in
+:mod:`toolkit.inputs`): a regular UTF-8 file (a BOM is dropped) of at most
+``MAX_CLIP_BYTES``; ASCII numbers of magnitude at most ``MAX_ABS_VALUE``
+(offsets and channel values); a frame time in ``[MIN_FRAME_TIME,
+MAX_FRAME_TIME]`` seconds; each channel at most once per joint; at most
+``MAX_JOINTS`` joints and ``MAX_CHILDREN`` children per joint. The hierarchy
+is parsed and written with explicit stacks, so any depth works. ``Frames:
+0`` reads (for ``info``); editing it is an error. ``Frame Time:`` may have
+any blanks between its words (tabs, several spaces).
+
 Position channels *replace* the joint's OFFSET (as Blender and most tools
 read them); the root's OFFSET is kept in the skeleton for writing back.
 """
@@ -13,17 +23,25 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import warnings
 
 import numpy as np
 
 from .atomic import write_text_atomic
 from .errors import MotionlapError
+from .inputs import (MAX_ABS_VALUE, MAX_CHILDREN, MAX_CLIP_BYTES, MAX_FRAME_TIME, MAX_JOINTS,
+                     MIN_FRAME_TIME, decode_text, read_bytes)
 from .rotations import axis_rotation, matrix_to_euler
 from .skeleton import (POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton,
                        end_site_name)
 
 _KNOWN_CHANNELS = set(POSITION_CHANNELS) | set(ROTATION_CHANNELS)
+# an ASCII decimal number (Python's float() would also take '1_0', '\u0663' or 'inf')
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# the motion header, any blanks between its words
+_FRAMES = re.compile(r"Frames\s*:(.*)")
+_FRAME_TIME = re.compile(r"Frame\s+Time\s*:(.*)")
 
 
 class _Tokens:
@@ -74,92 +92,112 @@ class _Tokens:
 
     def number(self, what: str) -> float:
         tok, line = self.next(what)
-        try:
-            value = float(tok)
-        except ValueError:
-            raise self.error(f"expected a number ({what}), found {tok!r}", line) from None
-        if not np.isfinite(value):
-            raise self.error(f"expected a finite number ({what}), found {tok!r}", line)
+        if not _NUMBER.fullmatch(tok):
+            raise self.error(f"expected a number ({what}), found {tok!r}", line)
+        value = float(tok)
+        if not abs(value) <= MAX_ABS_VALUE:
+            raise self.error(f"expected a number of magnitude at most {MAX_ABS_VALUE:g} "
+                             f"({what}), found {tok!r}", line)
         return value
 
 
 def _channel_list(tok: _Tokens) -> tuple[str, ...]:
     """The count and names after ``CHANNELS``."""
     count_tok, cline = tok.next("channel count")
-    if not count_tok.isdigit():
-        raise tok.error(f"expected a channel count, found {count_tok!r}", cline)
+    if not (count_tok.isascii() and count_tok.isdigit() and int(count_tok) <= 6):
+        raise tok.error(f"expected a channel count 0..6, found {count_tok!r}", cline)
     chans = []
     for _ in range(int(count_tok)):
         c, l2 = tok.next("a channel name")
         if c not in _KNOWN_CHANNELS:
             raise tok.error(
                 f"unknown channel {c!r}: expected one of {sorted(_KNOWN_CHANNELS)}", l2)
+        if c in chans:
+            raise tok.error(f"channel {c!r} is listed twice: expected each channel at most once",
+                            l2)
         chans.append(c)
     return tuple(chans)
 
 
 def _parse_hierarchy(tok: _Tokens):
+    """The joints, depth first, with an explicit stack (no recursion: deep chains are fine)."""
     names, parents, offsets, channels, end = [], [], [], [], []
+    n_ends: dict[int, int] = {}
+    n_children: dict[int, int] = {}
+    expected = "'OFFSET', 'CHANNELS', 'JOINT', 'End Site' or '}'"
 
-    def joint(name: str, parent: int, is_end: bool):
+    def open_joint(name: str, parent: int, is_end: bool, line: int) -> int:
+        if len(names) >= MAX_JOINTS:
+            raise tok.error(f"more than {MAX_JOINTS} joints: expected at most {MAX_JOINTS}",
+                            line)
         tok.expect("{")
-        index = len(names)
+        if is_end:
+            k = n_ends.get(parent, 0)
+            n_ends[parent] = k + 1
+            name = end_site_name(names, parents, end, parent, k)
         names.append(name)
         parents.append(parent)
         end.append(is_end)
         offsets.append(None)
         channels.append(())
-        while True:
-            word, line = tok.next("'OFFSET', 'CHANNELS', 'JOINT', 'End Site' or '}'")
-            if word == "}":
-                break
-            if word == "OFFSET":
-                offsets[index] = [tok.number("OFFSET x"), tok.number("OFFSET y"),
-                                  tok.number("OFFSET z")]
-            elif word == "CHANNELS":
-                if is_end:
-                    raise tok.error("an End Site has no CHANNELS", line)
-                channels[index] = _channel_list(tok)
-            elif word == "JOINT":
-                if is_end:
-                    raise tok.error("an End Site cannot have children", line)
-                child, _ = tok.next("a joint name")
-                joint(child, index, False)
-            elif word == "End":
-                if is_end:
-                    raise tok.error("an End Site cannot have children", line)
-                site, l2 = tok.next("'Site'")
-                if site != "Site":
-                    raise tok.error(f"expected 'End Site', found 'End {site}'", l2)
-                joint(end_site_name(names, parents, end, index), index, True)
-            else:
-                raise tok.error(
-                    f"expected 'OFFSET', 'CHANNELS', 'JOINT', 'End Site' or '}}', found {word!r}",
-                    line)
-        if offsets[index] is None:
-            raise tok.error(f"joint {name!r} has no OFFSET")
+        return len(names) - 1
 
     tok.expect("HIERARCHY")
     word, line = tok.next("'ROOT'")
     if word != "ROOT":
         raise tok.error(f"expected 'ROOT', found {word!r}", line)
     root, _ = tok.next("the root's name")
-    joint(root, -1, False)
+    stack = [open_joint(root, -1, False, line)]
+    while stack:
+        index = stack[-1]
+        is_end = end[index]
+        word, line = tok.next(expected)
+        if word == "}":
+            if offsets[index] is None:
+                raise tok.error(f"joint {names[index]!r} has no OFFSET", line)
+            stack.pop()
+        elif word == "OFFSET":
+            offsets[index] = [tok.number("OFFSET x"), tok.number("OFFSET y"),
+                              tok.number("OFFSET z")]
+        elif word == "CHANNELS":
+            if is_end:
+                raise tok.error("an End Site has no CHANNELS", line)
+            channels[index] = _channel_list(tok)
+        elif word in ("JOINT", "End"):
+            if is_end:
+                raise tok.error("an End Site cannot have children", line)
+            n_children[index] = n_children.get(index, 0) + 1
+            if n_children[index] > MAX_CHILDREN:
+                raise tok.error(f"joint {names[index]!r} has more than {MAX_CHILDREN} children: "
+                                f"expected at most {MAX_CHILDREN} (the editor's cost grows as "
+                                "their square)", line)
+            if word == "JOINT":
+                child, _ = tok.next("a joint name")
+                stack.append(open_joint(child, index, False, line))
+            else:
+                site, l2 = tok.next("'Site'")
+                if site != "Site":
+                    raise tok.error(f"expected 'End Site', found 'End {site}'", l2)
+                stack.append(open_joint("", index, True, line))
+        else:
+            raise tok.error(f"expected {expected}, found {word!r}", line)
     if tok.peek() is not None:
         word, line = tok.next("MOTION")
         raise tok.error(f"expected 'MOTION' after the hierarchy, found {word!r}"
                         " (a second ROOT is not supported)", line)
-    dup = {n for n in names if names.count(n) > 1}
+    seen: set[str] = set()
+    dup = {n for n in names if n in seen or seen.add(n)}
     if dup:
-        raise tok.error(f"joint names must be unique, repeated: {sorted(dup)}", 1)
+        raise tok.error(f"joint names must be unique, repeated: {sorted(dup)[:10]}", 1)
     return Skeleton(names, np.array(parents), np.array(offsets, dtype=np.float64), channels,
                     np.array(end))
 
 
 def _header_value(line: str, key: str, path: str, n: int) -> str:
-    if not line.strip().startswith(key):
+    m = (_FRAMES if key == "Frames:" else _FRAME_TIME).fullmatch(line.strip())
+    if m is None:
         raise MotionlapError(f"expected '{key} ...', found {line.strip()[:40]!r}", path, n)
-    return line.strip()[len(key):].strip()
+    return m.group(1).strip()
 
 
 def _token_counts(data: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -227,12 +265,9 @@ def read_bvh(path: str | os.PathLike, text: str | None = None) -> Motion:
 def _read_text(path: str, text: str | None) -> str:
     """The file's text (read when not given), line ends made ``\\n``."""
     if text is None:
-        try:
-            with open(path, "rb") as fh:
-                raw = fh.read()
-        except OSError as e:
-            raise MotionlapError(f"cannot read: {e.strerror}", path) from None
-        text = raw.decode("utf-8", errors="replace")
+        text = decode_text(read_bytes(path, MAX_CLIP_BYTES), path, "a BVH file")
+    elif text.startswith("\ufeff"):
+        text = text[1:]
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
@@ -273,20 +308,15 @@ def _motion_header(rest: str, path: str, motion_line: int) -> tuple[int, float, 
         head_end = nl + 1
     n_frames_s = _header_value(header[0], "Frames:", path, motion_line + 1)
     frame_time_s = _header_value(header[1], "Frame Time:", path, motion_line + 2)
-    try:
-        n_frames = int(n_frames_s)
-        if n_frames < 0:
-            raise ValueError
-    except ValueError:
+    if not (n_frames_s.isascii() and n_frames_s.isdigit() and len(n_frames_s) <= 12):
         raise MotionlapError(f"expected a whole number of frames, found {n_frames_s!r}", path,
-                             motion_line + 1) from None
-    try:
-        frame_time = float(frame_time_s)
-        if not (np.isfinite(frame_time) and frame_time > 0):
-            raise ValueError
-    except ValueError:
-        raise MotionlapError(f"expected a positive frame time, found {frame_time_s!r}", path,
-                             motion_line + 2) from None
+                             motion_line + 1)
+    n_frames = int(n_frames_s)
+    frame_time = float(frame_time_s) if _NUMBER.fullmatch(frame_time_s) else float("nan")
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise MotionlapError(f"expected a frame time in seconds in [{MIN_FRAME_TIME:g}, "
+                             f"{MAX_FRAME_TIME:g}], found {frame_time_s!r}", path,
+                             motion_line + 2)
     return n_frames, frame_time, head_end
 
 
@@ -332,10 +362,11 @@ def _parse_motion_block(data: str, n_frames: int, C: int, path: str, first_line:
                         path, first_line + int(i)) from None
         raise MotionlapError("could not parse the motion values", path, first_line)
     values = flat.reshape(n_frames, C)
-    finite = np.isfinite(values)
-    if not finite.all():
-        row = int(np.flatnonzero(~finite.all(axis=1))[0])
-        raise MotionlapError("expected finite numbers, found NaN or infinity", path,
+    sane = np.abs(values) <= MAX_ABS_VALUE  # False for NaN too
+    if not sane.all():
+        row = int(np.flatnonzero(~sane.all(axis=1))[0])
+        raise MotionlapError(f"expected finite numbers of magnitude at most {MAX_ABS_VALUE:g}, "
+                             f"found {values[row][~sane[row]][0]}", path,
                              first_line + int(nonblank[row]))
     return values
 
@@ -438,7 +469,14 @@ def bvh_text(motion: Motion, precision: int = 6) -> str:
     out.write("HIERARCHY\n")
     children = sk.child_lists()
 
-    def write_joint(j: int, depth: int):
+    # depth first with an explicit stack (a deep chain must not hit the recursion limit):
+    # (joint, depth) opens a joint, (~depth, None) closes one
+    stack: list[tuple[int, int | None]] = [(0, 0)]
+    while stack:
+        j, depth = stack.pop()
+        if depth is None:
+            out.write("\t" * ~j + "}\n")
+            continue
         ind = "\t" * depth
         if sk.end_site[j]:
             out.write(f"{ind}End Site\n")
@@ -451,11 +489,9 @@ def bvh_text(motion: Motion, precision: int = 6) -> str:
         if not sk.end_site[j]:
             ch = sk.channels[j]
             out.write(f"{ind}\tCHANNELS {len(ch)}" + "".join(" " + c for c in ch) + "\n")
-        for c in children[j]:
-            write_joint(c, depth + 1)
-        out.write(f"{ind}}}\n")
+        stack.append((~depth, None))
+        stack.extend((c, depth + 1) for c in reversed(children[j]))
 
-    write_joint(0, 0)
     values = motion_to_channels(motion)
     out.write("MOTION\n")
     out.write(f"Frames: {motion.num_frames}\n")

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from .errors import MotionlapError
-from .io import check_output_path, load_motion, write_outputs
+from .io import check_outputs, load_motion, write_outputs
 from .jsonio import dumps
 
 
@@ -114,8 +114,8 @@ def edit_files(clip: str, edits: str, output: str, report: str | None = None,
     up, scale
         As :func:`run_edit`.
     """
-    for path, flag in ((output, "-o"), (report, "--report"), (positions, "--positions")):
-        check_output_path(path, flag)
+    check_outputs([(output, "-o"), (report, "--report"), (positions, "--positions")],
+                  [clip, edits])
     if not os.path.exists(edits):
         raise MotionlapError("no such file", edits)
     motion, spec, outcome, written, result = run_edit(clip, edits, up, scale)
@@ -149,7 +149,7 @@ def cmd_edit(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import run_bench
 
-    check_output_path(args.json, "--json")
+    check_outputs([(args.json, "--json")], [args.clip])
     sections = [name for name in args.bench_sections if getattr(args, name)]
     results = run_bench(quick=args.quick, clip=args.clip, progress=not args.quiet,
                         sections=sections)

@@ -24,16 +24,22 @@ A constraint without ``joint`` applies to every joint of its frames; each
 may carry a ``weight`` (default: ``weights.position``). Frames are 0-based
 clip indices. Unknown keys, joints, frames out of range and bad numbers are
 errors naming the file and line.
+
+Every number has a stated range (:data:`LIMITS`; lengths, positions and
+degrees: magnitude at most :data:`~toolkit.inputs.MAX_ABS_VALUE`), so no
+setting can overflow the solver.
 """
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import MotionlapError
+from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
 from .jsonio import load_json_with_lines
 from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, Skeleton
@@ -47,6 +53,18 @@ TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "toleranc
             "constraints", "distances"}
 CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
 BOUNDARY_WEIGHT_FACTOR = 10.0
+#: The range of every number of EDITS.json: (low, high, low included). Weights are
+#: relative (the solver squares them: 1e6 squared is far from overflowing), the
+#: temporal alpha multiplies and beta sits in an exponent; a tolerance is an RDE.
+LIMITS = {
+    "weight": (0.0, 1e6, False),
+    "alpha": (0.0, 1e6, True),
+    "beta": (0.0, 1e3, True),
+    "tolerance": (0.0, 1.0, True),
+    "length": (0.0, MAX_ABS_VALUE, True),
+    "coordinate": (-MAX_ABS_VALUE, MAX_ABS_VALUE, True),
+    "degrees": (-MAX_ABS_VALUE, MAX_ABS_VALUE, True),
+}
 
 
 @dataclass
@@ -104,39 +122,65 @@ class EditSpec:
         }
 
 
+_NUMBER_TYPES = (int, float)  # exactly (bool is not a number here)
+
+
+def _show(value) -> str:
+    """A value for a message: JSON, at most 60 characters."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return "a number beyond 1e308" if value == value else "NaN"
+    text = json.dumps(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 class _Reader:
     def __init__(self, path: str, skeleton: Skeleton, num_frames: int):
         self.path, self.skeleton, self.F = path, skeleton, num_frames
 
-    def fail(self, obj, where: str, message: str):
+    def fail(self, obj, where: str, message: str, within=None):
+        """Raise for ``obj`` (its line; ``within``'s, the enclosing object, for a non-object)."""
         line = getattr(obj, "line", None)
+        if line is None:
+            line = getattr(within, "line", None)
         raise MotionlapError(f"{where}: {message}", self.path, line)
 
-    def number(self, obj, where, value, positive=False, nonneg=False):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-            self.fail(obj, where, f"expected a finite number, found {json.dumps(value)}")
-        if positive and value <= 0:
-            self.fail(obj, where, f"expected a positive number, found {value}")
-        if nonneg and value < 0:
-            self.fail(obj, where, f"expected a number >= 0, found {value}")
+    def number(self, obj, where, value, kind="coordinate"):
+        """A number in the range :data:`LIMITS` states for ``kind``."""
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e300:
+            value = float("inf")  # an integer of hundreds of digits: beyond every range
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            self.fail(obj, where, f"expected a finite number, found {_show(value)}")
+        lo, hi, lo_included = LIMITS[kind]
+        if not ((lo <= value if lo_included else lo < value) and value <= hi):
+            low = f"a number >= {lo:g}" if lo_included else \
+                "a positive number" if lo == 0 else f"a number > {lo:g}"
+            self.fail(obj, where, f"expected {low} and <= {hi:g}, found {_show(value)}")
         return float(value)
 
     def vec3(self, obj, where, value):
+        if isinstance(value, list) and len(value) == 3:  # the common case, checked at once
+            x, y, z = value
+            m = MAX_ABS_VALUE
+            if type(x) in _NUMBER_TYPES and type(y) in _NUMBER_TYPES \
+                    and type(z) in _NUMBER_TYPES and -m <= x <= m and -m <= y <= m and -m <= z <= m:
+                return np.array(value, dtype=np.float64)
         if not isinstance(value, list) or len(value) != 3:
-            self.fail(obj, where, f"expected [x, y, z], found {json.dumps(value)}")
+            self.fail(obj, where, f"expected [x, y, z], found {_show(value)}")
         return np.array([self.number(obj, where, v) for v in value])
 
     def frame(self, obj, where, value):
         if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(obj, where, f"expected a frame index (integer), found {json.dumps(value)}")
+            self.fail(obj, where, f"expected a frame index (integer), found {_show(value)}")
         if not 0 <= value < self.F:
             self.fail(obj, where,
-                      f"frame {value} is out of range: the clip has frames 0..{self.F - 1}")
+                      f"frame {_show(value)} is out of range: the clip has frames "
+                      f"0..{self.F - 1}")
         return int(value)
 
     def frame_range(self, obj, where, value):
         if not isinstance(value, list) or len(value) != 2:
-            self.fail(obj, where, f"expected [first, last], found {json.dumps(value)}")
+            self.fail(obj, where, f"expected [first, last], found {_show(value)}")
         a, b = self.frame(obj, where, value[0]), self.frame(obj, where, value[1])
         if b < a:
             self.fail(obj, where, f"expected first <= last, found [{a}, {b}]")
@@ -144,20 +188,21 @@ class _Reader:
 
     def joint(self, obj, where, value):
         if not isinstance(value, str):
-            self.fail(obj, where, f"expected a joint name, found {json.dumps(value)}")
+            self.fail(obj, where, f"expected a joint name, found {_show(value)}")
         try:
             return self.skeleton.index(value)
         except KeyError:
             names = ", ".join(self.skeleton.names[:8])
-            self.fail(obj, where, f"unknown joint {value!r} (the skeleton has {names}, ...; "
+            self.fail(obj, where, f"unknown joint {value[:60]!r} (the skeleton has {names}, ...; "
                       "`motionlap info` lists them)")
 
-    def keys(self, obj, where, allowed):
+    def keys(self, obj, where, allowed, within=None):
         if not isinstance(obj, dict):
-            self.fail(obj, where, f"expected an object, found {json.dumps(obj)[:40]}")
+            self.fail(obj, where, f"expected an object, found {_show(obj)[:40]}", within)
         unknown = sorted(set(obj) - set(allowed))
         if unknown:
-            self.fail(obj, where, f"unknown key {unknown[0]!r}: expected one of {sorted(allowed)}")
+            self.fail(obj, where,
+                      f"unknown key {unknown[0][:60]!r}: expected one of {sorted(allowed)}")
 
 
 def read_edits_document(source: str | os.PathLike | dict) -> tuple[str, dict]:
@@ -169,13 +214,7 @@ def read_edits_document(source: str | os.PathLike | dict) -> tuple[str, dict]:
     if isinstance(source, dict):
         return "<edits>", source
     path = os.fspath(source)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except OSError as e:
-        raise MotionlapError(f"cannot read: {e.strerror}", path) from None
-    except UnicodeDecodeError:
-        raise MotionlapError("not UTF-8 text: expected a JSON document", path) from None
+    text = read_text(path, MAX_JSON_BYTES, "a JSON document")
     try:
         return path, load_json_with_lines(text)
     except json.JSONDecodeError as e:
@@ -189,31 +228,31 @@ def _read_settings(r: _Reader, doc: dict) -> SolverSettings:
     weights = dict(DEFAULT_WEIGHTS)
     if "weights" in doc:
         w = doc["weights"]
-        r.keys(w, "weights", DEFAULT_WEIGHTS)
+        r.keys(w, "weights", DEFAULT_WEIGHTS, doc)
         for k, v in w.items():
-            weights[k] = r.number(w, f"weights.{k}", v, positive=True)
+            weights[k] = r.number(w, f"weights.{k}", v, "weight")
     temporal = dict(DEFAULT_TEMPORAL)
     if "temporal" in doc:
         t = doc["temporal"]
-        r.keys(t, "temporal", DEFAULT_TEMPORAL)
+        r.keys(t, "temporal", DEFAULT_TEMPORAL, doc)
         for k, v in t.items():
             if k == "uniform":
                 if not isinstance(v, bool):
                     r.fail(t, "temporal.uniform", f"expected true or false, found {json.dumps(v)}")
                 temporal[k] = v
             else:
-                temporal[k] = r.number(t, f"temporal.{k}", v, nonneg=True)
+                temporal[k] = r.number(t, f"temporal.{k}", v, k)
     rotation = doc.get("rotation", _DEFAULTS["rotation"])
     if rotation not in ROTATION_MODES:
         r.fail(doc, "rotation",
-               f"expected one of {list(ROTATION_MODES)}, found {json.dumps(rotation)}")
+               f"expected one of {list(ROTATION_MODES)}, found {_show(rotation)}")
     iterations = doc.get("iterations", _DEFAULTS["iterations"])
     if isinstance(iterations, bool) or not isinstance(iterations, int) \
             or not 0 <= iterations <= 10000:
         r.fail(doc, "iterations",
-               f"expected an integer in 0..10000, found {json.dumps(iterations)}")
+               f"expected an integer in 0..10000, found {_show(iterations)}")
     tolerance = r.number(doc, "tolerance", doc.get("tolerance", _DEFAULTS["tolerance"]),
-                         nonneg=True)
+                         "tolerance")
     return SolverSettings(laplacian_weight=weights["laplacian"],
                           position_weight=weights["position"],
                           distance_weight=weights["distance"], alpha=temporal["alpha"],
@@ -221,10 +260,14 @@ def _read_settings(r: _Reader, doc: dict) -> SolverSettings:
                           rotation=rotation, iterations=iterations, tolerance=tolerance)
 
 
-def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int]) -> Constraint:
-    """``constraints[i]``: its frames inside the edited chunk, exactly one kind."""
+def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int],
+                     within=None) -> Constraint:
+    """``constraints[i]``: its frames inside the edited chunk, exactly one kind.
+
+    ``within``: the enclosing object, whose line names a constraint that is not an object.
+    """
     where = f"constraints[{i}]"
-    r.keys(c, where, CONSTRAINT_KEYS)
+    r.keys(c, where, CONSTRAINT_KEYS, within)
     line = getattr(c, "line", None)
     if ("frame" in c) == ("frames" in c):
         r.fail(c, where, "expected exactly one of 'frame' or 'frames'")
@@ -237,13 +280,13 @@ def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int]) -> Co
         r.fail(c, where, "expected exactly one of 'offset', 'position', 'fixed', 'rotate'")
     kind = kinds[0]
     joint = r.joint(c, where + ".joint", c["joint"]) if "joint" in c else None
-    weight = r.number(c, where + ".weight", c["weight"], positive=True) if "weight" in c else None
+    weight = r.number(c, where + ".weight", c["weight"], "weight") if "weight" in c else None
     con = Constraint(kind, fr, joint, weight=weight, line=line)
     if kind in ("offset", "position"):
         con.vector = r.vec3(c, f"{where}.{kind}", c[kind])
     elif kind == "fixed":
         if c["fixed"] is not True:
-            r.fail(c, where + ".fixed", f"expected true, found {json.dumps(c['fixed'])}")
+            r.fail(c, where + ".fixed", f"expected true, found {_show(c['fixed'])}")
     else:
         _read_rotate(r, where, c, con)
     return con
@@ -252,15 +295,15 @@ def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int]) -> Co
 def _read_rotate(r: _Reader, where: str, c: dict, con: Constraint) -> None:
     """The ``rotate`` of ``constraints[i]`` (``where``) into ``con``: axis, degrees, pivot."""
     rot = c["rotate"]
-    r.keys(rot, where + ".rotate", {"axis", "degrees", "pivot"})
+    r.keys(rot, where + ".rotate", {"axis", "degrees", "pivot"}, c)
     if con.joint is not None:
         r.fail(c, where, "'rotate' turns the whole skeleton: remove 'joint'")
     axis = r.vec3(rot, where + ".rotate.axis", rot.get("axis", [0, 1, 0]))
-    if np.linalg.norm(axis) == 0:
-        r.fail(rot, where + ".rotate.axis", "expected a non-zero axis")
+    if not np.linalg.norm(axis) >= 1e-9:
+        r.fail(rot, where + ".rotate.axis", "expected a non-zero axis (length >= 1e-9)")
     if "degrees" not in rot:
         r.fail(rot, where + ".rotate", "missing key 'degrees'")
-    degrees = r.number(rot, where + ".rotate.degrees", rot["degrees"])
+    degrees = r.number(rot, where + ".rotate.degrees", rot["degrees"], "degrees")
     pivot = rot.get("pivot", r.skeleton.names[0])
     if isinstance(pivot, str):
         r.joint(rot, where + ".rotate.pivot", pivot)
@@ -271,23 +314,23 @@ def _read_rotate(r: _Reader, where: str, c: dict, con: Constraint) -> None:
     con._rotate_json = {"axis": [float(a) for a in axis], "degrees": degrees, "pivot": pivot}
 
 
-def _read_distance(r: _Reader, i: int, d: dict, frames: tuple[int, int]):
+def _read_distance(r: _Reader, i: int, d: dict, frames: tuple[int, int], within=None):
     """``distances[i]``: ``(joint a, frame a, joint b, frame b, length or None)``."""
     where = f"distances[{i}]"
-    r.keys(d, where, {"a", "b", "length"})
+    r.keys(d, where, {"a", "b", "length"}, within)
     ends = []
     for key in ("a", "b"):
         if key not in d:
             r.fail(d, where, f"missing key {key!r}: expected [joint, frame]")
         v = d[key]
         if not isinstance(v, list) or len(v) != 2:
-            r.fail(d, f"{where}.{key}", f"expected [joint, frame], found {json.dumps(v)}")
+            r.fail(d, f"{where}.{key}", f"expected [joint, frame], found {_show(v)}")
         j = r.joint(d, f"{where}.{key}", v[0])
         f = r.frame(d, f"{where}.{key}", v[1])
         if not frames[0] <= f <= frames[1]:
             r.fail(d, f"{where}.{key}", f"frame {f} lies outside the edited chunk {list(frames)}")
         ends += [j, f]
-    length = r.number(d, where + ".length", d["length"], nonneg=True) if "length" in d else None
+    length = r.number(d, where + ".length", d["length"], "length") if "length" in d else None
     return ends[0], ends[1], ends[2], ends[3], length
 
 
@@ -317,6 +360,9 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     name, doc = read_edits_document(source)
     r = _Reader(path or name, skeleton, num_frames)
     r.keys(doc, "EDITS", TOP_KEYS)
+    if num_frames < 1:
+        r.fail(doc, "EDITS", "the clip has no frames (Frames: 0): expected a clip with at "
+               "least one frame to edit")
     if "constraints" not in doc:
         r.fail(doc, "EDITS", "missing key 'constraints' (a list, possibly empty)")
     frames = r.frame_range(doc, "frames", doc["frames"]) if "frames" in doc else (0, num_frames - 1)
@@ -324,11 +370,11 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     cons_doc = doc["constraints"]
     if not isinstance(cons_doc, list):
         r.fail(doc, "constraints", "expected a list of constraints")
-    constraints = [_read_constraint(r, i, c, frames) for i, c in enumerate(cons_doc)]
+    constraints = [_read_constraint(r, i, c, frames, doc) for i, c in enumerate(cons_doc)]
     dist_doc = doc.get("distances", [])
     if not isinstance(dist_doc, list):
         r.fail(doc, "distances", "expected a list")
-    distances = [_read_distance(r, i, d, frames) for i, d in enumerate(dist_doc)]
+    distances = [_read_distance(r, i, d, frames, doc) for i, d in enumerate(dist_doc)]
     return EditSpec(frames, settings, constraints, distances)
 
 

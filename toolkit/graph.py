@@ -12,7 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .errors import MotionlapError
+from .inputs import MAX_CHILDREN
 from .skeleton import Skeleton
+
+#: Braces are laid only between the children of a vertex with at most this many
+#: (every pair of them: k (k-1) / 2 edges). Real skeletons have at most 5 (CMU's
+#: hips, chest and hands); a vertex with more (a hostile root with 3,000
+#: children) gets none, so the graph stays linear in the number of joints.
+MAX_BRACED_CHILDREN = 8
 
 
 @dataclass
@@ -33,7 +41,8 @@ class SkeletonGraph:
     braces : (B, 2) int
         Pairs of sibling vertices hanging from one vertex (the pelvis and
         shoulder triangles): distance-only edges that keep multi-child
-        joints rigid so that rotations can reproduce the edited positions.
+        joints rigid so that rotations can reproduce the edited positions
+        (vertices with at most :data:`MAX_BRACED_CHILDREN` children).
     """
 
     joint_vertex: np.ndarray
@@ -88,8 +97,18 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
                       joint_vertex[child_joints]], axis=1) if len(child_joints) else \
         np.zeros((0, 2), dtype=np.int64)
     braces = []
+    kids_of: dict[int, list[int]] = {}
+    for parent, child in bones.tolist():  # in bone order, as the children were listed
+        kids_of.setdefault(parent, []).append(child)
     for v in range(len(vertex_joint)):
-        kids = bones[bones[:, 0] == v, 1]
+        kids = kids_of.get(v, ())
+        if len(kids) > MAX_CHILDREN:
+            raise MotionlapError(
+                f"joint {skeleton.names[vertex_joint[v]]!r} has {len(kids)} children (joints "
+                f"with a zero offset merged): the 3D+t graph takes at most {MAX_CHILDREN} per "
+                "joint (its cost grows as their square)")
+        if len(kids) > MAX_BRACED_CHILDREN:
+            continue
         for a in range(len(kids)):
             for b in range(a + 1, len(kids)):
                 braces.append((kids[a], kids[b]))

@@ -47,13 +47,22 @@ def load_motion(path: str | os.PathLike, scale: float = 1.0) -> Motion:
     -------
     Motion
     """
-    if not (np.isfinite(scale) and scale > 0):
-        raise MotionlapError(f"--scale must be a positive number, got {scale}")
+    from .inputs import MAX_ABS_VALUE, check_regular_file
+
+    if not (np.isfinite(scale) and 1 / MAX_ABS_VALUE <= scale <= MAX_ABS_VALUE):
+        raise MotionlapError(f"--scale must be a number from {1 / MAX_ABS_VALUE:g} to "
+                             f"{MAX_ABS_VALUE:g}, got {scale}")
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise MotionlapError("no such file", path)
+    check_regular_file(path)  # a regular file of a bounded size (a FIFO would block)
     motion = _resolve(READERS, path, "read")(path)
-    return motion if scale == 1.0 else motion.scaled(scale)
+    if scale == 1.0:
+        return motion
+    scaled = motion.scaled(scale)
+    largest = float(np.abs(scaled.translations).max(initial=0.0))
+    if largest > MAX_ABS_VALUE:
+        raise MotionlapError(f"--scale {scale:g} makes lengths of {largest:.3g}: expected at "
+                             f"most {MAX_ABS_VALUE:g} (is the scale inverted?)", path)
+    return scaled
 
 
 def write_outputs(outputs: list[tuple[str, object]]) -> None:
@@ -64,13 +73,21 @@ def write_outputs(outputs: list[tuple[str, object]]) -> None:
     outputs : list of (path, payload)
         ``str``: text (UTF-8, ``\\n`` line ends); ``bytes``: as they are;
         ``dict``: arrays saved as a compressed ``.npz``; :class:`Motion`: a
-        clip in the format of the path's extension (:data:`WRITERS`).
+        clip in the format of the path's extension (:data:`WRITERS`); a
+        callable: called with the open binary file and writes it (large
+        payloads written as they are made, an uncompressed ``.npz``).
+
+    Raises
+    ------
+    MotionlapError
+        An output could not be written (disk full, permissions...): names its
+        path; no output is changed (every temporary file is removed).
     """
     with contextlib.ExitStack() as stack:
         for path, payload in outputs:
             if isinstance(payload, Motion):
                 payload = _resolve(WRITERS, os.fspath(path), "write")(payload)
-            tmp = stack.enter_context(atomic_path(path))
+            tmp = stack.enter_context(_naming_errors(path, atomic_path(path)))
             if isinstance(payload, str):
                 with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
                     fh.write(payload)
@@ -80,24 +97,178 @@ def write_outputs(outputs: list[tuple[str, object]]) -> None:
             elif isinstance(payload, dict):
                 with open(tmp, "wb") as fh:
                     np.savez_compressed(fh, **payload)
+            elif callable(payload):
+                with open(tmp, "wb") as fh:
+                    payload(fh)
             else:
                 raise TypeError(f"cannot write a {type(payload).__name__} to {path}")
 
 
-def check_output_path(path: str | None, flag: str) -> None:
-    """Refuse an output path whose folder is missing or that names a folder (before any work).
+@contextlib.contextmanager
+def _naming_errors(path, context):
+    """``context``, its OSError (while writing or renaming) a MotionlapError naming ``path``."""
+    try:
+        with context as value:
+            yield value
+    except OSError as e:
+        raise MotionlapError(f"cannot write this file: {e.strerror or e}", path) from None
+
+
+#: the longest file name most file systems take (ext4, XFS, btrfs, APFS, NTFS)
+NAME_MAX = 255
+
+
+def _identity(path: str) -> tuple[str, tuple[int, int] | None]:
+    """The resolved path and, when it exists, its (device, inode): the same file however named."""
+    real = os.path.realpath(path)
+    try:
+        st = os.stat(path)
+        return real, (st.st_dev, st.st_ino)
+    except OSError:
+        return real, None
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return a[0] == b[0] or (a[1] is not None and a[1] == b[1])
+
+
+def _check_writable_folder(folder: str, flag: str, path: str) -> None:
+    if not os.path.exists(folder):
+        raise MotionlapError(f"{flag}: the folder {folder} does not exist: expected an "
+                             "existing folder", path)
+    if not os.path.isdir(folder):
+        raise MotionlapError(f"{flag}: {folder} is not a folder: expected an existing folder",
+                             path)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise MotionlapError(f"{flag}: the folder {folder} is not writable: expected a "
+                             "folder you can write in", path)
+
+
+def _check_one_output(path: str, flag: str, suffix: str | None, make_folders: bool) -> None:
+    from .atomic import temporary_name_bytes
+
+    if path == "":
+        raise MotionlapError(f"{flag}: the file name is empty: expected a file name", "''")
+    if path.endswith(os.sep) or (os.altsep and path.endswith(os.altsep)):
+        raise MotionlapError(f"{flag}: ends in {path[-1]!r}: expected a file name, not a folder",
+                             path)
+    if os.path.isdir(path):
+        raise MotionlapError(f"{flag}: is a folder: expected a file name", path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if make_folders:  # made before writing: its first existing parent must take it
+        while not os.path.exists(folder):
+            folder = os.path.dirname(folder)
+    _check_writable_folder(folder, flag, path)
+    if os.path.lexists(path) and not os.path.isfile(path):
+        raise MotionlapError(f"{flag}: exists and is not a regular file: expected a file name",
+                             path)
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise MotionlapError(f"{flag}: the file is read-only: expected a file you can write",
+                             path)
+    n = temporary_name_bytes(path, suffix)
+    if n > NAME_MAX:
+        raise MotionlapError(
+            f"{flag}: the file name is too long: its temporary name would be {n} bytes; "
+            f"expected a name of at most {len(os.fsencode(os.path.basename(path))) - n + NAME_MAX}"
+            " bytes", path)
+
+
+def check_outputs(outputs: list[tuple[str | None, str]],
+                  inputs: list[str | os.PathLike | None] = (),
+                  make_folders: bool = False) -> None:
+    """The output rule, before any work: every output can be written and overwrites nothing read.
+
+    Each output (None: not asked for) must be a non-empty file name not
+    ending in a path separator, not a folder, in an existing folder that is
+    writable, with a name short enough for its temporary file
+    (:func:`toolkit.atomic.temporary_name_bytes`, at most 255 bytes); and it
+    must not be an input or another output: compared by resolved path, and by
+    device and inode when the file exists (symbolic and hard links).
 
     Parameters
     ----------
-    path : str or None
-        The output file (None: not asked for).
-    flag : str
-        The option that gave it, for the message (``-o``, ``--report``...).
+    outputs : list of (path, flag) or (path, flag, suffix)
+        The files a command will write, with the option that gave each (for
+        the message: ``-o``, ``--report``...); ``suffix``: that of its
+        temporary file when not the path's own.
+    inputs : list of path
+        The files it reads (None: not given).
+    make_folders : bool
+        The caller makes the outputs' missing folders (``batch``: OUT/<target>/):
+        then the first existing parent of each must be a writable folder.
+
+    Raises
+    ------
+    MotionlapError
+        ``PATH: FLAG: what was expected``, for the first output that breaks the rule.
     """
-    if path is None:
+    known_inputs = [(os.fspath(p), _identity(os.fspath(p))) for p in inputs
+                    if p is not None and os.fspath(p) != ""]
+    seen: list[tuple[str, str, tuple]] = []
+    for entry in outputs:
+        path, flag = entry[0], entry[1]
+        suffix = entry[2] if len(entry) > 2 else None
+        if path is None:
+            continue
+        path = os.fspath(path)
+        _check_one_output(path, flag, suffix, make_folders)
+        ident = _identity(path)
+        for name, other in known_inputs:
+            if _same(ident, other):
+                raise MotionlapError(f"{flag}: the output is an input ({name}): expected "
+                                     "another file name (an output never overwrites an input)",
+                                     path)
+        for name, other_flag, other in seen:
+            if _same(ident, other):
+                raise MotionlapError(f"{flag}: is also the {other_flag} output {name}: expected "
+                                     "a different file for each output", path)
+        seen.append((path, flag, ident))
+
+
+def check_output_folder(folder: str | None, flag: str,
+                        inputs: list[str | os.PathLike | None] = (),
+                        names: list[str] | None = None) -> None:
+    """An output folder, created when missing: not a file, writable, no input among its outputs.
+
+    Parameters
+    ----------
+    folder : str or None
+        The folder (None: not asked for).
+    flag : str
+        Its option, for the message.
+    inputs : list of path
+        The files the command reads: none may be the folder or a file the
+        command will write in it.
+    names : list of str, optional
+        The names of the files written in the folder (default: any file in it
+        counts as written).
+    """
+    if folder is None:
         return
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise MotionlapError(f"{flag}: the folder {folder} does not exist", path)
-    if os.path.isdir(path):
-        raise MotionlapError(f"{flag}: is a folder, expected a file name", path)
+    folder = os.fspath(folder)
+    if folder == "":
+        raise MotionlapError(f"{flag}: the folder name is empty: expected a folder", "''")
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise MotionlapError(f"{flag}: is a file: expected a folder", folder)
+    existing = os.path.abspath(folder)
+    while not os.path.exists(existing):  # created when missing: its first existing parent
+        existing = os.path.dirname(existing)
+    _check_writable_folder(existing, flag, folder)
+    real = os.path.realpath(folder)
+    written = None if names is None else [_identity(os.path.join(folder, n)) for n in names]
+    for p in inputs:
+        if p is None or os.fspath(p) == "":
+            continue
+        p = os.fspath(p)
+        ident = _identity(p)
+        if ident[0] == real:
+            raise MotionlapError(f"{flag}: is the input {p}: expected another folder", folder)
+        if (os.path.dirname(ident[0]) == real if written is None
+                else any(_same(ident, w) for w in written)):
+            raise MotionlapError(f"{flag}: would overwrite the input {p}: expected another "
+                                 "folder", folder)
+
+
+def check_output_path(path: str | None, flag: str) -> None:
+    """:func:`check_outputs` for one output and no inputs (kept for callers of the old name)."""
+    check_outputs([(path, flag)])

@@ -104,4 +104,5 @@ def pose_distortion(original: np.ndarray, edited: np.ndarray, height: float) -> 
     e = edited - edited.mean(axis=1, keepdims=True)
     o = original - original.mean(axis=1, keepdims=True)
     aligned = np.einsum("fab,fjb->fja", R, e)
-    return np.sqrt(np.mean(np.sum((aligned - o) ** 2, axis=2), axis=1)) / height
+    # a root-only skeleton has no height: its one joint cannot be distorted
+    return np.sqrt(np.mean(np.sum((aligned - o) ** 2, axis=2), axis=1)) / max(height, 1e-12)

@@ -306,7 +306,9 @@ def swing_rotation(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     opposite = (1.0 + dot) < 1e-10
     if np.any(opposite):
         # any axis perpendicular to a
-        helper = np.where(np.abs(a[..., :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        # 1-D helpers broadcast against a single vector as against a batch
+        helper = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]),
+                          np.array([0.0, 1.0, 0.0]))
         perp = np.cross(a, helper)
         perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
         q = np.where(opposite[..., None],

@@ -48,15 +48,18 @@ def up_vector(up_axis: str) -> np.ndarray:
     return v
 
 
-def end_site_name(names: list[str], parents, end_site, parent: int) -> str:
+def end_site_name(names: list[str], parents, end_site, parent: int,
+                  n_ends: int | None = None) -> str:
     """The name of a new End Site of joint ``parent``: ``<parent>_End``, ``<parent>_End2``...
 
     ``names``, ``parents`` and ``end_site`` are the joints listed so far (the
     readers build them joint by joint); the number counts the End Sites
-    ``parent`` already has.
+    ``parent`` already has (``n_ends``, when the reader counts them: then the
+    lists are not scanned, so a reader stays linear in the number of joints).
     """
     base = names[parent] + "_End"
-    n_ends = sum(1 for i, p in enumerate(parents) if p == parent and end_site[i])
+    if n_ends is None:
+        n_ends = sum(1 for i, p in enumerate(parents) if p == parent and end_site[i])
     return base if n_ends == 0 else f"{base}{n_ends + 1}"
 
 

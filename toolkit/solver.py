@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .errors import MotionlapError
 from .factor import (BANDED_MAX, BandedCholesky, Factorization, LowRankUpdated, bandwidth,
                      factorize, lower_band, single_thread_blas)
 from .graph import difference_operator, edge_list, laplacian, skeleton_graph, temporal_weights
@@ -35,6 +36,9 @@ from .rotations import kabsch, matrix_to_quat, quat_slerp, quat_to_matrix
 from .skeleton import Skeleton
 
 ROTATION_MODES = ("none", "slerp", "fit")
+#: A solution farther than this many times the size of the problem (height, span of the
+#: motion, largest displacement asked for) from the original is diverged: an error.
+DIVERGENCE_FACTOR = 1e6
 
 
 @dataclass
@@ -462,6 +466,28 @@ class MotionLaplacianEditor:
         with single_thread_blas():
             return self._solve(iterations, track_energy)
 
+    def _check_health(self, V: np.ndarray) -> None:
+        """Refuse a solution that is not finite or that diverged (numerical health check).
+
+        Diverged: a vertex moved more than :data:`DIVERGENCE_FACTOR` times the
+        scale of the problem (the body's height, the span of the motion, the
+        largest displacement asked for) from where it was.
+        """
+        if not np.isfinite(V).all():
+            raise MotionlapError(
+                "the solver's solution is not finite (NaN or infinity): the weights, targets or "
+                "clip make the system overflow or singular; expected moderate weights and targets")
+        scale = max(self.height, float(np.ptp(self.original, axis=0).max(initial=0.0)))
+        if len(self.control_vertices):
+            asked = np.abs(self.control_targets - self.original[self.control_vertices])
+            scale = max(scale, float(asked.max(initial=0.0)))
+        moved = float(np.abs(V - self.original).max(initial=0.0))
+        if moved > DIVERGENCE_FACTOR * max(scale, 1e-12):
+            raise MotionlapError(
+                f"the solver diverged: a joint moved {moved:.3g} units, over "
+                f"{DIVERGENCE_FACTOR:g} x the size of the problem ({scale:.3g}); expected "
+                "moderate weights and targets")
+
     def _rde(self, X: np.ndarray) -> float:
         norm = np.sqrt(np.einsum("ij,ij->i", X, X))
         return float(self._bone_mean @ np.abs(norm / self._safe_lengths - 1.0))
@@ -509,6 +535,7 @@ class MotionLaplacianEditor:
                 energy.append(self.energy(V, Td, _project_lengths(X, self.lengths, gamma)))
             done += 1
         elapsed = time.perf_counter() - t0
+        self._check_health(V)
         verts = V.reshape(F, Jg, 3)
         result = SolveResult(verts[:, self.graph.joint_vertex], verts, rde, energy, T, elapsed,
                              done)

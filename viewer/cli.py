@@ -16,7 +16,7 @@ import numpy as np
 from toolkit.commands import SCALE_HELP, run_edit
 from toolkit.contacts import contact_runs, detect_contacts, foot_joints
 from toolkit.errors import MotionlapError
-from toolkit.io import load_motion, write_outputs
+from toolkit.io import check_output_folder, check_outputs, load_motion, write_outputs
 from toolkit.jsonio import dumps
 from toolkit.paths import BUNDLED_CLIP, DATA_DIR
 
@@ -76,7 +76,29 @@ def _mesh_for_view(args, motion):
     return LiveMesh(args.mesh, args.skeleton, motion.skeleton)
 
 
+def check_view_outputs(clip: str, edits: str | None, out: str | None) -> None:
+    """The output rule for ``view``: ``--out`` a folder (made when missing) and the session's
+    files in it (:func:`viewer.session.output_paths`) neither the clip nor ``--edits``.
+
+    ``--edits NAME.edits.json`` is the session's own save, reopened to go on
+    editing: saving (Ctrl+S) writes it again, as asked.
+    """
+    from .session import output_paths
+
+    check_output_folder(out, "--out", [clip, edits], names=[])
+    folder = out or os.path.dirname(os.path.abspath(clip))
+    if not os.path.isdir(folder):  # made on start: nothing in it to overwrite
+        return
+    if out is None and not os.access(folder, os.W_OK | os.X_OK):
+        return  # beside a read-only clip: it can be viewed; saving says why it cannot
+    paths = {k: os.fspath(p) for k, p in output_paths(clip, out).items()}
+    flags = {"edits": "save", "bvh": "save", "autosave": "autosave", "view": "view state"}
+    check_outputs([(p, flags[k]) for k, p in paths.items()], [clip])
+    check_outputs([(p, flags[k]) for k, p in paths.items() if k != "edits"], [edits])
+
+
 def run_view(args) -> int:
+    check_view_outputs(args.clip, args.edits, args.out)
     from .app import EditorWindow
     from .session import ViewerSession, autosaved_document
 
@@ -112,11 +134,12 @@ def render_file(clip: str, output: str, edits: str | None = None, width: int = 1
     """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit."""
     from .render import render_clip
 
-    motion = load_motion(clip, scale)
-    document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
+    check_outputs([(output, "-o")], [clip, edits])
     ext = os.path.splitext(output)[1].lower()
     if ext not in (".png", ".mp4"):
         raise MotionlapError("expected an output ending in .png or .mp4", output)
+    motion = load_motion(clip, scale)
+    document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
     render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
                 frame=frame, verbose=verbose)
 
@@ -197,11 +220,14 @@ def cmd_demo(args) -> int:
     if not os.path.exists(clip):
         raise MotionlapError("the bundled clip is missing: run `python scripts/make_walk.py`",
                              clip)
+    stem = Path(clip).stem
+    check_output_folder(args.out, "--out", [clip], names=[
+        f"{stem}.{kind}" for kind in ("edits.json", "edited.bvh", "report.json", "edited.glb",
+                                      "edited.png")])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     motion = load_motion(clip)
     edits = demo_edits(motion)
-    stem = Path(clip).stem
     _, _, outcome, written, report = run_edit(clip, edits)
     write_outputs([
         (os.fspath(out / f"{stem}.edits.json"), dumps(edits)),

@@ -92,3 +92,11 @@ def test_rotation_vectors_match_scipy_and_roundtrip():
     assert np.allclose(R, Rotation.from_rotvec(r).as_matrix())
     assert np.allclose(matrix_to_rotvec(R), r)
     assert np.allclose(rotvec_to_matrix(np.zeros(3)), np.eye(3))
+
+
+def test_swing_of_one_pair_of_opposite_vectors():
+    """Unbatched opposite vectors (the fuzzer found a shape error there)."""
+    for u in ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.3, -0.4, 0.2]):
+        u = np.array(u)
+        R = swing_rotation(u, -u)
+        assert R.shape == (3, 3) and np.allclose(R @ u, -u) and np.isclose(np.linalg.det(R), 1)

@@ -1,0 +1,330 @@
+"""A seeded, bounded mutation fuzzer over the readers and the output rule, through the CLI.
+
+Every case runs a command on a mutated input (a BVH, an EDITS.json, a SKELETON.json, an OBJ,
+an output path) and checks the contract: exit status 0 or 2, and on 2 exactly one line
+``motionlap: ...`` on stderr; no exception escapes, no case takes more than
+:data:`CASE_SECONDS`, the inputs are never changed, a failed run leaves no output, and every
+JSON written is strict JSON (no NaN). ``MOTIONLAP_FUZZ_CASES`` sets the cases per reader
+(default 40, a few hundred in all; thousands for a long run), ``MOTIONLAP_FUZZ_SEED`` the seed.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import random
+import signal
+from pathlib import Path
+
+import pytest
+
+from toolkit.bvh import bvh_text, read_bvh
+from toolkit.cli import main
+
+CASES = int(os.environ.get("MOTIONLAP_FUZZ_CASES", "40"))
+SEED = int(os.environ.get("MOTIONLAP_FUZZ_SEED", "1"))
+CASE_SECONDS = 20
+FRAMES = 12   # a short clip: the solver runs on every case
+
+INTERESTING = ["", "0", "-0", "1", "-1", "1e300", "-1e300", "1e-320", "nan", "inf", "-inf",
+               "NaN", "\u00b3", "9" * 400, "{", "}", "[", "]", ":", ",", "\t", "\ufeff",
+               "CHANNELS", "JOINT", "End Site", "OFFSET", "MOTION", "Frames:", "Frame Time:",
+               "ROOT", "Xrotation", "Yposition", "\x00", "\u00e9", "3", "7", "-"]
+JSON_VALUES = [None, True, False, 0, -1, 1e308, -1e308, 1e-320, 10 ** 400, "", "x", [], {},
+               [[[[[[[[]]]]]]]], {"a": {"b": {"c": {}}}}, "LeftFoot", "Nope", [0, 0], [0, 1e9],
+               [1, 0], [0.0, 1.0, 2.0], "nan", 2 ** 63, -(2 ** 63), 0.5]
+
+
+class CaseTimeout(Exception):
+    pass
+
+
+@contextlib.contextmanager
+def time_limit(seconds: int):
+    def expire(signum, frame):
+        raise CaseTimeout(f"no answer in {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def strict_json(text: str):
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def run_cli(args: list[str]) -> tuple[int | None, str, str, str | None]:
+    """(exit status, stdout, stderr, what went wrong outside the contract or None)."""
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with time_limit(CASE_SECONDS), contextlib.redirect_stdout(out), \
+                contextlib.redirect_stderr(err):
+            rc = main(args)
+    except SystemExit as e:       # argparse: exit 2 with its usage lines is its own contract
+        return int(e.code or 0), out.getvalue(), err.getvalue(), None if e.code == 2 else \
+            f"SystemExit {e.code}"
+    except BaseException as e:    # noqa: BLE001  an escaped exception breaks the contract
+        return None, out.getvalue(), err.getvalue(), f"{type(e).__name__}: {e}"[:300]
+    return rc, out.getvalue(), err.getvalue(), None
+
+
+def contract(args, inputs: list[Path], outputs: list[Path], folder: Path) -> str | None:
+    """Run one case; None when the contract held, else what broke."""
+    before = {p: p.read_bytes() for p in inputs if p.is_file()}
+    listing = set(folder.iterdir())
+    rc, out, err, broken = run_cli(args)
+    if broken:
+        return broken
+    if rc not in (0, 2):
+        return f"exit {rc}"
+    if any(p.read_bytes() != b for p, b in before.items()):
+        return "an input changed"
+    new = set(folder.iterdir()) - listing
+    if rc == 2:
+        lines = err.strip("\n").split("\n")
+        if "usage:" not in err and (len(lines) != 1 or not lines[0].startswith("motionlap: ")):
+            return f"not one motionlap: line: {err[:300]!r}"
+        if new:
+            return f"a failed run left {sorted(p.name for p in new)}"
+    else:
+        for p in outputs:
+            if p.suffix == ".json" and p.exists():
+                try:
+                    strict_json(p.read_text())
+                except ValueError as e:
+                    return f"{p.name}: {e}"
+        if "--json" in args:
+            try:
+                strict_json(out)
+            except ValueError as e:
+                return f"info --json: {e}"
+        for p in new:
+            p.unlink() if p.is_file() else None
+    return None
+
+
+def mutate_text(text: str, rng: random.Random) -> tuple[str, str]:
+    """One random mutation of a text: (new text, what was done)."""
+    lines = text.split("\n")
+    kind = rng.choice(["token", "token", "token", "delete", "duplicate", "swap", "truncate",
+                       "bytes", "whitespace"])
+    i = rng.randrange(len(lines))
+    if kind == "token":          # half the time a number: the readers' ranges and counts
+        numeric = [k for k, ln in enumerate(lines)
+                   if any(w.lstrip("-").replace(".", "", 1).isdigit() for w in ln.split())]
+        if numeric and rng.random() < 0.5:
+            i = rng.choice(numeric)
+        words = lines[i].split(" ")
+        j = rng.randrange(len(words))
+        words[j] = rng.choice(INTERESTING)
+        lines[i] = " ".join(words)
+    elif kind == "delete":
+        del lines[i]
+    elif kind == "duplicate":
+        lines.insert(i, lines[i])
+    elif kind == "swap":
+        k = rng.randrange(len(lines))
+        lines[i], lines[k] = lines[k], lines[i]
+    elif kind == "truncate":
+        cut = rng.randrange(len(text))
+        return text[:cut], f"truncated at {cut}"
+    elif kind == "bytes":
+        pos = rng.randrange(len(text))
+        junk = "".join(chr(rng.randrange(1, 0x2FF)) for _ in range(rng.randrange(1, 8)))
+        return text[:pos] + junk + text[pos:], f"inserted {junk!r} at {pos}"
+    else:
+        lines[i] = lines[i].replace(" ", rng.choice(["\t", "  ", " \t "]))
+    return "\n".join(lines), f"{kind} at line {i + 1}"
+
+
+def mutate_json(doc, rng: random.Random):
+    """One random value, key or structure of a JSON document replaced: (doc, what)."""
+    doc = json.loads(json.dumps(doc))
+    paths = []
+
+    def walk(node, path):
+        paths.append(path)
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, path + [k])
+        elif isinstance(node, list):
+            for k, v in enumerate(node):
+                walk(v, path + [k])
+    walk(doc, [])
+    path = rng.choice(paths[1:] or paths)
+    parent = doc
+    for k in path[:-1]:
+        parent = parent[k]
+    kind = rng.choice(["value", "value", "value", "delete", "unknown key", "deep"])
+    if not path:
+        return rng.choice(JSON_VALUES), "the whole document"
+    if kind == "delete" and isinstance(parent, dict):
+        del parent[path[-1]]
+    elif kind == "unknown key" and isinstance(parent, dict):
+        parent["zz_" + str(rng.randrange(100))] = 1
+    elif kind == "deep":     # spliced into the text by dump_json: json.dumps would recurse
+        parent[path[-1]] = f"@@DEEP{rng.choice([50, 500, 5000])}@@"
+    else:
+        parent[path[-1]] = rng.choice(JSON_VALUES)
+    return doc, f"{kind} at {path}"
+
+
+def dump_json(doc) -> str:
+    """``doc`` as text, with the deep nestings :func:`mutate_json` asked for spliced in."""
+    import re
+
+    text = json.dumps(doc, indent=1)
+    return re.sub(r'"@@DEEP(\d+)@@"', lambda m: "[" * int(m.group(1)) + "0" +
+                  "]" * int(m.group(1)), text)
+
+
+@pytest.fixture(scope="module")
+def small_clip(tmp_path_factory, bundled_walk) -> Path:
+    folder = tmp_path_factory.mktemp("fuzz-clip")
+    path = folder / "small.bvh"
+    path.write_text(bvh_text(read_bvh(bundled_walk).slice(0, FRAMES)))
+    return path
+
+
+def report(name: str, failures: list[str], cases: int) -> None:
+    print(f"fuzz {name}: {cases} cases, contract held in {cases - len(failures)}")
+    assert not failures, f"{len(failures)} of {cases} broke the contract:\n" + \
+        "\n".join(failures[:15])
+
+
+def test_fuzz_bvh_reader(small_clip, tmp_path):
+    rng = random.Random(SEED)
+    base = small_clip.read_text()
+    edits = tmp_path / "pin.json"
+    edits.write_text(json.dumps({"constraints": [{"frames": [0, 0], "fixed": True}]}))
+    failures = []
+    for case in range(CASES):
+        text, what = mutate_text(base, rng)
+        clip = tmp_path / "c.bvh"
+        clip.write_bytes(text.encode("utf-8", "surrogatepass"))
+        out = tmp_path / "o.bvh"
+        command = [["info", str(clip), "--json"],
+                   ["edit", str(clip), "--edits", str(edits), "-o", str(out), "-q"]][case % 2]
+        broke = contract(command, [clip, edits], [out], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({what}; {command[0]}): {broke}")
+        for p in (clip, out):
+            p.unlink(missing_ok=True)
+    report("BVH", failures, CASES)
+
+
+def test_fuzz_edits_reader(small_clip, tmp_path):
+    rng = random.Random(SEED + 1)
+    doc = {"frames": [0, FRAMES - 1], "weights": {"laplacian": 1, "position": 10, "distance": 20},
+           "temporal": {"alpha": 10, "beta": 5, "uniform": False}, "rotation": "slerp",
+           "iterations": 5, "tolerance": 1e-5,
+           "constraints": [{"joint": "RightFoot", "frame": 5, "offset": [0, 1, 0]},
+                           {"joint": "LeftFoot", "frames": [0, 3], "fixed": True},
+                           {"frames": [0, 0], "fixed": True},
+                           {"frame": 8, "rotate": {"axis": [0, 1, 0], "degrees": 20,
+                                                   "pivot": "Hips"}},
+                           {"joint": "Head", "frame": 6, "position": [0, 30, 0],
+                            "weight": 5}],
+           "distances": [{"a": ["LeftHand", 4], "b": ["RightHand", 4], "length": 3}]}
+    failures = []
+    for case in range(CASES):
+        if case % 4 == 3:
+            text, what = mutate_text(json.dumps(doc, indent=1), rng)
+        else:
+            mutated, what = mutate_json(doc, rng)
+            text = dump_json(mutated)
+        edits = tmp_path / "e.json"
+        edits.write_text(text)
+        out, rep = tmp_path / "o.bvh", tmp_path / "r.json"
+        broke = contract(["edit", str(small_clip), "--edits", str(edits), "-o", str(out),
+                          "--report", str(rep), "-q"], [small_clip, edits], [out, rep], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({what}): {broke}")
+        for p in (edits, out, rep):
+            p.unlink(missing_ok=True)
+    report("EDITS.json", failures, CASES)
+
+
+def test_fuzz_skeleton_reader(small_clip, tmp_path):
+    from toolkit.paths import DATA_DIR
+
+    rng = random.Random(SEED + 2)
+    doc = json.loads((DATA_DIR / "walk_character_skeleton.json").read_text())
+    failures = []
+    cases = max(CASES // 4, 5)          # each case retargets: fewer of them
+    for case in range(cases):
+        mutated, what = mutate_json(doc, rng)
+        target = tmp_path / "s.json"
+        target.write_text(dump_json(mutated))
+        out = tmp_path / "o.bvh"
+        broke = contract(["retarget", str(small_clip), "--to", str(target), "-o", str(out)],
+                         [small_clip, target], [out], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({what}): {broke}")
+        for p in (target, out):
+            p.unlink(missing_ok=True)
+    report("SKELETON.json", failures, cases)
+
+
+def test_fuzz_obj_reader(tmp_path):
+    pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
+    from skinning.mesh_io import load_mesh
+    from toolkit.errors import MotionlapError
+    from toolkit.paths import DATA_DIR
+
+    rng = random.Random(SEED + 3)
+    lines = (DATA_DIR / "walk_character.obj").read_text().split("\n")
+    base = "\n".join(lines[:400] + [ln for ln in lines if ln.startswith("f ")][:200])
+    failures = []
+    for case in range(CASES):
+        text, what = mutate_text(base, rng)
+        mesh = tmp_path / "m.obj"
+        mesh.write_text(text, errors="surrogatepass")
+        try:
+            with time_limit(CASE_SECONDS):
+                load_mesh(mesh)
+        except MotionlapError as e:
+            if "\n" in e.format():
+                failures.append(f"case {case} ({what}): a message of several lines")
+        except BaseException as e:   # noqa: BLE001
+            failures.append(f"case {case} ({what}): {type(e).__name__}: {e}"[:300])
+    report("OBJ", failures, CASES)
+
+
+def test_fuzz_output_paths(small_clip, tmp_path):
+    """Hostile output paths on `edit`: never an input overwritten, never a traceback."""
+    rng = random.Random(SEED + 4)
+    edits = tmp_path / "lift.json"   # the edit changes the clip: an overwrite would show
+    edits.write_text(json.dumps({"constraints": [
+        {"frames": [0, 0], "fixed": True},
+        {"joint": "RightFoot", "frame": 6, "offset": [0.0, 1.0, 0.0]}]}))
+    ro = tmp_path / "readonly"
+    ro.mkdir()
+    ro.chmod(0o555)
+    choices = [str(small_clip), str(edits), str(tmp_path), "", str(tmp_path / "new.bvh") + "/",
+               str(tmp_path / "missing" / "o.bvh"), str(tmp_path / ("x" * 300 + ".bvh")),
+               str(tmp_path / ("y" * 240 + ".bvh")), str(ro / "o.bvh"),
+               str(tmp_path / "o.bvh"), str(tmp_path / "r.json")]
+    failures = []
+    cases = max(CASES // 2, 11)
+    for case in range(cases):
+        out = choices[case % len(choices)] if case < len(choices) else rng.choice(choices)
+        rep = rng.choice(choices + [None, None])
+        args = ["edit", str(small_clip), "--edits", str(edits), "-o", out, "-q"] + \
+            (["--report", rep] if rep is not None else [])
+        outputs = [Path(p) for p in (out, rep) if p]
+        broke = contract(args, [small_clip, edits], outputs, tmp_path)
+        if broke:
+            failures.append(f"case {case} (-o {out[-40:]!r} --report {str(rep)[-40:]!r}): "
+                            f"{broke}")
+        for p in (tmp_path / "o.bvh", tmp_path / "r.json"):
+            p.unlink(missing_ok=True)
+    ro.chmod(0o755)
+    report("output paths", failures, cases)
