@@ -5,7 +5,7 @@ an output path) and checks the contract: exit status 0 or 2, and on 2 exactly on
 ``motionlap: ...`` on stderr; no exception escapes, no case takes more than
 :data:`CASE_SECONDS`, the inputs are never changed, a failed run leaves no output, and every
 JSON written is strict JSON (no NaN). ``MOTIONLAP_FUZZ_CASES`` sets the cases per reader
-(default 40, a few hundred in all; thousands for a long run), ``MOTIONLAP_FUZZ_SEED`` the seed.
+(default 80: about 300 in all; thousands for a long run), ``MOTIONLAP_FUZZ_SEED`` the seed.
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ import pytest
 from toolkit.bvh import bvh_text, read_bvh
 from toolkit.cli import main
 
-CASES = int(os.environ.get("MOTIONLAP_FUZZ_CASES", "40"))
+CASES = int(os.environ.get("MOTIONLAP_FUZZ_CASES", "80"))
 SEED = int(os.environ.get("MOTIONLAP_FUZZ_SEED", "1"))
 CASE_SECONDS = 20
 FRAMES = 12   # a short clip: the solver runs on every case

@@ -207,6 +207,24 @@ def bench_bvh_load(path: Path, repeats: int) -> dict:
             "motionlap_s": median_time(lambda: read_bvh(path), repeats)}
 
 
+def bench_edits_parse(motion, constraints: int = 100_000) -> dict:
+    """Reading an EDITS.json of ``constraints`` single-joint offsets (file to EditSpec)."""
+    import json
+    import tempfile
+
+    from .edits import parse_edits
+
+    names = [n for n, end in zip(motion.skeleton.names, motion.skeleton.end_site) if not end]
+    doc = {"constraints": [{"joint": names[i % len(names)], "frame": i % motion.num_frames,
+                            "offset": [0.0, 0.01 * (i % 7), 0.0]} for i in range(constraints)]}
+    with tempfile.TemporaryDirectory(prefix="motionlap-bench-") as tmp:
+        path = Path(tmp) / "edits.json"
+        path.write_text(json.dumps(doc, indent=1))
+        seconds = median_time(lambda: parse_edits(path, motion.skeleton, motion.num_frames), 3)
+        size = path.stat().st_size
+    return {"constraints": constraints, "bytes": size, "parse_s": seconds}
+
+
 def run_bench(quick: bool = False, clip: str | None = None, progress: bool = True,
               sections: list[str] = ()) -> dict:
     """Run every measurement, and the named layers' sections; returns the JSON-ready dict."""
@@ -239,10 +257,15 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     results["large"] = bench_graph(motion, 124_000, max(repeats // 2, 2), not quick, log)
     log("BVH load")
     results["bvh_load"] = bench_bvh_load(bvh_load_clip(clip), repeats)
+    log("EDITS.json of 100,000 constraints")
+    results["edits_parse"] = bench_edits_parse(motion)
+    results["targets"]["edits_parse_100k_s"] = 2.0
     met = {}
     for size in ("paper_size", "large"):
         r, t = results[size], results["targets"][size]
         met[size] = {k: bool(r[k] <= v) for k, v in t.items()}
+    met["edits_parse_100k_s"] = bool(results["edits_parse"]["parse_s"]
+                                     <= results["targets"]["edits_parse_100k_s"])
     results["targets_met"] = met
     available = bench_sections()
     for name in sections:

@@ -110,6 +110,7 @@ class EditSpec:
     constraints: list[Constraint]
     # (joint a, frame a, joint b, frame b, length or None)
     distances: list[tuple[int, int, int, int, float | None]]
+    source: str | None = None       # the file it was read from, for errors found later
 
     def to_json(self, skeleton: Skeleton) -> dict:
         return {
@@ -375,7 +376,7 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     if not isinstance(dist_doc, list):
         r.fail(doc, "distances", "expected a list")
     distances = [_read_distance(r, i, d, frames, doc) for i, d in enumerate(dist_doc)]
-    return EditSpec(frames, settings, constraints, distances)
+    return EditSpec(frames, settings, constraints, distances, r.path)
 
 
 @dataclass
@@ -393,14 +394,43 @@ class EditOutcome:
     result: object                  # SolveResult
 
 
+#: Constraint rows an edit may make per graph vertex (after repeats are merged): past
+#: it the edit is refused instead of building gigabytes of rows.
+MAX_ROWS_PER_VERTEX = 16
+
+
+def merged_constraints(spec: EditSpec) -> list[tuple[Constraint, float]]:
+    """The constraints with their weights, a repeated one (same kind, frames, joint and
+    values) once with the weights combined as the normal equations combine them,
+    ``w = sqrt(w1^2 + w2^2 + ...)``; first occurrences keep their order."""
+    merged: dict[tuple, list] = {}
+    for c in spec.constraints:
+        w = spec.settings.position_weight if c.weight is None else c.weight
+        key = (c.kind, c.frames, c.joint,
+               None if c.vector is None else np.asarray(c.vector, dtype=np.float64).tobytes(),
+               None if c.rotation is None else c.rotation.tobytes(), repr(c.pivot))
+        if key in merged:
+            merged[key][1] = float(np.hypot(merged[key][1], w))
+        else:
+            merged[key] = [c, w]
+    return [(c, w) for c, w in merged.values()]
+
+
 def constraint_rows(spec: EditSpec, editor: MotionLaplacianEditor, skeleton: Skeleton,
                     graph_start: int):
     """Control vertices, targets, weights and key rotations of a spec on an editor."""
     verts, targets, weights = [], [], []
     keys: dict[int, np.ndarray] = {}
     V0 = editor.original
-    for c in spec.constraints:
-        w = spec.settings.position_weight if c.weight is None else c.weight
+    constraints = merged_constraints(spec)
+    rows = sum((c.frames[1] - c.frames[0] + 1) * (editor.Jg if c.joint is None else 1)
+               for c, _ in constraints)
+    if rows > MAX_ROWS_PER_VERTEX * editor.n:
+        raise MotionlapError(f"constraints: they ask for {rows:,} position rows on a graph "
+                             f"of {editor.n:,} vertices: expected at most "
+                             f"{MAX_ROWS_PER_VERTEX} per vertex (pin each frame once)",
+                             spec.source)
+    for c, w in constraints:
         for f in range(c.frames[0], c.frames[1] + 1):
             k = f - graph_start
             if c.joint is None:

@@ -416,3 +416,24 @@ def test_a_flat_bvh_target_is_refused(tmp_path, capsys, bundled_walk):
     err = capsys.readouterr().err
     assert "flat.bvh: the target has no height" in err and err.count("\n") == 1
     assert not (tmp_path / "o.bvh").exists()
+
+
+def test_repeated_whole_clip_pins_cost_what_one_does(bundled_walk, tmp_path, capsys):
+    """2,000 whole-clip `fixed` constraints took 68 s and 3.1 GB: repeats merge (weights in
+    quadrature), and more rows than the limit allows is refused with the file."""
+    from toolkit.edits import MAX_ROWS_PER_VERTEX
+
+    F = read_bvh(bundled_walk).num_frames
+    same = write(tmp_path, "same.json", json.dumps(
+        {"constraints": [{"frames": [0, F - 1], "fixed": True}] * 2000}))
+    assert main(edit_argv(bundled_walk, same, tmp_path / "o.bvh")) == 0   # its cost: bench
+    assert read_bvh(tmp_path / "o.bvh").num_frames == F
+    many = write(tmp_path, "many.json", json.dumps(
+        {"constraints": [{"frames": [i, F - 1], "fixed": True}
+                         for i in range(MAX_ROWS_PER_VERTEX + 4)]}))
+    capsys.readouterr()
+    assert main(edit_argv(bundled_walk, many, tmp_path / "o2.bvh")) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"motionlap: {many}: constraints: they ask for") and \
+        err.count("\n") == 1
+    assert not (tmp_path / "o2.bvh").exists()
