@@ -38,6 +38,9 @@ def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
         Names missing or extra joints, a different hierarchy, or rest
         offsets that differ from the skeleton's (a different rest pose or units).
     """
+    if motion.num_frames == 0:
+        raise MotionlapError("the motion has no frames: expected at least one to skin",
+                             motion_path)
     msk = motion.skeleton
     missing = [n for n in skeleton.names if n not in msk.names]
     extra = [n for n in msk.names if n not in skeleton.names]
@@ -258,7 +261,17 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
                 f"the source is {ratio:.3g} times the target's height after --scale "
                 f"{scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
                 clip)
-        chars.append(Character(source, target, scale, joint_map))
+        if chars and source.num_frames != chars[0].source.num_frames:
+            raise MotionlapError(f"{source.num_frames} frames where {clips[0]} has "
+                                 f"{chars[0].source.num_frames}: the clips of one take must "
+                                 "have the same frames", clip)
+        try:
+            chars.append(Character(source, target, scale, joint_map))
+        except MotionlapError as e:   # name the file to fix: the map, else the target
+            if e.path is not None:
+                raise
+            culprit = mapping if mapping and e.message.startswith("joint map") else to
+            raise MotionlapError(e.message, culprit) from None
     result = retarget(chars, up_axis=up)
     texts = [bvh_text(m) for m in result.motions]
     written = list(zip(bvh_out, texts))

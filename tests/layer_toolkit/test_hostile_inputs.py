@@ -437,3 +437,31 @@ def test_repeated_whole_clip_pins_cost_what_one_does(bundled_walk, tmp_path, cap
     assert err.startswith(f"motionlap: {many}: constraints: they ask for") and \
         err.count("\n") == 1
     assert not (tmp_path / "o2.bvh").exists()
+
+
+def test_retarget_and_skin_blame_the_right_file(tmp_path, capsys, bundled_walk):
+    """An unknown joint in --map names the map; clips of different lengths name the odd one;
+    a zero-frame motion for `skin` names the motion (each was a message without a file or
+    a traceback)."""
+    from toolkit.paths import DATA_DIR
+
+    skeleton = DATA_DIR / "walk_character_skeleton.json"
+    bad_map = write(tmp_path, "map.json", '{"Hips": "Nope"}')
+    assert main(["retarget", str(bundled_walk), "--to", str(skeleton), "--map", str(bad_map),
+                 "-o", str(tmp_path / "o.bvh")]) == 2
+    assert capsys.readouterr().err.startswith(f"motionlap: {bad_map}: joint map:")
+    text = bundled_walk.read_text()
+    head, motion = text[:text.index("MOTION")], text[text.index("MOTION"):].split("\n")
+    short = write(tmp_path, "short.bvh", head + "\n".join(
+        ["MOTION", "Frames: 4", motion[2]] + motion[3:7]) + "\n")
+    assert main(["retarget", str(bundled_walk), str(short), "--to", str(skeleton),
+                 "--to", str(skeleton), "-o", str(tmp_path / "a.bvh"),
+                 "-o", str(tmp_path / "b.bvh")]) == 2
+    assert capsys.readouterr().err.startswith(f"motionlap: {short}: 4 frames where")
+    pytest.importorskip("igl", reason="skin needs the skinning extra")
+    zero = write(tmp_path, "zero.bvh",
+                 text[:text.index("MOTION")] + "MOTION\nFrames: 0\nFrame Time: 0.008333\n")
+    assert main(["skin", str(DATA_DIR / "walk_character.obj"), "--skeleton", str(skeleton),
+                 "--motion", str(zero), "-o", str(tmp_path / "z.glb")]) == 2
+    assert capsys.readouterr().err.startswith(f"motionlap: {zero}: the motion has no frames")
+    assert not list(tmp_path.glob("*.glb")) and not list(tmp_path.glob("[ab].bvh"))
