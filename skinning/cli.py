@@ -100,7 +100,7 @@ def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biha
     int
         The exit status (0).
     """
-    from .gltf import write_sequence
+    from .gltf import sequence_payloads
 
     out = os.fspath(output)
     inputs = [mesh, skeleton, motion]
@@ -112,9 +112,9 @@ def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biha
         check_output_folder(sequence, "--sequence", inputs + [out, cache], names=frames)
     outputs, vertices, F = skin_payloads(mesh, skeleton, source, motion, out, method,
                                          cache=cache, bind_cache=bind_cache, quiet=quiet)
+    if sequence:   # every frame with the .glb and the cache: all of them or none
+        outputs += sequence_payloads(sequence, vertices, F, sequence_format)
     write_outputs(outputs)
-    if sequence:
-        write_sequence(sequence, vertices, F, sequence_format)
     if not quiet:
         print(f"motionlap skin: wrote {out}" + (f", {cache}" if cache else "")
               + (f", {sequence}/" if sequence else ""), file=sys.stderr)

@@ -253,17 +253,14 @@ def write_point_cache(path: str | os.PathLike, vertices: np.ndarray, F: np.ndarr
     write_outputs([(os.fspath(path), point_cache_payload(vertices, F, frame_time))])
 
 
-def write_sequence(folder: str | os.PathLike, vertices: np.ndarray, F: np.ndarray,
-                   fmt: str = "obj") -> list[str]:
-    """One mesh per frame, ``frame_00000.obj`` ..., each written atomically."""
-    from .mesh_io import save_mesh
+def sequence_payloads(folder: str | os.PathLike, vertices: np.ndarray, F: np.ndarray,
+                      fmt: str = "obj") -> list[tuple[str, object]]:
+    """One mesh per frame, ``frame_00000.obj`` ...: ``(path, writer)`` outputs for
+    :func:`toolkit.io.write_outputs`, so the frames land with the command's other outputs,
+    all or none; each writer exports its frame when called (memory: one frame at a time)."""
+    from .mesh_io import mesh_writer
     if fmt not in ("obj", "ply"):
         raise MotionlapError(f"unknown sequence format {fmt!r}: expected obj or ply")
     folder = os.fspath(folder)
-    os.makedirs(folder, exist_ok=True)
-    paths = []
-    for f, Vf in enumerate(vertices):
-        p = os.path.join(folder, f"frame_{f:05d}.{fmt}")
-        save_mesh(p, Vf, F)
-        paths.append(p)
-    return paths
+    return [(os.path.join(folder, f"frame_{f:05d}.{fmt}"), mesh_writer(Vf, F, fmt))
+            for f, Vf in enumerate(vertices)]

@@ -123,6 +123,19 @@ def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray) -> None:
         mesh.export(tmp, file_type=ext[1:])
 
 
+def mesh_writer(V: np.ndarray, F: np.ndarray, fmt: str):
+    """A payload for :func:`toolkit.io.write_outputs`: writes the mesh as ``fmt`` when called
+    with the open binary file (so a long sequence is not held in memory at once)."""
+    trimesh = _trimesh()
+
+    def write(fh):
+        mesh = trimesh.Trimesh(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64),
+                               process=False)
+        data = mesh.export(file_type=fmt)
+        fh.write(data.encode("utf-8") if isinstance(data, str) else data)
+    return write
+
+
 def _edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Undirected edges with their use count: ((k,2) int sorted pairs, (k,) int)."""
     E = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)

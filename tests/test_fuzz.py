@@ -298,6 +298,40 @@ def test_fuzz_obj_reader(tmp_path):
     report("OBJ", failures, CASES)
 
 
+def test_fuzz_glb_mesh_reader(tmp_path):
+    """Byte-level mutations of a binary glTF mesh: a mesh or one clear error."""
+    trimesh = pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
+    from skinning.mesh_io import load_mesh
+    from toolkit.errors import MotionlapError
+
+    rng = random.Random(SEED + 5)
+    box = trimesh.creation.box()
+    base = bytearray(box.export(file_type="glb"))
+    failures = []
+    cases = max(CASES // 2, 10)
+    for case in range(cases):
+        data = bytearray(base)
+        kind = rng.choice(["flip", "truncate", "zero"])
+        pos = rng.randrange(len(data))
+        if kind == "flip":
+            data[pos] ^= 1 << rng.randrange(8)
+        elif kind == "truncate":
+            data = data[:pos]
+        else:
+            data[pos:pos + 8] = bytes(8)
+        mesh = tmp_path / "m.glb"
+        mesh.write_bytes(bytes(data))
+        try:
+            with time_limit(CASE_SECONDS):
+                load_mesh(mesh)
+        except MotionlapError as e:
+            if "\n" in e.format():
+                failures.append(f"case {case} ({kind} at {pos}): a message of several lines")
+        except BaseException as e:   # noqa: BLE001
+            failures.append(f"case {case} ({kind} at {pos}): {type(e).__name__}: {e}"[:300])
+    report("GLB", failures, cases)
+
+
 def test_fuzz_output_paths(small_clip, tmp_path):
     """Hostile output paths on `edit`: never an input overwritten, never a traceback."""
     rng = random.Random(SEED + 4)

@@ -57,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `motionlap info clip | head`
         sys.stderr.close()
         return 0
+    except OSError as e:     # the machine, not the input: a full disk, a lost mount...
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"motionlap: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("motionlap: interrupted", file=sys.stderr)
         return 130

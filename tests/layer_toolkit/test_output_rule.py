@@ -261,3 +261,18 @@ def test_batch_job_output_over_its_clip(work, capsys):
     # the job's output OUT/<edits name>/<clip name> is the clip itself
     refused(["batch", "edit", work / "E" / "C.bvh", "--edits", work / "E.json", "--out", work,
              "-q"], work, capsys, "the output is an input")
+
+
+def test_an_error_of_the_machine_is_one_line(bundled_walk, capsys, monkeypatch):
+    """An OSError no reader caught (a full disk in a plot writer...): one line, exit 2."""
+    import errno
+
+    import toolkit.commands
+
+    def full_disk(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", "/out/plot.png")
+
+    monkeypatch.setattr(toolkit.commands, "clip_info", full_disk)
+    assert main(["info", str(bundled_walk)]) == 2
+    err = capsys.readouterr().err
+    assert err == "motionlap: /out/plot.png: No space left on device\n"
