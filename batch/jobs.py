@@ -14,6 +14,7 @@ import hashlib
 import json
 import os
 import socket
+import stat
 import tempfile
 import time
 from pathlib import Path
@@ -73,6 +74,8 @@ def file_digest(path: str) -> str:
     """sha256 of a file's bytes (a missing file hashes as such: its job will fail anyway)."""
     h = hashlib.sha256()
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):   # a FIFO would block the read
+            return "not a regular file"
         with open(path, "rb") as fh:
             for block in iter(lambda: fh.read(1 << 20), b""):
                 h.update(block)

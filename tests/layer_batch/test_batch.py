@@ -135,6 +135,14 @@ def test_jobs_file_and_errors_before_any_work(bundled_walk, tmp_path, capsys):
     assert recs[0]["status"] == "ok" and (out / "pin" / "walk.bvh").is_file()
     assert recs[1]["status"] == "error" and "missing.bvh: no such file" in recs[1]["error"]
     capsys.readouterr()
+    # a FIFO as a clip: its job's error, no wait (hashing it would block)
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
+    assert main(["batch", "edit", str(fifo), "--edits", str(edits), "--out",
+                 str(tmp_path / "o3"), "-q", "--workers", "1"]) == 1
+    (rec,) = json.loads((tmp_path / "o3" / "batch.json").read_text())["jobs"]
+    assert "pipe.bvh: is a FIFO" in rec["error"]
+    capsys.readouterr()
     # a job that is not one: the file and its line, exit 2, nothing written
     jobs.write_text('{"jobs": [\n  {"edit": {"clip": "a.bvh"}}\n]}')
     assert main(["batch", str(jobs), "--out", str(tmp_path / "o2")]) == 2
