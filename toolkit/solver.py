@@ -238,6 +238,7 @@ class MotionLaplacianEditor:
         self._factor: Factorization | None = None
         self._factored_diag: np.ndarray | None = None
         self._regularized = False
+        self._motion_scale: float | None = None
         self.last: SolveResult | None = None
 
     # ------------------------------------------------------------------ build
@@ -473,15 +474,19 @@ class MotionLaplacianEditor:
         scale of the problem (the body's height, the span of the motion, the
         largest displacement asked for) from where it was.
         """
-        if not np.isfinite(V).all():
+        # one pass over V: a NaN or an infinity makes the largest move non-finite
+        moved = float(np.abs(V - self.original).max(initial=0.0))
+        if not np.isfinite(moved):
             raise MotionlapError(
                 "the solver's solution is not finite (NaN or infinity): the weights, targets or "
                 "clip make the system overflow or singular; expected moderate weights and targets")
-        scale = max(self.height, float(np.ptp(self.original, axis=0).max(initial=0.0)))
+        if self._motion_scale is None:   # the body and the span of the motion: fixed per graph
+            self._motion_scale = max(self.height,
+                                     float(np.ptp(self.original, axis=0).max(initial=0.0)))
+        scale = self._motion_scale
         if len(self.control_vertices):
             asked = np.abs(self.control_targets - self.original[self.control_vertices])
             scale = max(scale, float(asked.max(initial=0.0)))
-        moved = float(np.abs(V - self.original).max(initial=0.0))
         if moved > DIVERGENCE_FACTOR * max(scale, 1e-12):
             raise MotionlapError(
                 f"the solver diverged: a joint moved {moved:.3g} units, over "
