@@ -131,3 +131,15 @@ def test_view_refuses_a_window_it_cannot_open(bundled_walk, tmp_path, capsys):
     assert main(["view", str(bundled_walk), "--out", str(tmp_path), "--restore", "no",
                  "--width", "0"]) == 2
     assert "--width: the window must be 16 to 8192 pixels" in capsys.readouterr().err
+
+
+def test_view_on_a_display_nobody_serves_is_a_clear_error(bundled_walk, tmp_path, capsys,
+                                                          monkeypatch):
+    """A window on a dead display never appeared and its loop spun forever."""
+    from viewer.xdisplay import free_display
+
+    monkeypatch.setenv("DISPLAY", f":{free_display(200)}")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(bundled_walk), "--out", str(tmp_path), "--restore", "no"]) == 2
+    err = capsys.readouterr().err
+    assert "does not answer (no X server there)" in err and err.count("\n") == 1
