@@ -30,32 +30,13 @@ def check_display() -> None:
         raise MotionlapError("no display (DISPLAY is not set): run it on a desktop, or on a "
                              "virtual screen: apt-get install xvfb, then xvfb-run -a motionlap "
                              "view ...; `motionlap render` needs no display")
+    from .xdisplay import display_answers
+
     display = os.environ.get("DISPLAY", "")
-    if display and not os.environ.get("WAYLAND_DISPLAY") and not local_display_answers(display):
+    if display and not os.environ.get("WAYLAND_DISPLAY") and not display_answers(display):
         # a window on a display nobody serves never appears, and its loop spins forever
         raise MotionlapError(f"the display {display} does not answer (no X server there): "
                              "start one (Xvfb) or set DISPLAY to a running one")
-
-
-def local_display_answers(display: str) -> bool:
-    """Whether a local X display (``:N`` or ``unix:N``) accepts a connection; a remote
-    display (``host:N``) is not probed and counts as answering."""
-    import re
-    import socket
-
-    m = re.fullmatch(r"(?:unix)?:(\d+)(?:\.\d+)?", display)
-    if not m:
-        return True
-    path = f"/tmp/.X11-unix/X{m.group(1)}"
-    for address in (path, "\0" + path):   # the socket file, then Linux's abstract name
-        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-            s.settimeout(2.0)
-            try:
-                s.connect(address)
-                return True
-            except OSError:
-                continue
-    return False
 
 
 # Open3D's EngineInstance::SelectBackend(RenderingType), exported by libOpen3D but

@@ -1,4 +1,4 @@
-"""X11 displays for the real-window tests, the viewer bench and the screenshot script.
+"""X11 displays: whether one answers (the viewer), and virtual ones for the tests and bench.
 
 Xvfb gives a virtual screen; these find a display number nobody uses, start
 the server there and wait until it is up.
@@ -6,6 +6,8 @@ the server there and wait until it is up.
 from __future__ import annotations
 
 import contextlib
+import re
+import socket
 import subprocess
 import time
 from pathlib import Path
@@ -16,10 +18,15 @@ X11_SOCKETS = Path("/tmp") / ".X11-unix"
 X11_LOCKS = Path("/tmp")
 
 
+def display_socket(n: int) -> Path:
+    """The socket file of local display ``:n``."""
+    return X11_SOCKETS / f"X{n}"
+
+
 def free_display(first: int = 150) -> int:
     """A display number no X server uses (no socket, no lock file)."""
     for n in range(first, first + 100):
-        if not (X11_SOCKETS / f"X{n}").exists() and not (X11_LOCKS / f".X{n}-lock").exists():
+        if not display_socket(n).exists() and not (X11_LOCKS / f".X{n}-lock").exists():
             return n
     raise RuntimeError("no free X display number")
 
@@ -27,8 +34,26 @@ def free_display(first: int = 150) -> int:
 def wait_for_display(n: int, timeout: float = 5.0) -> None:
     """Until the X server of display ``n`` has made its socket."""
     end = time.time() + timeout
-    while not (X11_SOCKETS / f"X{n}").exists() and time.time() < end:
+    while not display_socket(n).exists() and time.time() < end:
         time.sleep(0.05)
+
+
+def display_answers(display: str) -> bool:
+    """Whether a local X display (``:N`` or ``unix:N``) accepts a connection; a remote
+    display (``host:N``) is not probed and counts as answering."""
+    m = re.fullmatch(r"(?:unix)?:(\d+)(?:\.\d+)?", display)
+    if not m:
+        return True
+    path = str(display_socket(int(m.group(1))))
+    for address in (path, "\0" + path):   # the socket file, then Linux's abstract name
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+            s.settimeout(2.0)
+            try:
+                s.connect(address)
+                return True
+            except OSError:
+                continue
+    return False
 
 
 @contextlib.contextmanager
