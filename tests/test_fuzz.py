@@ -273,10 +273,23 @@ def test_fuzz_skeleton_reader(small_clip, tmp_path):
     report("SKELETON.json", failures, cases)
 
 
-def test_fuzz_obj_reader(tmp_path):
-    pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
+def mesh_contract(path: Path) -> str | None:
+    """The mesh reader's contract on one file: a mesh, or one clear error."""
     from skinning.mesh_io import load_mesh
     from toolkit.errors import MotionlapError
+
+    try:
+        with time_limit(CASE_SECONDS):
+            load_mesh(path)
+    except MotionlapError as e:
+        return "a message of several lines" if "\n" in e.format() else None
+    except BaseException as e:   # noqa: BLE001  an escaped exception breaks the contract
+        return f"{type(e).__name__}: {e}"[:300]
+    return None
+
+
+def test_fuzz_obj_reader(tmp_path):
+    pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
     from toolkit.paths import DATA_DIR
 
     rng = random.Random(SEED + 3)
@@ -287,26 +300,18 @@ def test_fuzz_obj_reader(tmp_path):
         text, what = mutate_text(base, rng)
         mesh = tmp_path / "m.obj"
         mesh.write_text(text, errors="surrogatepass")
-        try:
-            with time_limit(CASE_SECONDS):
-                load_mesh(mesh)
-        except MotionlapError as e:
-            if "\n" in e.format():
-                failures.append(f"case {case} ({what}): a message of several lines")
-        except BaseException as e:   # noqa: BLE001
-            failures.append(f"case {case} ({what}): {type(e).__name__}: {e}"[:300])
+        broke = mesh_contract(mesh)
+        if broke:
+            failures.append(f"case {case} ({what}): {broke}")
     report("OBJ", failures, CASES)
 
 
 def test_fuzz_glb_mesh_reader(tmp_path):
     """Byte-level mutations of a binary glTF mesh: a mesh or one clear error."""
     trimesh = pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
-    from skinning.mesh_io import load_mesh
-    from toolkit.errors import MotionlapError
 
     rng = random.Random(SEED + 5)
-    box = trimesh.creation.box()
-    base = bytearray(box.export(file_type="glb"))
+    base = bytearray(trimesh.creation.box().export(file_type="glb"))
     failures = []
     cases = max(CASES // 2, 10)
     for case in range(cases):
@@ -321,14 +326,9 @@ def test_fuzz_glb_mesh_reader(tmp_path):
             data[pos:pos + 8] = bytes(8)
         mesh = tmp_path / "m.glb"
         mesh.write_bytes(bytes(data))
-        try:
-            with time_limit(CASE_SECONDS):
-                load_mesh(mesh)
-        except MotionlapError as e:
-            if "\n" in e.format():
-                failures.append(f"case {case} ({kind} at {pos}): a message of several lines")
-        except BaseException as e:   # noqa: BLE001
-            failures.append(f"case {case} ({kind} at {pos}): {type(e).__name__}: {e}"[:300])
+        broke = mesh_contract(mesh)
+        if broke:
+            failures.append(f"case {case} ({kind} at {pos}): {broke}")
     report("GLB", failures, cases)
 
 
