@@ -11,7 +11,6 @@ overflows, recurses or runs for hours.
 """
 from __future__ import annotations
 
-import bisect
 import os
 import stat
 
@@ -127,20 +126,3 @@ def read_text(path: str | os.PathLike, max_bytes: int, what: str) -> str:
     """:func:`read_bytes` then :func:`decode_text`."""
     path = os.fspath(path)
     return decode_text(read_bytes(path, max_bytes), path, what)
-
-
-class LineIndex:
-    """Line numbers of offsets in one text, in O(log n) each (newlines found once)."""
-
-    def __init__(self, text: str):
-        starts = []
-        find = text.find
-        i = find("\n")
-        while i >= 0:
-            starts.append(i)
-            i = find("\n", i + 1)
-        self._newlines = starts
-
-    def line(self, offset: int) -> int:
-        """1-based line of character ``offset``."""
-        return bisect.bisect_left(self._newlines, offset) + 1

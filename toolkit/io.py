@@ -53,7 +53,7 @@ def load_motion(path: str | os.PathLike, scale: float = 1.0) -> Motion:
         raise MotionlapError(f"--scale must be a number from {1 / MAX_ABS_VALUE:g} to "
                              f"{MAX_ABS_VALUE:g}, got {scale}")
     path = os.fspath(path)
-    check_regular_file(path)  # a regular file of a bounded size (a FIFO would block)
+    check_regular_file(path)  # first: a device or a FIFO is named as such, whatever its name
     motion = _resolve(READERS, path, "read")(path)
     if scale == 1.0:
         return motion
@@ -267,8 +267,3 @@ def check_output_folder(folder: str | None, flag: str,
                 else any(_same(ident, w) for w in written)):
             raise MotionlapError(f"{flag}: would overwrite the input {p}: expected another "
                                  "folder", folder)
-
-
-def check_output_path(path: str | None, flag: str) -> None:
-    """:func:`check_outputs` for one output and no inputs (kept for callers of the old name)."""
-    check_outputs([(path, flag)])
