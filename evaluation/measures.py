@@ -108,11 +108,11 @@ def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
 
 def contact_lift(positions: np.ndarray, outcome: EditOutcome, motion: Motion, spec: EditSpec,
                  up_axis: str = "+Y") -> float:
-    """Largest height change of an unedited foot over its contact frames (units).
+    """Largest height change of an unedited foot joint over its contact frames (units).
 
     ``foot_skate`` is horizontal only; this catches a planted foot that the
     edit lifts off (or pushes into) the ground. Contacts are detected on the
-    original; the foot's lowest point is compared.
+    original, per foot joint (:func:`toolkit.contacts.detect_contacts`).
 
     Parameters
     ----------
@@ -132,14 +132,15 @@ def contact_lift(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
     a, b = outcome.chunk
     orig, new = outcome.original[a:b + 1], positions[a:b + 1]
     up = up_vector(up_axis)
-    feet = foot_joints(sk)
+    contacts = (outcome.contacts or detect_contacts(outcome.original, sk, motion.frame_time,
+                                                    up_axis)).frames(a, b)
     worst = 0.0
-    for side in unedited_feet(spec, sk):
-        j = feet[side]
-        contact = detect_contacts(orig, j, motion.frame_time, up_axis, sk.height(up_axis))
-        if contact.any():
-            dh = (new[:, j] @ up).min(axis=1) - (orig[:, j] @ up).min(axis=1)
-            worst = max(worst, float(np.abs(dh[contact]).max()))
+    feet = unedited_feet(spec, sk)
+    for i, j in enumerate(contacts.joints):
+        contact = contacts.mask[:, i]
+        if contacts.sides[i] in feet and contact.any():
+            dh = (new[contact, j] - orig[contact, j]) @ up
+            worst = max(worst, float(np.abs(dh).max()))
     return worst
 
 

@@ -177,12 +177,13 @@ def plot_feet(path: str, motion: Motion, outcome: EditOutcome, runs: dict[str, M
     plane = [i for i in range(3) if up[i] == 0]
     feet = foot_joints(sk)
     sides = list(feet)
+    contacts = detect_contacts(outcome.original, sk, motion.frame_time, up_axis).frames(a, b)
     fig, axes = plt.subplots(2, len(sides), figsize=(6 * len(sides), 8), squeeze=False)
     orig = outcome.original[a:b + 1]
     series = {"original": orig, **{n: r.positions[a:b + 1] for n, r in runs.items()}}
     for col, side in enumerate(sides):
         joints = feet[side]
-        contact = detect_contacts(orig, joints, motion.frame_time, up_axis, sk.height(up_axis))
+        contact = contacts.foot(side)
         _foot_heights(axes[0, col], frames, series, joints, contact, up, side, col == 0)
         _foot_paths(axes[1, col], series, joints, contact, plane, side)
     fig.suptitle(f"{title}: feet")

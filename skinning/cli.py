@@ -203,13 +203,12 @@ def _print_retarget_summary(clips: list[str], r: dict) -> None:
           f"RDE {r['rde']:.2e} after {r['iterations']} iterations, "
           f"solve {1e3 * r['timings']['solve_s']:.0f} ms")
     for clip, c in zip(clips, r["characters"]):
-        for side, m in c["contacts"].items():
-            print(f"  {Path(clip).name} {side} foot ({m['contact_frames']} contact frames): "
+        for joint, m in c["contacts"].items():
+            print(f"  {Path(clip).name} {joint} ({m['contact_frames']} contact frames): "
                   f"travel {m['retargeted']['travel']:.3f} (source scaled "
                   f"{m['source_scaled']['travel']:.3f}, naive copy {m['naive']['travel']:.3f}); "
-                  f"height {m['retargeted']['height_mean']:.3f} (source "
-                  f"{m['source_scaled']['height_mean']:.3f}, "
-                  f"naive {m['naive']['height_mean']:.3f})")
+                  f"rise {m['retargeted']['rise']:.3f} (source scaled "
+                  f"{m['source_scaled']['rise']:.3f}, naive {m['naive']['rise']:.3f})")
     if "interactions" in r:
         i = r["interactions"]
         print(f"  interactions: {i['pairs']} close pairs in {i['frames']} frames, distance error "

@@ -56,11 +56,14 @@ def check_retargeted(result, source, target, tolerance: float) -> None:
 
 
 def check_contacts(report_char: dict, slack: float) -> None:
-    """A retargeted character's feet during the source's contacts (its REPORT ``contacts``):
-    they slide no more than the source's, scaled, and neither float nor sink, within ``slack``."""
-    for side, m in report_char["contacts"].items():
+    """A retargeted character's foot joints during their source joint's contacts (its REPORT
+    ``contacts``, per joint): each slides and rises no more than the source's, scaled, within
+    ``slack``; ankles and toes both."""
+    names = " ".join(report_char["contacts"]).lower()
+    assert "foot" in names or "ankle" in names, report_char["contacts"].keys()
+    assert "toe" in names, report_char["contacts"].keys()
+    for joint, m in report_char["contacts"].items():
         src, ours = m["source_scaled"], m["retargeted"]
-        assert m["contact_frames"] > 20, side
-        assert ours["travel"] <= src["travel"] + slack, (side, m)
-        assert ours["height_max"] <= src["height_max"] + slack, (side, m)    # no floating
-        assert ours["height_min"] >= src["height_min"] - slack, (side, m)    # no sinking
+        assert m["contact_frames"] > 20, joint
+        assert ours["travel"] <= src["travel"] + slack, (joint, m)
+        assert ours["rise"] <= src["rise"] + slack, (joint, m)

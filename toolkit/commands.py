@@ -81,7 +81,7 @@ def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
     edits : path or dict
         An EDITS.json file or an already parsed document.
     up : str
-        Up axis for the foot metrics of the report.
+        Up axis of the clip: contacts, the ground, the foot metrics of the report.
     scale : float
         Lengths multiplied on reading (EDITS offsets are then in the new units).
     """
@@ -91,7 +91,7 @@ def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
 
     motion = load_motion(clip, scale)
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
-    outcome = apply_edits(motion, spec)
+    outcome = apply_edits(motion, spec, up=up)
     changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
     written = motion_from_positions(motion, outcome.positions, changed)
     report = edit_report(motion, outcome, written, up)

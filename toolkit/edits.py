@@ -38,11 +38,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .contacts import Contacts, detect_contacts, floor_height
+from .environment import Box, Ground, Point, Sphere, distance_to
 from .errors import MotionlapError
 from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
 from .jsonio import load_json_with_lines
+from .keeping import (Anchor, KeptSolve, PlantedRun, TargetCorrection, WorldRows, contact_rows,
+                      solve_kept)
 from .rotations import axis_angle_to_matrix
-from .skeleton import Motion, Skeleton
+from .skeleton import Motion, Skeleton, up_vector
 from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
 
 # the defaults of every setting are SolverSettings' own
@@ -50,9 +54,12 @@ _DEFAULTS = SolverSettings().edits_json()
 DEFAULT_WEIGHTS = _DEFAULTS["weights"]
 DEFAULT_TEMPORAL = _DEFAULTS["temporal"]
 TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "tolerance",
-            "constraints", "distances"}
+            "constraints", "distances", "contacts", "ground", "objects", "avoid"}
+CONTACT_MODES = ("keep", "off")
 CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
 BOUNDARY_WEIGHT_FACTOR = 10.0
+#: The most moving targets :class:`~toolkit.keeping.TargetCorrection` corrects.
+MAX_CORRECTED = 256
 #: The range of every number of EDITS.json: (low, high, low included). Weights are
 #: relative (the solver squares them: 1e6 squared is far from overflowing), the
 #: temporal alpha multiplies and beta sits in an exponent; a tolerance is an RDE.
@@ -64,6 +71,7 @@ LIMITS = {
     "length": (0.0, MAX_ABS_VALUE, True),
     "coordinate": (-MAX_ABS_VALUE, MAX_ABS_VALUE, True),
     "degrees": (-MAX_ABS_VALUE, MAX_ABS_VALUE, True),
+    "radius": (0.0, MAX_ABS_VALUE, True),
 }
 
 
@@ -102,6 +110,23 @@ class Constraint:
 
 
 @dataclass
+class Avoid:
+    """Keep joints of some frames outside an object (EDITS.json ``avoid``)."""
+
+    object: str
+    frames: tuple[int, int]
+    joints: list[int] | None = None     # None: every joint
+    margin: float = 0.0
+
+    def to_json(self, skeleton: Skeleton) -> dict:
+        d = {"object": self.object, "frames": [int(self.frames[0]), int(self.frames[1])],
+             "margin": self.margin}
+        if self.joints is not None:
+            d["joints"] = [skeleton.names[j] for j in self.joints]
+        return d
+
+
+@dataclass
 class EditSpec:
     """A parsed EDITS.json."""
 
@@ -111,15 +136,33 @@ class EditSpec:
     # (joint a, frame a, joint b, frame b, length or None)
     distances: list[tuple[int, int, int, int, float | None]]
     source: str | None = None       # the file it was read from, for errors found later
+    contacts: str = "keep"          # "keep" | "off"
+    # "auto" (the clip's floor), a height, or None (no ground)
+    ground: float | str | None = "auto"
+    objects: dict[str, Point | Box | Sphere] = field(default_factory=dict)
+    # (joint, frame, object name, length or None, end "a" or "b" the joint was written at)
+    object_distances: list[tuple[int, int, str, float | None, str]] = field(default_factory=list)
+    avoid: list[Avoid] = field(default_factory=list)
 
     def to_json(self, skeleton: Skeleton) -> dict:
+        distances = [{"a": [skeleton.names[ja], fa], "b": [skeleton.names[jb], fb],
+                      **({} if L is None else {"length": L})}
+                     for ja, fa, jb, fb, L in self.distances]
+        for j, f, name, L, end in self.object_distances:
+            ends = {"a": [skeleton.names[j], f], "b": {"object": name}}
+            if end == "b":
+                ends = {"a": {"object": name}, "b": [skeleton.names[j], f]}
+            distances.append({**ends, **({} if L is None else {"length": L})})
         return {
             "frames": [int(self.frames[0]), int(self.frames[1])],
             **self.settings.edits_json(),
+            "contacts": self.contacts,
+            "ground": True if self.ground == "auto" else
+            False if self.ground is None else {"height": float(self.ground)},
+            "objects": [o.to_json() for o in self.objects.values()],
             "constraints": [c.to_json(skeleton) for c in self.constraints],
-            "distances": [{"a": [skeleton.names[ja], fa], "b": [skeleton.names[jb], fb],
-                           **({} if L is None else {"length": L})}
-                          for ja, fa, jb, fb, L in self.distances],
+            "distances": distances,
+            "avoid": [a.to_json(skeleton) for a in self.avoid],
         }
 
 
@@ -256,7 +299,8 @@ def _read_settings(r: _Reader, doc: dict) -> SolverSettings:
                          "tolerance")
     return SolverSettings(laplacian_weight=weights["laplacian"],
                           position_weight=weights["position"],
-                          distance_weight=weights["distance"], alpha=temporal["alpha"],
+                          distance_weight=weights["distance"],
+                          contact_weight=weights["contact"], alpha=temporal["alpha"],
                           beta=temporal["beta"], uniform=temporal["uniform"],
                           rotation=rotation, iterations=iterations, tolerance=tolerance)
 
@@ -315,24 +359,124 @@ def _read_rotate(r: _Reader, where: str, c: dict, con: Constraint) -> None:
     con._rotate_json = {"axis": [float(a) for a in axis], "degrees": degrees, "pivot": pivot}
 
 
-def _read_distance(r: _Reader, i: int, d: dict, frames: tuple[int, int], within=None):
-    """``distances[i]``: ``(joint a, frame a, joint b, frame b, length or None)``."""
+def _read_end(r: _Reader, d: dict, where: str, v, frames: tuple[int, int], objects: dict):
+    """One end of a distance: ``(joint, frame)`` or ``("object", name)``."""
+    if isinstance(v, dict):
+        r.keys(v, where, {"object"}, d)
+        name = v.get("object")
+        if not isinstance(name, str) or name not in objects:
+            known = ", ".join(sorted(objects)) or "none are defined"
+            r.fail(v, where + ".object",
+                   f"unknown object {_show(name)} (the objects: {known})", d)
+        return "object", name
+    if not isinstance(v, list) or len(v) != 2:
+        r.fail(d, where, f"expected [joint, frame] or {{\"object\": name}}, found {_show(v)}")
+    j = r.joint(d, where, v[0])
+    f = r.frame(d, where, v[1])
+    if not frames[0] <= f <= frames[1]:
+        r.fail(d, where, f"frame {f} lies outside the edited chunk {list(frames)}")
+    return j, f
+
+
+def _read_distance(r: _Reader, i: int, d: dict, frames: tuple[int, int], objects: dict,
+                   within=None):
+    """``distances[i]``: ``(joint a, frame a, joint b, frame b, length or None)``, or, when
+    one end names an object, ``(joint, frame, object, length or None, end of the joint)``."""
     where = f"distances[{i}]"
     r.keys(d, where, {"a", "b", "length"}, within)
     ends = []
     for key in ("a", "b"):
         if key not in d:
-            r.fail(d, where, f"missing key {key!r}: expected [joint, frame]")
-        v = d[key]
-        if not isinstance(v, list) or len(v) != 2:
-            r.fail(d, f"{where}.{key}", f"expected [joint, frame], found {_show(v)}")
-        j = r.joint(d, f"{where}.{key}", v[0])
-        f = r.frame(d, f"{where}.{key}", v[1])
-        if not frames[0] <= f <= frames[1]:
-            r.fail(d, f"{where}.{key}", f"frame {f} lies outside the edited chunk {list(frames)}")
-        ends += [j, f]
+            r.fail(d, where, f"missing key {key!r}: expected [joint, frame] or "
+                   "{\"object\": name}")
+        ends.append(_read_end(r, d, f"{where}.{key}", d[key], frames, objects))
     length = r.number(d, where + ".length", d["length"], "length") if "length" in d else None
-    return ends[0], ends[1], ends[2], ends[3], length
+    (ja, fa), (jb, fb) = ends
+    if ja == "object" and jb == "object":
+        r.fail(d, where, "both ends name an object: expected a joint at one end at least")
+    if ja == "object":
+        return jb, fb, fa, length, "b"
+    if jb == "object":
+        return ja, fa, fb, length, "a"
+    return ja, fa, jb, fb, length
+
+
+def _read_object(r: _Reader, i: int, o: dict, names: set, within=None):
+    """``objects[i]``: a Point, Box or Sphere with a unique name."""
+    where = f"objects[{i}]"
+    r.keys(o, where, {"name", "point", "box", "sphere"}, within)
+    name = o.get("name")
+    if not isinstance(name, str) or not name:
+        r.fail(o, where + ".name", f"expected a non-empty name, found {_show(name)}")
+    if name in names:
+        r.fail(o, where + ".name", f"object {name[:60]!r} is defined twice")
+    kinds = [k for k in ("point", "box", "sphere") if k in o]
+    if len(kinds) != 1:
+        r.fail(o, where, "expected exactly one of 'point', 'box', 'sphere'")
+    kind = kinds[0]
+    if kind == "point":
+        return Point(name, r.vec3(o, where + ".point", o["point"]))
+    body = o[kind]
+    if kind == "box":
+        r.keys(body, where + ".box", {"min", "max"}, o)
+        for k in ("min", "max"):
+            if k not in body:
+                r.fail(body, where + ".box", f"missing key {k!r}: expected [x, y, z]", o)
+        lo = r.vec3(body, where + ".box.min", body["min"])
+        hi = r.vec3(body, where + ".box.max", body["max"])
+        if not np.all(lo < hi):
+            r.fail(body, where + ".box", f"the box is empty or inverted: expected min < max on "
+                   f"every axis, found min {lo.tolist()} and max {hi.tolist()}", o)
+        return Box(name, lo, hi)
+    r.keys(body, where + ".sphere", {"center", "radius"}, o)
+    for k in ("center", "radius"):
+        if k not in body:
+            r.fail(body, where + ".sphere", f"missing key {k!r}", o)
+    return Sphere(name, r.vec3(body, where + ".sphere.center", body["center"]),
+                  r.number(body, where + ".sphere.radius", body["radius"], "radius"))
+
+
+def _read_ground(r: _Reader, doc: dict):
+    """``ground``: true (the clip's floor, the default), false, or {"height": H}."""
+    g = doc.get("ground", True)
+    if g is True:
+        return "auto"
+    if g is False:
+        return None
+    r.keys(g, "ground", {"height"}, doc)
+    if "height" not in g:
+        r.fail(g, "ground", "missing key 'height' (or write true for the clip's floor, false "
+               "for none)")
+    return r.number(g, "ground.height", g["height"])
+
+
+def _read_avoid(r: _Reader, i: int, a: dict, frames: tuple[int, int], objects: dict,
+                within=None) -> Avoid:
+    """``avoid[i]``: an object, frames (default the chunk), joints (default all), a margin."""
+    where = f"avoid[{i}]"
+    r.keys(a, where, {"object", "frames", "joints", "margin"}, within)
+    name = a.get("object")
+    if not isinstance(name, str) or name not in objects:
+        known = ", ".join(sorted(objects)) or "none are defined"
+        r.fail(a, where + ".object", f"unknown object {_show(name)} (the objects: {known})")
+    fr = r.frame_range(a, where + ".frames", a["frames"]) if "frames" in a else frames
+    if fr[0] < frames[0] or fr[1] > frames[1]:
+        r.fail(a, where, f"frames {list(fr)} lie outside the edited chunk {list(frames)}")
+    joints = None
+    if "joints" in a:
+        if not isinstance(a["joints"], list) or not a["joints"]:
+            r.fail(a, where + ".joints", f"expected a list of joint names, found "
+                   f"{_show(a['joints'])}")
+        joints = sorted({r.joint(a, where + ".joints", n) for n in a["joints"]})
+    margin = r.number(a, where + ".margin", a["margin"], "length") if "margin" in a else 0.0
+    return Avoid(name, fr, joints, margin)
+
+
+def _read_list(r: _Reader, doc: dict, key: str) -> list:
+    value = doc.get(key, [])
+    if not isinstance(value, list):
+        r.fail(doc, key, "expected a list")
+    return value
 
 
 def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames: int,
@@ -372,11 +516,21 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     if not isinstance(cons_doc, list):
         r.fail(doc, "constraints", "expected a list of constraints")
     constraints = [_read_constraint(r, i, c, frames, doc) for i, c in enumerate(cons_doc)]
-    dist_doc = doc.get("distances", [])
-    if not isinstance(dist_doc, list):
-        r.fail(doc, "distances", "expected a list")
-    distances = [_read_distance(r, i, d, frames, doc) for i, d in enumerate(dist_doc)]
-    return EditSpec(frames, settings, constraints, distances, r.path)
+    objects: dict = {}
+    for i, o in enumerate(_read_list(r, doc, "objects")):
+        obj = _read_object(r, i, o, set(objects), doc)
+        objects[obj.name] = obj
+    pairs, to_objects = [], []
+    for i, d in enumerate(_read_list(r, doc, "distances")):
+        entry = _read_distance(r, i, d, frames, objects, doc)
+        (to_objects if len(entry) == 5 and isinstance(entry[2], str) else pairs).append(entry)
+    avoid = [_read_avoid(r, i, a, frames, objects, doc)
+             for i, a in enumerate(_read_list(r, doc, "avoid"))]
+    contacts = doc.get("contacts", "keep")
+    if contacts not in CONTACT_MODES:
+        r.fail(doc, "contacts", f"expected one of {list(CONTACT_MODES)}, found {_show(contacts)}")
+    return EditSpec(frames, settings, constraints, pairs, r.path, contacts, _read_ground(r, doc),
+                    objects, to_objects, avoid)
 
 
 @dataclass
@@ -392,6 +546,12 @@ class EditOutcome:
     targets: np.ndarray             # (m, 3)
     requested: np.ndarray           # (m, 3) requested displacement from the original
     result: object                  # SolveResult
+    contacts: Contacts | None = None        # detected on the whole original clip
+    planted: list[PlantedRun] = field(default_factory=list)   # the contact runs kept
+    kept: KeptSolve | None = None           # the active set's rounds and what is left
+    ground: float | None = None             # the ground height kept (None: no ground)
+    contact_mode: str = "keep"              # the spec's "contacts"
+    released: list = field(default_factory=list)  # (joint, (first, last)) runs a turn released
 
 
 #: Constraint rows an edit may make per graph vertex (after repeats are merged): past
@@ -537,6 +697,12 @@ class EditSession:
       a weight ``10 x position``, so the chunk stays continuous with the
       unedited rest.
 
+    What the edit keeps (:mod:`toolkit.keeping`): with ``"contacts":
+    "keep"`` every contact run of a foot joint in the chunk (detected once on
+    the whole clip) is held; the ground and ``avoid`` are inequalities and
+    object ``distances`` equalities, solved by an active set that is kept
+    from one solve to the next (a drag starts from the last active rows).
+
     Parameters
     ----------
     motion : Motion
@@ -547,17 +713,29 @@ class EditSession:
         ``(skeleton, positions, settings, distances) -> editor`` with the
         :class:`MotionLaplacianEditor` interface (the evaluation's baselines
         plug in here); default :class:`MotionLaplacianEditor`.
+    up : str
+        The up axis of the clip (contacts, ground).
+    contacts : Contacts, optional
+        Detected on ``positions`` already (default: :func:`detect_contacts`).
     """
 
     def __init__(self, motion: Motion, spec: EditSpec, positions: np.ndarray | None = None,
-                 editor_factory=None):
+                 editor_factory=None, up: str = "+Y", contacts: Contacts | None = None):
         self.motion = motion
         self.editor_factory = editor_factory or (
             lambda sk, P, settings, distances: MotionLaplacianEditor(sk, P, settings,
                                                                      distances=distances))
         self.positions = motion.positions() if positions is None else positions
+        self.up = up
+        self.contacts = contacts if contacts is not None else detect_contacts(
+            self.positions, motion.skeleton, motion.frame_time, up)
+        self.floor = floor_height(self.positions, up)
         self.editor: MotionLaplacianEditor | None = None
         self._layout = None
+        self._world: list[WorldRows] = []
+        self._world_key = None
+        self._floating: list[WorldRows] = []
+        self._floating_key = None
         self.update(spec)
 
     def update(self, spec: EditSpec) -> None:
@@ -572,6 +750,7 @@ class EditSession:
             self.editor = self.editor_factory(sk, P[g0:g1 + 1], spec.settings,
                                               distances or None)
             self._layout = layout
+            self._world_key = self._floating_key = None
         self.spec, self.edges, self.graph_frames = spec, edges, (g0, g1)
         editor = self.editor
         verts, targets, weights, keys = constraint_rows(spec, editor, sk, g0)
@@ -580,20 +759,113 @@ class EditSession:
         a, b = spec.frames
         Jg = editor.Jg
         boundary_w = BOUNDARY_WEIGHT_FACTOR * spec.settings.position_weight
+        parts = [(verts, targets, weights)]
         for f in [f for f in (g0, g1) if not a <= f <= b]:
             vs = (f - g0) * Jg + np.arange(Jg)
-            verts = np.concatenate([verts, vs])
-            targets = np.concatenate([targets, editor.original[vs]])
-            weights = np.concatenate([weights, np.full(Jg, boundary_w)])
+            parts.append((vs, editor.original[vs], np.full(Jg, boundary_w)))
             keys.setdefault(f - g0, np.eye(3))
-        editor.set_constraints(verts, targets, weights, key_rotations=keys)
+        self.planted, self.released = [], []
+        if spec.contacts == "keep":
+            parts.append(self._contact_rows(spec, g0))
+        else:
+            self._floating, self._floating_key = [], None
+        self.rows = tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+        self.keys = keys
+        moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
+        previous = getattr(self, "correction", None)
+        # at most MAX_CORRECTED targets are corrected (a dense response of 3m x 3m)
+        self.correction = TargetCorrection(moving, verts[moving], targets[moving],
+                                           self.requested[moving]) \
+            if 0 < len(moving) <= MAX_CORRECTED else None
+        if previous is not None and self.correction is not None:
+            self.correction.warm_from(previous)     # a drag: start where it was
+        world_key = (spec.frames, spec.ground, tuple(spec.objects.items()),
+                     tuple(spec.object_distances), tuple((x.object, x.frames, tuple(x.joints or ()),
+                                                          x.margin) for x in spec.avoid))
+        if world_key != self._world_key:
+            self._world = self._world_rows(spec, g0)
+            self._world_key = world_key
+
+    def _contact_rows(self, spec: EditSpec, g0: int):
+        """The rows keeping the contacts of the chunk (vertices, targets, weights)."""
+        P, sk, editor = self.positions, self.motion.skeleton, self.editor
+        whole = np.zeros(len(P), dtype=bool)
+        anchors: dict[int, Anchor] = {}
+        joint_constraints = []
+        for c in spec.constraints:
+            if c.joint is None:
+                whole[c.frames[0]:c.frames[1] + 1] = True
+                for f in dict.fromkeys(c.frames):
+                    R, t = edge_transform(spec, f, P, sk)
+                    anchors[f] = Anchor(f, R, t)
+            else:
+                disp = np.zeros(3) if c.kind == "fixed" else \
+                    c.vector if c.kind == "offset" else c.vector - P[c.frames[0], c.joint]
+                joint_constraints.append((c.joint, c.frames[0], c.frames[1], disp))
+        g1 = self.graph_frames[1]
+        for f in (g0, g1):
+            if not spec.frames[0] <= f <= spec.frames[1]:
+                anchors[f] = Anchor(f, np.eye(3), np.zeros(3))
+        rows, self.planted, floating, self.released = contact_rows(
+            self.contacts, P, spec.frames, [anchors[f] for f in sorted(anchors)],
+            joint_constraints, whole)
+        vj, Jg = editor.graph.joint_vertex, editor.Jg
+        key = (g0,) + tuple((j, int(fr[0]), int(fr[-1])) for j, fr, _ in floating)
+        if key != self._floating_key:
+            ground = Ground(0.0, up_vector(self.up))
+            self._floating = [WorldRows(ground, (fr - g0) * Jg + vj[j], np.zeros(len(fr)),
+                                        "planted", "contacts (floating)", original=orig)
+                              for j, fr, orig in floating]
+            self._floating_key = key
+        if not rows:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0)
+        verts = np.concatenate([(fr - g0) * Jg + vj[j] for fr, j, _ in rows])
+        targets = np.concatenate([t for _, _, t in rows])
+        return verts, targets, np.full(len(verts), spec.settings.contact_weight)
+
+    def ground_height(self, spec: EditSpec) -> float | None:
+        """The ground the spec keeps: its height, the clip's floor for "auto", or None."""
+        return self.floor if spec.ground == "auto" else spec.ground
+
+    def _world_rows(self, spec: EditSpec, g0: int) -> list[WorldRows]:
+        """The ground, ``avoid`` and object ``distances`` of a spec, as active-set rows."""
+        editor, Jg = self.editor, self.editor.Jg
+        a, b = spec.frames
+        world = []
+        H = self.ground_height(spec)
+        if H is not None:
+            up = up_vector(self.up)
+            verts = np.arange((a - g0) * Jg, (b - g0 + 1) * Jg)
+            h0 = editor.original[verts] @ up
+            # a joint the capture has below the floor may stay where it was, no lower
+            world.append(WorldRows(Ground(H, up), verts, np.minimum(h0 - H, 0.0), "outside",
+                                   "ground"))
+        for x in spec.avoid:
+            cols = np.arange(Jg) if x.joints is None else \
+                np.unique(editor.graph.joint_vertex[x.joints])
+            frames = np.arange(x.frames[0], x.frames[1] + 1) - g0
+            verts = (frames[:, None] * Jg + cols[None]).ravel()
+            world.append(WorldRows(spec.objects[x.object], verts, np.full(len(verts), x.margin),
+                                   "outside", x.object))
+        for j, f, name, L, _ in spec.object_distances:
+            shape = spec.objects[name]
+            v = (f - g0) * Jg + editor.graph.joint_vertex[j]
+            if L is None:
+                L = float(distance_to(shape, self.positions[f, j][None])[0])
+            world.append(WorldRows(shape, np.array([v]), np.array([L]), "distance", name))
+        return world
 
     def solve(self, track_energy: bool = False) -> EditOutcome:
         """Solve with the current constraints; the whole clip comes back."""
         P, F = self.positions, self.motion.num_frames
         a, b = self.spec.frames
         g0, g1 = self.graph_frames
-        result = self.editor.solve(track_energy=track_energy)
+        verts, targets, weights = self.rows
+        kept = solve_kept(self.editor, verts, targets, weights, self.keys,
+                          self._floating + self._world,
+                          BOUNDARY_WEIGHT_FACTOR * self.spec.settings.contact_weight,
+                          self.correction, track_energy)
+        result = kept.result
         out = P.copy()
         out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
         # frames beyond a pinned edge move rigidly as that edge was asked to
@@ -604,11 +876,13 @@ class EditSession:
             if np.abs(R - np.eye(3)).max() > 0 or np.abs(t).max() > 0:
                 out[rest] = P[rest] @ R.T + t
         return EditOutcome(out, P, self.editor, (a, b), (g0, g1), self.user_vertices,
-                           self.user_targets, self.requested, result)
+                           self.user_targets, self.requested, result, self.contacts,
+                           self.planted, kept, self.ground_height(self.spec), self.spec.contacts,
+                           self.released)
 
 
-def apply_edits(motion: Motion, spec: EditSpec,
-                positions: np.ndarray | None = None) -> EditOutcome:
+def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None,
+                up: str = "+Y") -> EditOutcome:
     """Edit a clip once: see :class:`EditSession` for how chunks are handled.
 
     Parameters
@@ -617,9 +891,11 @@ def apply_edits(motion: Motion, spec: EditSpec,
     spec : EditSpec
     positions : (F, J, 3) float, optional
         ``motion.positions()``, when already computed.
+    up : str
+        The clip's up axis.
 
     Returns
     -------
     EditOutcome
     """
-    return EditSession(motion, spec, positions).solve()
+    return EditSession(motion, spec, positions, up=up).solve()

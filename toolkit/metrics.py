@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contacts import detect_contacts, foot_joints, horizontal_travel
+from .contacts import Contacts, detect_contacts, joint_slides
 from .rotations import kabsch
 from .skeleton import Skeleton
 
@@ -68,22 +68,37 @@ def acceleration_magnitude(positions: np.ndarray, frame_time: float) -> np.ndarr
 
 
 def foot_skate(original: np.ndarray, edited: np.ndarray, skeleton: Skeleton, frame_time: float,
-               up_axis: str = "+Y") -> dict[str, dict[str, float]]:
+               up_axis: str = "+Y", contacts: Contacts | None = None
+               ) -> dict[str, dict[str, float]]:
     """Foot skating before vs. after, on contacts detected on the original.
+
+    A foot's skate is the sum over its joints (ankle, toe, toe tip) of each
+    joint's horizontal travel over its own contact frames
+    (:func:`toolkit.contacts.joint_slides`).
+
+    Parameters
+    ----------
+    original, edited : (F, J, 3) float
+    skeleton : Skeleton
+    frame_time : float
+    up_axis : str
+    contacts : Contacts, optional
+        Detected on ``original`` (default: :func:`toolkit.contacts.detect_contacts`).
 
     Returns
     -------
     dict side -> {"contact_frames", "travel_before", "travel_after"}
     """
+    if contacts is None:
+        contacts = detect_contacts(original, skeleton, frame_time, up_axis)
+    before = joint_slides(original, contacts, up_axis)
+    after = joint_slides(edited, contacts, up_axis)
     out = {}
-    height = skeleton.height(up_axis)
-    for side, joints in foot_joints(skeleton).items():
-        contact = detect_contacts(original, joints, frame_time, up_axis, height)
-        out[side] = {
-            "contact_frames": int(contact.sum()),
-            "travel_before": horizontal_travel(original, joints, contact, up_axis),
-            "travel_after": horizontal_travel(edited, joints, contact, up_axis),
-        }
+    for side in dict.fromkeys(contacts.sides):
+        cols = contacts.of_side(side)
+        out[side] = {"contact_frames": int(contacts.mask[:, cols].any(axis=1).sum()),
+                     "travel_before": float(before[cols].sum()),
+                     "travel_after": float(after[cols].sum())}
     return out
 
 

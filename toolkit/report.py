@@ -5,7 +5,7 @@ import numpy as np
 
 from .edits import EditOutcome
 from .metrics import acceleration_change, foot_skate, pose_distortion, relative_distance_error
-from .skeleton import Motion
+from .skeleton import Motion, up_vector
 
 
 def target_errors(vertices: np.ndarray, outcome: EditOutcome) -> tuple[float, float]:
@@ -59,6 +59,46 @@ def chunk_vertices(positions: np.ndarray, outcome: EditOutcome) -> np.ndarray:
     return positions[g0:g1 + 1][:, ed.graph.vertex_joint].reshape(-1, 3)
 
 
+def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: str) -> dict:
+    """What the edit kept (contacts, ground, objects), measured on the written clip.
+
+    ``contacts.drift_max``: the farthest a kept contact frame of the written
+    clip is from where it was held (its original place, moved with the body
+    or by the user); ``ground.below_max``: the deepest a joint of the written
+    chunk goes below the ground (past where the original already was).
+    """
+    a, b = outcome.chunk
+    out: dict = {"contacts": {"mode": outcome.contact_mode}}
+    if outcome.contacts is not None:
+        out["contacts"].update(outcome.contacts.report(skeleton))
+    drift = 0.0
+    runs = []
+    for run in outcome.planted:
+        gap = np.linalg.norm(written[run.held, run.joint] - run.targets, axis=1)
+        drift = max(drift, float(gap.max()))
+        runs.append({"joint": skeleton.names[run.joint], "frames": list(run.frames),
+                     "moved": [float(x) for x in run.displacement]})
+    out["contacts"]["kept_runs"] = len(runs)
+    out["contacts"]["moved_runs"] = [r for r in runs if any(r["moved"])]
+    out["contacts"]["drift_max"] = drift
+    out["contacts"]["released_runs"] = [{"joint": skeleton.names[j], "frames": list(fr)}
+                                        for j, fr in outcome.released]
+    kept = outcome.kept
+    if kept is not None:
+        out["active_set"] = {"rounds": kept.rounds, "converged": kept.converged,
+                             "rows": kept.rows, "worst": kept.worst}
+    if outcome.ground is not None:
+        up = up_vector(up_axis)
+        h_new = written[a:b + 1] @ up
+        h_orig = outcome.original[a:b + 1] @ up
+        floor = np.minimum(outcome.ground, h_orig)
+        out["ground"] = {"height": float(outcome.ground),
+                         "below_max": float(np.maximum(floor - h_new, 0.0).max(initial=0.0))}
+    else:
+        out["ground"] = None
+    return out
+
+
 def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
                 up_axis: str = "+Y") -> dict:
     """The REPORT.json dictionary.
@@ -101,6 +141,7 @@ def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
         "timings": {"build_s": ed.build_s, "factor_s": ed.factor_s, "solve_s": res.solve_s},
         "factorization": ed.factor.kind,
         "settings": {**s.edits_json(), "dual": s.dual},
+        "kept": kept_report(outcome, written_pos, sk, up_axis),
         "bvh": {
             "rde": relative_distance_error(written_pos[a:b + 1], sk),
             "target_error_max": w_err_max,
@@ -111,7 +152,9 @@ def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
             "height": height,
             "acceleration_change": acceleration_change(orig_chunk, new_chunk, motion.frame_time,
                                                        free),
-            "foot_skate": foot_skate(orig_chunk, new_chunk, sk, motion.frame_time, up_axis),
+            "foot_skate": foot_skate(orig_chunk, new_chunk, sk, motion.frame_time, up_axis,
+                                     None if outcome.contacts is None
+                                     else outcome.contacts.frames(a, b)),
             "pose_distortion_mean": float(distortion.mean()),
             "pose_distortion_max": float(distortion.max()),
         },

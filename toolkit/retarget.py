@@ -27,8 +27,8 @@ import numpy as np
 
 from .errors import MotionlapError
 from .fitting import motion_from_positions
-from .contacts import (contact_runs, detect_contacts, foot_joints, ground_height,
-                       horizontal_travel, lowest_height)
+from .contacts import (Contacts, contact_runs, detect_contacts, feet_ground, foot_joints,
+                       leg_length)
 from .rotations import kabsch, swing_rotation
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import MotionLaplacianEditor, SolverSettings
@@ -63,15 +63,6 @@ def joint_map(source: Skeleton, target: Skeleton, mapping: dict | None = None) -
         raise MotionlapError(f"the target root {target.names[0]!r} has no joint in the source: "
                              "give a joint map (--map MAP.json)")
     return out
-
-
-def leg_length(skeleton: Skeleton) -> float:
-    """Thigh + shin of the left leg (hip to ankle), from the rest offsets."""
-    try:
-        knee, ankle = skeleton.index("LeftLeg"), skeleton.index("LeftFoot")
-    except KeyError:
-        return skeleton.height() * 0.5
-    return float(np.linalg.norm(skeleton.offsets[knee]) + np.linalg.norm(skeleton.offsets[ankle]))
 
 
 def leg_ratio(source: Skeleton, target: Skeleton, scale: float = 1.0) -> float:
@@ -130,8 +121,8 @@ def transfer_rotations(source: Motion, target: Skeleton, jmap: np.ndarray, scale
     translations[:, 0] = root_src
     motion = Motion(target, local, translations, source.frame_time)
     P = motion.positions()
-    floor_src = _floor(Ps, source.skeleton, up) * scale * ratio
-    floor_t = _floor(P, target, up)
+    floor_src = feet_ground(Ps, source.skeleton, up) * scale * ratio
+    floor_t = feet_ground(P, target, up)
     translations[:, 0] += (floor_src - floor_t) * up
     return Motion(target, local, translations, source.frame_time)
 
@@ -193,13 +184,6 @@ def _follow_segments(source: Skeleton, segs: list, tvecs: np.ndarray, rest_s: np
     return motion_rot @ align
 
 
-def _floor(P: np.ndarray, sk: Skeleton, up: np.ndarray) -> float:
-    """Ground height: :func:`~toolkit.contacts.ground_height` of both feet (or all joints)."""
-    feet = foot_joints(sk)
-    joints = np.concatenate(list(feet.values())) if feet else np.arange(sk.num_joints)
-    return ground_height(P, joints, up)
-
-
 @dataclass
 class Character:
     """One retargeting job: a source clip onto a target skeleton."""
@@ -226,37 +210,48 @@ class RetargetResult:
     report: dict
 
 
-def _contact_rows(ch: Character, start_P: np.ndarray, up: np.ndarray, frame_time: float):
-    """Position targets for the target's feet during the source's contacts."""
+def _rest_heights(sk: Skeleton, joints: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Each foot joint's height above the lowest foot joint in the rest pose: (k,) float."""
+    h = sk.rest_positions()[joints] @ up
+    return h - h.min() if len(h) else h
+
+
+def _contact_rows(ch: Character, start_P: np.ndarray, up: np.ndarray, up_axis: str):
+    """Position targets for the target's foot joints during their source joint's contacts.
+
+    Each foot joint (ankle, toe, toe tip) with a source joint is held
+    separately over the source joint's contact runs: horizontally, around
+    the start's mean place over the run, it moves as the source joint did,
+    scaled; vertically, it sits at its own rest height above the target's
+    ground plus the source joint's rise, scaled. Returns ``(rows, contacts)``
+    with rows ``(frame, target joint, position)`` and the source's Contacts.
+    """
     src = ch.source
     Ps = src.positions()
     sk_s = src.skeleton
-    height_s = sk_s.height()
-    floor_s = _floor(Ps, sk_s, up)
-    floor_t = floor_s * ch.scale * ch.ratio
-    rows = []       # (frame, target joint, target position)
-    contacts = {}
-    feet_t = foot_joints(ch.target)
-    for side, joints_s in foot_joints(sk_s).items():
-        if side not in feet_t:
+    contacts = detect_contacts(Ps, sk_s, src.frame_time, up_axis)
+    floor_s = contacts.ground
+    k = ch.scale * ch.ratio
+    floor_t = floor_s * k
+    rest_s = _rest_heights(sk_s, contacts.joints, up)
+    feet_t = np.concatenate(list(foot_joints(ch.target).values()) or [np.zeros(0, np.int64)])
+    rows = []
+    for i, js in enumerate(contacts.joints):
+        jt = _target_of(ch, int(js))
+        if jt is None or jt not in feet_t:
             continue
-        contact = detect_contacts(Ps, joints_s, frame_time, height=height_s, ground=floor_s)
-        contacts[side] = contact
-        joints_t = feet_t[side]
-        # the source foot's motion during contact, scaled: its mean point's horizontal
-        # path and its lowest point's height above the ground
-        s_mean = Ps[:, joints_s].mean(axis=1) * ch.scale * ch.ratio
-        s_low = lowest_height(Ps, joints_s, up) - floor_s
-        t_mean = start_P[:, joints_t].mean(axis=1)
-        t_low = lowest_height(start_P, joints_t, up) - floor_t
-        for run in contact_runs(contact):
-            f0 = run[0]
-            for f in run:
-                horiz = (s_mean[f] - s_mean[f0]) - (t_mean[f] - t_mean[f0])
-                horiz -= (horiz @ up) * up
-                lift = (s_low[f] * ch.scale * ch.ratio - t_low[f]) * up
-                for j in joints_t:
-                    rows.append((int(f), int(j), start_P[f, j] + horiz + lift))
+        rest_t = float(_rest_heights(ch.target, np.array([jt] + [j for j in feet_t if j != jt]),
+                                     up)[0])
+        hs = Ps[:, js] @ up
+        for run in contact_runs(contacts.mask[:, i]):
+            ps = Ps[run, js] * k
+            pt = start_P[run, jt]
+            horiz = pt.mean(0) + (ps - ps.mean(0))
+            horiz -= np.outer(horiz @ up, up)
+            rise = (hs[run] - floor_s - rest_s[i]) * k
+            height = floor_t + rest_t + rise
+            for f, h, t in zip(run, height, horiz):
+                rows.append((int(f), jt, t + h * up))
     return rows, contacts
 
 
@@ -322,7 +317,7 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
     rows = []
     contacts_all = []
     for i, ch in enumerate(characters):
-        r, contacts = _contact_rows(ch, starts[i], up, ch.source.frame_time)
+        r, contacts = _contact_rows(ch, starts[i], up, up_axis)
         rows += [(f, base[i] + j, t) for f, j, t in r]
         contacts_all.append(contacts)
         distances += _body_distances(ch, base[i])
@@ -438,32 +433,41 @@ def _interaction_pairs(a: Character, b: Character, base_a: int, base_b: int, thr
     return sorted(best.values())
 
 
-def foot_contact_metrics(P: np.ndarray, joints: np.ndarray, contact: np.ndarray,
-                         up: np.ndarray, floor: float) -> dict:
-    """Horizontal travel and height above the ground of a foot over its contact frames."""
-    travel = horizontal_travel(P, joints, contact, up)
-    low = lowest_height(P, joints, up) - floor
-    return {"travel": travel, "height_mean": float(low[contact].mean()) if contact.any() else 0.0,
-            "height_max": float(low[contact].max()) if contact.any() else 0.0,
-            "height_min": float(low[contact].min()) if contact.any() else 0.0}
+def joint_contact_metrics(P: np.ndarray, joint: int, contact: np.ndarray, up: np.ndarray,
+                          floor: float) -> dict:
+    """One joint over its contact frames: horizontal travel, rise within a run, height.
+
+    ``travel``: horizontal distance between consecutive contact frames;
+    ``rise``: the largest height gain within one contact run over the run's
+    lowest point; ``height_mean``: mean height above ``floor``.
+    """
+    h = P[:, joint] @ up
+    p = P[:, joint] - np.outer(h, up)
+    both = contact[1:] & contact[:-1]
+    travel = float(np.linalg.norm(np.diff(p, axis=0), axis=1)[both].sum())
+    rise = max((float(h[r].max() - h[r].min()) for r in contact_runs(contact)), default=0.0)
+    return {"travel": travel, "rise": rise,
+            "height_mean": float((h[contact] - floor).mean()) if contact.any() else 0.0}
 
 
-def contact_report(ch: Character, contacts: dict, solved: np.ndarray, naive: np.ndarray,
+def contact_report(ch: Character, contacts: Contacts, solved: np.ndarray, naive: np.ndarray,
                    up: np.ndarray) -> dict:
-    """Per foot: the source's own contact metrics (scaled), ours, and the naive copy's."""
+    """Per target foot joint: the source joint's contact metrics (scaled), ours, the naive
+    copy's, over the source joint's contact frames."""
     Ps = ch.source.positions()
-    floor_s = _floor(Ps, ch.source.skeleton, up)
-    floor_t = floor_s * ch.scale * ch.ratio
-    feet_s, feet_t = foot_joints(ch.source.skeleton), foot_joints(ch.target)
-    out = {}
     k = ch.scale * ch.ratio
-    for side, contact in contacts.items():
-        src = foot_contact_metrics(Ps, feet_s[side], contact, up, floor_s)
-        out[side] = {
+    out = {}
+    for i, js in enumerate(contacts.joints):
+        jt = _target_of(ch, int(js))
+        contact = contacts.mask[:, i]
+        if jt is None or not contact.any():
+            continue
+        src = joint_contact_metrics(Ps, int(js), contact, up, contacts.ground)
+        out[ch.target.names[jt]] = {
             "contact_frames": int(contact.sum()),
             "source_scaled": {key: v * k for key, v in src.items()},
-            "retargeted": foot_contact_metrics(solved, feet_t[side], contact, up, floor_t),
-            "naive": foot_contact_metrics(naive, feet_t[side], contact, up, floor_t),
+            "retargeted": joint_contact_metrics(solved, jt, contact, up, contacts.ground * k),
+            "naive": joint_contact_metrics(naive, jt, contact, up, contacts.ground * k),
         }
     return out
 

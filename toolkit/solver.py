@@ -50,6 +50,10 @@ class SolverSettings:
     laplacian_weight, position_weight, distance_weight : float
         ``w_l, w_u, w_d`` of the stacked system (the paper insists on
         ``w_d > w_u``: bone lengths win over unreachable targets).
+    contact_weight : float
+        The weight of the rows that keep foot contacts, the ground and
+        objects (:mod:`toolkit.keeping`): more ``U`` rows, firmer than a
+        target so a planted foot does not creep.
     alpha, beta : float
         Gaussian temporal weights ``1 + alpha exp(-beta d^2/dmax^2)``.
     uniform : bool
@@ -68,6 +72,7 @@ class SolverSettings:
     laplacian_weight: float = 1.0
     position_weight: float = 10.0
     distance_weight: float = 20.0
+    contact_weight: float = 50.0
     alpha: float = 10.0
     beta: float = 5.0
     uniform: bool = False
@@ -87,7 +92,7 @@ class SolverSettings:
         viewer's saved sessions and REPORT.json's ``settings`` use it.
         """
         return {"weights": {"laplacian": self.laplacian_weight, "position": self.position_weight,
-                            "distance": self.distance_weight},
+                            "distance": self.distance_weight, "contact": self.contact_weight},
                 "temporal": {"alpha": self.alpha, "beta": self.beta, "uniform": self.uniform},
                 "rotation": self.rotation, "iterations": self.iterations,
                 "tolerance": self.tolerance}

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from toolkit.commands import SCALE_HELP, run_edit
-from toolkit.contacts import contact_runs, detect_contacts, foot_joints
+from toolkit.contacts import detect_contacts
 from toolkit.errors import MotionlapError
 from toolkit.io import check_output_folder, check_outputs, load_motion, write_outputs
 from toolkit.jsonio import dumps
@@ -155,35 +155,23 @@ def run_render(args) -> int:
 def demo_edits(motion) -> dict:
     """The demo's edit: lift the swinging right foot near mid-clip by 10% of the height.
 
-    The first and last frames are fixed, and so is the left foot over its
-    ground contact around that frame (found on the clip), so the leg lifts
+    The first and last frames are fixed; the contacts are kept (the
+    default), so the planted left foot stays where it was and the leg lifts
     higher instead of the whole body rising.
     """
     F = motion.num_frames
     sk = motion.skeleton
     h = sk.height()
     mid = F // 2
-    constraints = [{"frames": [0, 0], "fixed": True}, {"frames": [F - 1, F - 1], "fixed": True}]
-    feet = foot_joints(sk)
-    if {"left", "right"} <= set(feet):
-        P = motion.positions()
-        contact = detect_contacts(P, feet["left"], motion.frame_time, height=h)
-        swing = ~detect_contacts(P, feet["right"], motion.frame_time, height=h)
-        single = np.flatnonzero(contact & swing)
+    contacts = detect_contacts(motion.positions(), sk, motion.frame_time)
+    if {"left", "right"} <= set(contacts.sides):
+        single = np.flatnonzero(contacts.foot("left") & ~contacts.foot("right"))
         if len(single):  # mid-swing of the right foot, the left one planted
             mid = int(single[np.argmin(abs(single - F // 2))])
-        runs = contact_runs(contact)
-        if runs:
-            run = min(runs, key=lambda r: min(abs(r - mid)))
-            for j in feet["left"]:
-                if not sk.end_site[j]:
-                    constraints.append({"joint": sk.names[j],
-                                        "frames": [int(run[0]), int(run[-1])], "fixed": True})
-    # held firmer than the pins: the lift bends the leg against the stance side
-    constraints.append({"joint": "RightFoot", "frame": mid, "offset": [0.0, 0.1 * h, 0.0],
-                        "weight": 100.0})
     return {"frames": [0, F - 1], "rotation": "slerp", "iterations": 20,
-            "constraints": constraints}
+            "constraints": [{"frames": [0, 0], "fixed": True},
+                            {"frames": [F - 1, F - 1], "fixed": True},
+                            {"joint": "RightFoot", "frame": mid, "offset": [0.0, 0.1 * h, 0.0]}]}
 
 
 def _demo_extras(clip: str, out: Path, stem: str, edits: dict, bvh_path: Path,
@@ -237,7 +225,7 @@ def cmd_demo(args) -> int:
     lift = edits["constraints"][-1]
     print(f"demo: {clip} -> {out}/{stem}.edited.bvh")
     print(f"  right foot at frame {lift['frame']} lifted by {lift['offset'][1]:.3g} (10% of the "
-          f"height); first and last frames and the left foot's contact fixed")
+          f"height); first and last frames fixed, contacts kept")
     print(f"  RDE {report['rde']:.2e} after {report['iterations']} iterations "
           f"(history {', '.join(f'{x:.1e}' for x in report['rde_history'][:5])}...)")
     print(f"  target error {100 * report['target_error_relative_max']:.3f}% of the displacement"

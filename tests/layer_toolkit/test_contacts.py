@@ -5,7 +5,7 @@ import pytest
 
 from toolkit.bvh import read_bvh
 from toolkit.contacts import (contact_runs, detect_contacts, foot_joints, ground_height,
-                              horizontal_travel, lowest_height)
+                              horizontal_travel, joint_slides, leg_length, lowest_height)
 from toolkit.metrics import foot_skate
 from toolkit.rotations import axis_angle_to_matrix
 
@@ -14,13 +14,26 @@ def check_contacts_of_a_walk(m, P):
     feet = foot_joints(m.skeleton)
     assert set(feet) == {"left", "right"}
     assert m.skeleton.index("LeftToeBase") in feet["left"]
-    for side, joints in feet.items():
-        c = detect_contacts(P, joints, m.frame_time, height=m.skeleton.height())
-        # a 3 s walk: each foot is down a large share of the time, and not always
-        assert 0.25 * len(P) < c.sum() < 0.8 * len(P), (side, c.sum())
-        # during contact the foot barely slides: under 1 cm per frame in CMU units (1/0.056 m)
-        travel = horizontal_travel(P, joints, c)
-        assert travel / c.sum() < 0.01 / 0.056444
+    contacts = detect_contacts(P, m.skeleton, m.frame_time)
+    assert contacts.joints.tolist() == feet["left"].tolist() + feet["right"].tolist()
+    slides = joint_slides(P, contacts)
+    leg = leg_length(m.skeleton)
+    for i, j in enumerate(contacts.joints):
+        c = contacts.mask[:, i]
+        # a walk: each foot joint is down a large share of the time, and not always
+        assert 0.25 * len(P) < c.sum() < 0.8 * len(P), (m.skeleton.names[j], c.sum())
+        # during contact a joint barely slides: under 0.2% of a leg per frame
+        assert slides[i] / c.sum() < 2e-3 * leg, m.skeleton.names[j]
+        # and stays low: within the height threshold of its planted height
+        h = P[c, j, 1] - contacts.planted_height[i]
+        assert h.max() < contacts.settings.height * leg
+        # no run is shorter than the minimum duration
+        assert min(len(r) for r in contact_runs(c)) * m.frame_time >= \
+            contacts.settings.min_duration - 1e-9
+    # the toe stays down after the ankle lifts (heel-off): more toe frames than ankle frames
+    for side in ("left", "right"):
+        ankle, toe = contacts.of_side(side)[:2]
+        assert contacts.mask[:, toe].sum() >= contacts.mask[:, ankle].sum()
     sk = foot_skate(P, P, m.skeleton, m.frame_time)
     assert sk["left"]["travel_after"] == sk["left"]["travel_before"]
 
@@ -57,8 +70,7 @@ def test_contact_runs(contact, runs):
 def test_contact_runs_of_a_detected_walk(bundled_walk):
     m = read_bvh(bundled_walk)
     P = m.positions()
-    c = detect_contacts(P, foot_joints(m.skeleton)["left"], m.frame_time,
-                        height=m.skeleton.height())
+    c = detect_contacts(P, m.skeleton, m.frame_time).foot("left")
     runs = contact_runs(c)
     # the runs are the contact frames, in order, each consecutive, split at the gaps
     assert np.array_equal(np.concatenate(runs), np.flatnonzero(c))
@@ -86,9 +98,10 @@ def test_ground_and_travel_along_any_up_axis(bundled_walk):
     Q = P @ R.T
     assert ground_height(Q, both, "+Z") == pytest.approx(ground, abs=1e-9)
     assert ground_height(Q, both, np.array([0.0, 0.0, 1.0])) == ground_height(Q, both, "+Z")
-    c = detect_contacts(P, feet["right"], m.frame_time, height=m.skeleton.height())
-    assert detect_contacts(Q, feet["right"], m.frame_time, "+Z",
-                           height=m.skeleton.height()).tolist() == c.tolist()
+    c = detect_contacts(P, m.skeleton, m.frame_time).foot("right")
+    assert detect_contacts(Q, m.skeleton, m.frame_time, "+Z").foot("right").tolist() == c.tolist()
+    # with the wrong up axis nothing looks planted the same way
+    assert detect_contacts(Q, m.skeleton, m.frame_time, "+Y").foot("right").tolist() != c.tolist()
     travel = horizontal_travel(P, feet["right"], c)
     assert travel > 0
     assert horizontal_travel(Q, feet["right"], c, "+Z") == pytest.approx(travel, rel=1e-9)
