@@ -10,7 +10,8 @@
   bone lengths by the same machinery as ours (slerped ``T_k``, the
   dual-corrected alternation of Algorithm 1).
 * :func:`apply_edits_with`: :func:`toolkit.edits.apply_edits` with the
-  editor class as a parameter (same chunk handling, same constraint rows).
+  editor class as a parameter (same chunk handling, same constraint rows,
+  the same kept contacts, ground and objects).
 
 The uniform-weight and no-rotation-control baselines are our solver with
 ``SolverSettings(uniform=True)`` and ``rotation="none"``.
@@ -32,6 +33,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from toolkit.contacts import Contacts
 from toolkit.edits import EditOutcome, EditSession, EditSpec
 from toolkit.graph import difference_operator, laplacian
 from toolkit.skeleton import Motion
@@ -93,8 +95,14 @@ class PerFrameSpatialEditor(MotionLaplacianEditor):
 
 def apply_edits_with(editor_factory, motion: Motion, spec: EditSpec,
                      positions: np.ndarray | None = None,
-                     track_energy: bool = False) -> EditOutcome:
-    """:func:`toolkit.edits.apply_edits` with another editor (same chunk rules).
+                     track_energy: bool = False, up: str = "+Y",
+                     contacts: Contacts | None = None) -> EditOutcome:
+    """:func:`toolkit.edits.apply_edits` with another editor (same chunk rules, same rows).
+
+    The session (:class:`toolkit.edits.EditSession`) builds the rows that do
+    not depend on the editor: the user's constraints, the held chunk
+    neighbours, the kept contacts (``spec.contacts``), the ground and the
+    objects; so every editor plugged in here keeps the same contacts as ours.
 
     Parameters
     ----------
@@ -104,9 +112,15 @@ def apply_edits_with(editor_factory, motion: Motion, spec: EditSpec,
     positions : (F, J, 3) float, optional
     track_energy : bool
         Record the energy per iteration (paper Fig. 5).
+    up : str
+        The clip's up axis (contacts, ground).
+    contacts : Contacts, optional
+        Detected on the whole original clip already (pass ours: the same object
+        for every method).
 
     Returns
     -------
     EditOutcome
     """
-    return EditSession(motion, spec, positions, editor_factory).solve(track_energy)
+    return EditSession(motion, spec, positions, editor_factory, up=up,
+                       contacts=contacts).solve(track_energy)

@@ -1,9 +1,11 @@
 """``motionlap compare``: every method on one edit, the table, summary.json, details.json, plots.
 
 :func:`compare` runs, on the same edit, the 3D+t motion Laplacian
-(``laplacian3dt``, the EDITS.json settings) and the baselines of
-:mod:`evaluation.baselines` and :mod:`evaluation.warping` (``motion_warping``, ``uniform_weights``,
-``no_rotation``, ``per_frame_spatial``; :func:`evaluation.methods.run_methods`),
+(``laplacian3dt``, the EDITS.json settings, contacts kept by default), the same
+with ``"contacts": "off"`` (``laplacian3dt_no_contacts``) and the baselines of
+:mod:`evaluation.baselines` and :mod:`evaluation.warping` (``motion_warping``
+with its planted-foot IK, ``uniform_weights``, ``no_rotation``,
+``per_frame_spatial``, all on our contacts; :func:`evaluation.methods.run_methods`),
 writes ``DIR/summary.json`` (``{method: {metric: value}}``), ``DIR/details.json``
 and three plots (paper Fig. 4 and 5, feet with contacts). :func:`compare_clip`
 does the same from a clip file and an EDITS.json file.
@@ -39,10 +41,11 @@ def format_table(summary: dict[str, dict[str, float]], reference: float | None =
         ``foot_skate`` of the unedited clip, printed below the table.
     """
     width = {m: max(len(m), 11) + 2 for m in METRICS}
-    head = f"{'method':<19}" + "".join(f"{m:>{width[m]}}" for m in METRICS)
+    first = max([len("method"), *map(len, summary)]) + 2
+    head = f"{'method':<{first}}" + "".join(f"{m:>{width[m]}}" for m in METRICS)
     lines = [head]
     for name, row in summary.items():
-        lines.append(f"{name:<19}" + "".join(f"{row[m]:>{width[m]}.4g}" for m in METRICS))
+        lines.append(f"{name:<{first}}" + "".join(f"{row[m]:>{width[m]}.4g}" for m in METRICS))
     if reference is not None:
         lines.append(f"(foot_skate of the unedited clip: {reference:.6g})")
     return "\n".join(lines)
@@ -78,7 +81,9 @@ def _details(motion: Motion, spec: EditSpec, ours: EditOutcome, runs: dict[str, 
         "edited_joint": motion.skeleton.names[edited_joint(spec)],
         "foot_skate_original": original_foot_skate(ours, motion, spec, up_axis),
         "target_bound": TARGET_BOUND,
+        "contact_mode": ours.contact_mode,
         "methods": {name: {"parameter": runs[name].parameter, "tuning": runs[name].tuning,
+                           "contact_frames_held": runs[name].held,
                            "contact_lift": contact_lift(runs[name].positions, ours, motion,
                                                         spec, up_axis),
                            "rde_history": runs[name].rde_history,

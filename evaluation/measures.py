@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.contacts import detect_contacts, foot_joints
+from toolkit.contacts import Contacts, detect_contacts, foot_joints
 from toolkit.edits import EditOutcome, EditSpec
 from toolkit.metrics import (acceleration_change, foot_skate, pose_distortion,
                              relative_distance_error)
@@ -44,7 +44,8 @@ def edited_joint(spec: EditSpec) -> int:
 
 
 def unedited_foot_skate(original: np.ndarray, edited: np.ndarray, motion: Motion,
-                        spec: EditSpec, up_axis: str = "+Y") -> float:
+                        spec: EditSpec, up_axis: str = "+Y",
+                        contacts: Contacts | None = None) -> float:
     """Horizontal travel of the unedited feet over the original's contacts, summed.
 
     Parameters
@@ -56,14 +57,32 @@ def unedited_foot_skate(original: np.ndarray, edited: np.ndarray, motion: Motion
     spec : EditSpec
         Decides which feet are unedited (:func:`unedited_feet`).
     up_axis : str
+    contacts : Contacts, optional
+        Of these frames: the ones the edit keeps (detected on the whole clip,
+        :meth:`toolkit.contacts.Contacts.frames`); default: detected on
+        ``original`` alone.
 
     Returns
     -------
     float
-        Units.
+        Units: the sum over the unedited feet's joints of each joint's travel
+        over its own contact frames (:func:`toolkit.metrics.foot_skate`).
     """
-    sides = foot_skate(original, edited, motion.skeleton, motion.frame_time, up_axis)
+    sides = foot_skate(original, edited, motion.skeleton, motion.frame_time, up_axis, contacts)
     return float(sum(sides[s]["travel_after"] for s in unedited_feet(spec, motion.skeleton)))
+
+
+def chunk_contacts(outcome: EditOutcome, motion: Motion, up_axis: str = "+Y") -> Contacts:
+    """The contacts of the chunk: the ones our edit kept (detected on the whole original).
+
+    Every method is measured on these, so a foot counts as planted on the
+    same frames for all of them, and on the frames the edit held.
+    """
+    a, b = outcome.chunk
+    contacts = outcome.contacts
+    if contacts is None:
+        contacts = detect_contacts(outcome.original, motion.skeleton, motion.frame_time, up_axis)
+    return contacts.frames(a, b)
 
 
 def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, spec: EditSpec,
@@ -101,7 +120,8 @@ def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
         "rde": relative_distance_error(new, sk),
         "acceleration_change": acceleration_change(orig, new, motion.frame_time,
                                                    free_vertex_mask(outcome, sk.num_joints)),
-        "foot_skate": unedited_foot_skate(orig, new, motion, spec, up_axis),
+        "foot_skate": unedited_foot_skate(orig, new, motion, spec, up_axis,
+                                          chunk_contacts(outcome, motion, up_axis)),
         "pose_distortion": float(pose_distortion(orig, new, sk.height(up_axis)).mean()),
     }
 
@@ -132,8 +152,7 @@ def contact_lift(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
     a, b = outcome.chunk
     orig, new = outcome.original[a:b + 1], positions[a:b + 1]
     up = up_vector(up_axis)
-    contacts = (outcome.contacts or detect_contacts(outcome.original, sk, motion.frame_time,
-                                                    up_axis)).frames(a, b)
+    contacts = chunk_contacts(outcome, motion, up_axis)
     worst = 0.0
     feet = unedited_feet(spec, sk)
     for i, j in enumerate(contacts.joints):
@@ -149,4 +168,5 @@ def original_foot_skate(outcome: EditOutcome, motion: Motion, spec: EditSpec,
     """``foot_skate`` of the unedited clip itself (the floor the methods are read against)."""
     a, b = outcome.chunk
     orig = outcome.original[a:b + 1]
-    return unedited_foot_skate(orig, orig, motion, spec, up_axis)
+    return unedited_foot_skate(orig, orig, motion, spec, up_axis,
+                               chunk_contacts(outcome, motion, up_axis))

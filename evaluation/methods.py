@@ -1,5 +1,14 @@
 """Our method and the four baselines on one edit, each measured by :mod:`evaluation.measures`.
 
+Ours (``laplacian3dt``) keeps the foot contacts (the EDITS.json default,
+``"contacts": "keep"``); ``laplacian3dt_no_contacts`` is ours with
+``"contacts": "off"``, shown so that what keeping contacts changes can be
+read off. The baselines keep the same contacts: the Laplacian ones run
+through :class:`toolkit.edits.EditSession` with our contact detection
+(:func:`evaluation.baselines.apply_edits_with`), so they get the same contact
+rows; motion warping runs its planted-foot IK on the same contacts
+(:func:`evaluation.warping.motion_warping`).
+
 Tuning of the baselines (the same rule for both tunable ones): each is run
 on a small grid of its one parameter (motion warping: the blend window;
 per-frame Laplacian: the smoothness weight) and the value with the lowest
@@ -16,16 +25,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from toolkit.contacts import detect_contacts
 from toolkit.edits import EditOutcome, EditSpec
 from toolkit.skeleton import Motion
 from toolkit.solver import MotionLaplacianEditor
 
 from .baselines import PerFrameSpatialEditor, apply_edits_with
-from .warping import motion_warping
-from .measures import METRICS, edit_metrics
+from .measures import METRICS, edit_metrics, unedited_feet
+from .warping import motion_warping, plant_targets
 
-METHODS = ("laplacian3dt", "motion_warping", "uniform_weights", "no_rotation",
+OURS = "laplacian3dt"
+NO_CONTACTS = "laplacian3dt_no_contacts"
+METHODS = (OURS, NO_CONTACTS, "motion_warping", "uniform_weights", "no_rotation",
            "per_frame_spatial")
+#: The methods ours is judged against (ours without contacts is ours, shown for reference).
+BASELINES = METHODS[2:]
 TARGET_BOUND = 0.05
 WARPING_WINDOWS = (5, 10, 20, 40, 80, 160)
 SMOOTHNESS_WEIGHTS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
@@ -54,6 +68,10 @@ class MethodRun:
         The chosen parameter (tuned baselines) or the changed setting (variants).
     tuning : list of dict
         Every value tried, with its metrics (tuned baselines).
+    held : int
+        (joint, frame) contact positions of the unedited feet the method held:
+        the contact rows of a Laplacian editor, the planted-foot IK targets of
+        motion warping.
     """
 
     positions: np.ndarray
@@ -62,12 +80,18 @@ class MethodRun:
     energy_history: list[float] = field(default_factory=list)
     parameter: dict = field(default_factory=dict)
     tuning: list[dict] = field(default_factory=list)
+    held: int = 0
 
 
-def _laplacian_run(motion, spec, P, factory, up_axis, reference=None):
-    """One Laplacian-type editor on the edit: timed, measured, and re-solved for Fig. 5."""
+def _laplacian_run(motion, spec, P, factory, up_axis, reference=None, contacts=None):
+    """One Laplacian-type editor on the edit: timed, measured, and re-solved for Fig. 5.
+
+    ``contacts``: ours (detected once on the whole clip), so every editor
+    holds the same contact runs; ``reference``: our outcome, which the
+    measures are read against (default: this run's own).
+    """
     t0 = time.perf_counter()
-    outcome = apply_edits_with(factory, motion, spec, P)
+    outcome = apply_edits_with(factory, motion, spec, P, up=up_axis, contacts=contacts)
     elapsed = time.perf_counter() - t0
     # for Fig. 5: the same solve with exactly `iterations` iterations (no early stop), energies
     # recorded; the measured result above stops at the tolerance as a user's run does
@@ -80,7 +104,17 @@ def _laplacian_run(motion, spec, P, factory, up_axis, reference=None):
     metrics = edit_metrics(outcome.positions, ref, motion, spec, up_axis)
     metrics["time_s"] = elapsed
     return outcome, MethodRun(outcome.positions, metrics, list(tracked.rde_history),
-                              list(tracked.energy_history))
+                              list(tracked.energy_history),
+                              held=held_contact_frames(outcome, spec, motion.skeleton))
+
+
+def held_contact_frames(outcome: EditOutcome, spec: EditSpec, skeleton) -> int:
+    """How many (joint, frame) contact positions of the unedited feet the edit held."""
+    if outcome.contacts is None:
+        return 0
+    side = dict(zip(map(int, outcome.contacts.joints), outcome.contacts.sides))
+    feet = unedited_feet(spec, skeleton)
+    return int(sum(len(p.held) for p in outcome.planted if side.get(int(p.joint)) in feet))
 
 
 def _pick(candidates: list[dict]) -> dict:
@@ -93,11 +127,12 @@ def _pick(candidates: list[dict]) -> dict:
 
 def _tuned_motion_warping(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
                           up_axis: str, windows) -> MethodRun:
-    """Motion warping with the blend window chosen by the tuning rule."""
+    """Motion warping with its planted-foot IK on our contacts, the window by the tuning rule."""
     tuning, best = [], None
+    sides = unedited_feet(spec, motion.skeleton)
     for w in windows:
         t0 = time.perf_counter()
-        _, pos = motion_warping(motion, spec, w, P)
+        _, pos = motion_warping(motion, spec, w, P, contacts=ours.contacts, up=up_axis)
         elapsed = time.perf_counter() - t0
         m = edit_metrics(pos, ours, motion, spec, up_axis)
         m["time_s"] = elapsed
@@ -105,29 +140,40 @@ def _tuned_motion_warping(motion: Motion, spec: EditSpec, P: np.ndarray, ours: E
         if best is None or _pick([best[0], tuning[-1]]) is tuning[-1]:
             best = (tuning[-1], pos)
     chosen, pos = best
+    held = sum(len(fr) for fr in plant_targets(motion, motion, P, ours.contacts, sides,
+                                               spec).values())
     return MethodRun(pos, {k: chosen[k] for k in METRICS}, [chosen["rde"]], [],
-                     {"window": chosen["window"]}, tuning)
+                     {"window": chosen["window"]}, tuning, held)
 
 
 def _solver_variant(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
                     up_axis: str, change: dict) -> MethodRun:
-    """Our solver with ``change`` applied to the edit's settings (a baseline)."""
+    """Our solver with ``change`` applied to the edit's settings (a baseline), our contacts."""
     variant = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, **change))
-    _, run = _laplacian_run(motion, variant, P, laplacian_editor, up_axis, ours)
+    _, run = _laplacian_run(motion, variant, P, laplacian_editor, up_axis, ours, ours.contacts)
     run.parameter = change
+    return run
+
+
+def _no_contacts(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
+                 up_axis: str) -> MethodRun:
+    """Ours with ``"contacts": "off"`` (the ground and the rest of the spec as they are)."""
+    variant = dataclasses.replace(spec, contacts="off")
+    _, run = _laplacian_run(motion, variant, P, laplacian_editor, up_axis, ours, ours.contacts)
+    run.parameter = {"contacts": "off"}
     return run
 
 
 def _tuned_per_frame_spatial(motion: Motion, spec: EditSpec, P: np.ndarray, ours: EditOutcome,
                              up_axis: str, smoothness) -> MethodRun:
-    """The per-frame spatial Laplacian with the smoothness chosen by the tuning rule."""
+    """The per-frame spatial Laplacian (our contacts) with the smoothness by the tuning rule."""
     tuning, best = [], None
     for lam in smoothness:
         _, run = _laplacian_run(
             motion, spec, P,
             lambda sk, p, s, d, lam=lam: PerFrameSpatialEditor(sk, p, s, distances=d,
                                                                smoothness=lam),
-            up_axis, ours)
+            up_axis, ours, ours.contacts)
         tuning.append({"smoothness": lam, **run.metrics})
         if best is None or _pick([best[0], tuning[-1]]) is tuning[-1]:
             best = (tuning[-1], run)
@@ -140,12 +186,13 @@ def _tuned_per_frame_spatial(motion: Motion, spec: EditSpec, P: np.ndarray, ours
 def run_methods(motion: Motion, spec: EditSpec, up_axis: str = "+Y",
                 windows=WARPING_WINDOWS, smoothness=SMOOTHNESS_WEIGHTS
                 ) -> tuple[EditOutcome, dict[str, MethodRun]]:
-    """Our method and the four baselines on one edit.
+    """Our method, ours without contacts and the four baselines on one edit.
 
     Parameters
     ----------
     motion : Motion
     spec : EditSpec
+        Ours runs it as it is (contacts kept unless it says ``"off"``).
     up_axis : str
     windows : sequence of float
         Blend windows (frames) searched for motion warping.
@@ -160,8 +207,11 @@ def run_methods(motion: Motion, spec: EditSpec, up_axis: str = "+Y",
         In the order of :data:`METHODS`.
     """
     P = motion.positions()
+    contacts = detect_contacts(P, motion.skeleton, motion.frame_time, up_axis)
     runs: dict[str, MethodRun] = {}
-    ours, runs["laplacian3dt"] = _laplacian_run(motion, spec, P, laplacian_editor, up_axis)
+    ours, runs[OURS] = _laplacian_run(motion, spec, P, laplacian_editor, up_axis,
+                                      contacts=contacts)
+    runs[NO_CONTACTS] = _no_contacts(motion, spec, P, ours, up_axis)
     runs["motion_warping"] = _tuned_motion_warping(motion, spec, P, ours, up_axis, windows)
     for name, change in SOLVER_VARIANTS:
         runs[name] = _solver_variant(motion, spec, P, ours, up_axis, change)

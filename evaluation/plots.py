@@ -35,6 +35,7 @@ def _pyplot():
 STYLE = {
     "original": dict(color="black", lw=2.2, ls="-"),
     "laplacian3dt": dict(color="tab:red", lw=1.6, ls="-"),
+    "laplacian3dt_no_contacts": dict(color="tab:brown", lw=1.2, ls=":"),
     "motion_warping": dict(color="tab:blue", lw=1.2, ls="--"),
     "uniform_weights": dict(color="tab:green", lw=1.2, ls="-."),
     "no_rotation": dict(color="tab:purple", lw=1.2, ls=":"),
@@ -70,7 +71,7 @@ def plot_acceleration(path: str, motion: Motion, outcome: EditOutcome,
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     orig = acceleration_magnitude(outcome.original[a:b + 1], motion.frame_time)[:, joint]
     groups = (("laplacian3dt", "motion_warping", "per_frame_spatial"),
-              ("laplacian3dt", "uniform_weights", "no_rotation"))
+              ("laplacian3dt", "laplacian3dt_no_contacts", "uniform_weights", "no_rotation"))
     for ax, group in zip(axes, groups):
         ax.plot(frames[1:-1], orig[1:-1], label="original", **STYLE["original"])
         for name in group:
@@ -100,8 +101,8 @@ def plot_convergence(path: str, runs: dict[str, MethodRun], title: str = "") -> 
     """
     plt = _pyplot()
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
-    markers = {"laplacian3dt": "o", "uniform_weights": "s", "no_rotation": "x",
-               "per_frame_spatial": "^"}
+    markers = {"laplacian3dt": "o", "laplacian3dt_no_contacts": "v", "uniform_weights": "s",
+               "no_rotation": "x", "per_frame_spatial": "^"}
     for name, run in runs.items():
         if not run.energy_history:
             continue
@@ -156,8 +157,9 @@ def plot_feet(path: str, motion: Motion, outcome: EditOutcome, runs: dict[str, M
               up_axis: str = "+Y", title: str = "") -> None:
     """Foot heights over the chunk and ground-plane trajectories, contacts shaded.
 
-    One column per foot (:func:`toolkit.contacts.foot_joints`); contacts are
-    detected on the original (:func:`toolkit.contacts.detect_contacts`).
+    One column per foot (:func:`toolkit.contacts.foot_joints`); the contacts
+    shaded are the ones the edit kept (detected on the whole original clip,
+    :func:`toolkit.contacts.detect_contacts`).
 
     Parameters
     ----------
@@ -177,7 +179,8 @@ def plot_feet(path: str, motion: Motion, outcome: EditOutcome, runs: dict[str, M
     plane = [i for i in range(3) if up[i] == 0]
     feet = foot_joints(sk)
     sides = list(feet)
-    contacts = detect_contacts(outcome.original, sk, motion.frame_time, up_axis).frames(a, b)
+    contacts = (outcome.contacts if outcome.contacts is not None else
+                detect_contacts(outcome.original, sk, motion.frame_time, up_axis)).frames(a, b)
     fig, axes = plt.subplots(2, len(sides), figsize=(6 * len(sides), 8), squeeze=False)
     orig = outcome.original[a:b + 1]
     series = {"original": orig, **{n: r.positions[a:b + 1] for n, r in runs.items()}}

@@ -3,21 +3,34 @@
 Displacement mapping with IK on layers: damped least-squares IK at the
 constrained frames of an EDITS.json, the joint-angle displacements keyed
 there and blended smoothly over a time window, forward kinematics back to
-positions (bone lengths exact by construction). numpy + scipy only.
+positions (bone lengths exact by construction); then the planted-foot IK
+that packages run after a warp (:func:`plant_feet`): the feet the edit does
+not move are held where they stood during their contacts, by IK on their
+leg chains, eased in and out over a short blend. numpy + scipy only.
 
 References
 ----------
 * A. Witkin, Z. Popovic, *Motion warping*, SIGGRAPH 1995 (displacement
   curves keyed at the edited frames and blended in time).
+* L. Kovar, J. Schreiner, M. Gleicher, *Footskate cleanup for motion
+  capture editing*, SCA 2002 (planted feet held by IK on the legs at their
+  contact frames, the adjustment blended in and out).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from toolkit.contacts import Contacts, detect_contacts
 from toolkit.edits import EditSpec, chunk_layout, edge_transform
+from toolkit.keeping import runs_to_keep, stances
 from toolkit.rotations import matrix_to_rotvec, rotvec_to_matrix
 from toolkit.skeleton import Motion
+
+from .measures import unedited_feet
+
+#: Seconds over which the planted-foot IK eases in before and out after a contact.
+PLANT_BLEND_S = 0.1
 
 
 # ------------------------------------------------------------------------------ motion warping
@@ -188,7 +201,9 @@ def _orientation_locks(motion: Motion, base_rot: np.ndarray, base_tr: np.ndarray
     """
     sk = motion.skeleton
     G0 = Motion(sk, base_rot, base_tr, motion.frame_time).global_transforms()[0]
-    locks = [int(c) for c in joints if not sk.end_site[c] and int(c) not in dofs]
+    # the root has no parent to undo a turn against (and a translation-only IK turns nothing)
+    locks = [int(c) for c in joints
+             if not sk.end_site[c] and int(c) not in dofs and sk.parents[c] >= 0]
     lock_offsets = np.zeros((len(base_rot), len(locks), 3))
     for i, c in enumerate(locks):
         Gp = G[:, sk.parents[c]]
@@ -458,8 +473,13 @@ def _ik_keys(layered: Motion, per_frame: dict[int, dict[int, np.ndarray]],
         joints = np.array(sig)
         targets = np.array([[per_frame[f][j] for j in sig] for f in fs])
         dofs = sorted({q for j in sig for q in chains[j]})
-        off, d, res, locks, lock_off = solve_ik(layered, fs, joints, targets, dofs, False)
-        far = res > reach_tolerance * height
+        if dofs:
+            off, d, res, locks, lock_off = solve_ik(layered, fs, joints, targets, dofs, False)
+            far = res > reach_tolerance * height
+        else:   # the root itself: only its translation can move it
+            off, d, locks, lock_off = np.zeros((len(fs), 0, 3)), np.zeros((len(fs), 3)), [], \
+                np.zeros((len(fs), 0, 3))
+            far = np.ones(len(fs), dtype=bool)
         if far.any():
             off2, d2, _, _, lock2 = solve_ik(layered, fs[far], joints, targets[far], dofs, True)
             off[far], d[far], lock_off[far] = off2, d2, lock2
@@ -507,11 +527,113 @@ def _blend_ik_keys(layered: Motion, keys: dict[int, dict[int, np.ndarray]], grap
     return Motion(layered.skeleton, ik_rot, ik_tr, layered.frame_time, layered.source_channels)
 
 
+def _root_motion(original: Motion, layered: Motion, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion ``x -> R x + t`` the root layer gives the body at ``frame``."""
+    R = layered.rotations[frame, 0] @ original.rotations[frame, 0].T
+    return R, layered.translations[frame, 0] - R @ original.translations[frame, 0]
+
+
+def plant_targets(original: Motion, layered: Motion, P: np.ndarray, contacts: Contacts,
+                  sides: list[str], spec: EditSpec) -> dict[int, dict[int, np.ndarray]]:
+    """Where the planted-foot IK holds the unedited feet: ``{frame: {joint: (3,) target}}``.
+
+    Every contact run (per foot joint, :class:`toolkit.contacts.Contacts`) of a
+    foot in ``sides``, clipped to the chunk, is held at its original place
+    moved by the root layer's rigid motion at the middle frame of its stance
+    (the overlapping runs of one foot, :func:`toolkit.keeping.stances`), or at
+    the first frame of the stance that a whole-frame constraint pins: one
+    motion per stance, so the planted joints do not slide, nor pull apart,
+    even where the root layer turns the body (a turn). Frames a whole-frame constraint pins and
+    frames where the user constrains that joint are left to the edit.
+
+    Parameters
+    ----------
+    original : Motion
+    layered : Motion
+        After the root layer (:func:`_root_layer`); the IK layer's root
+        offsets (a reach) do not carry the planted feet.
+    P : (F, J, 3) float
+        Original positions.
+    contacts : Contacts
+        Detected on the whole original clip.
+    sides : list of str
+        The unedited feet (``"left"``, ``"right"``).
+    spec : EditSpec
+
+    Returns
+    -------
+    dict frame -> {joint: (3,) float}
+    """
+    pinned = set(_whole_frames(spec))
+    user = {(f, c.joint) for c in spec.constraints if c.joint is not None
+            for f in range(c.frames[0], c.frames[1] + 1)}
+    per_frame: dict[int, dict[int, np.ndarray]] = {}
+    for side, first, last, members in stances(runs_to_keep(contacts, spec.frames),
+                                              contacts.sides):
+        if side not in sides:
+            continue
+        # one motion per stance: the heel's and the toe's targets stay a foot apart; a
+        # stance through a pinned frame goes where that frame is put (no step at its edge)
+        inside = [f for f in sorted(pinned) if first <= f <= last]
+        R, t = _root_motion(original, layered, inside[0] if inside else (first + last) // 2)
+        for i, s, e in members:
+            j = int(contacts.joints[i])
+            for f in range(s, e + 1):
+                if f not in pinned and (f, j) not in user:
+                    per_frame.setdefault(f, {})[j] = R @ P[f, j] + t
+    return per_frame
+
+
+def plant_feet(warped: Motion, targets: dict[int, dict[int, np.ndarray]], graph_frames,
+               zero_frames, blend: float, reach_tolerance: float = 1e-3) -> Motion:
+    """The planted-foot IK layer: the legs bent so the planted joints sit on their targets.
+
+    IK (:func:`solve_ik`) on the leg chain of every planted joint
+    (:func:`limb_chain`: ankle, toe and toe tip each bring their own chain up
+    to the hip) at its contact frames, batched by which joints are planted
+    together, with the root translation as a DOF only at frames the legs
+    cannot reach (as footskate cleanup moves the root); ``targets`` also
+    carries the user's joint targets of those frames, so a moved root keeps
+    them. The offsets are keyed at the contact frames
+    and eased to zero over ``blend`` frames outside them
+    (:func:`windowed_displacement`), and zero at ``zero_frames`` (whole-frame
+    constraints, held chunk neighbours).
+
+    Parameters
+    ----------
+    warped : Motion
+        After the root and IK layers.
+    targets : dict frame -> {joint: (3,) float}
+        :func:`plant_targets`.
+    graph_frames : (int, int)
+    zero_frames : iterable of int
+    blend : float
+        Frames.
+    reach_tolerance : float
+        As :func:`motion_warping`.
+
+    Returns
+    -------
+    Motion
+    """
+    if not targets:
+        return warped
+    sk = warped.skeleton
+    chains = {j: limb_chain(sk, j) for fr in targets.values() for j in fr}
+    all_dofs = sorted({q for ch in chains.values() for q in ch})
+    keys = _ik_keys(warped, targets, chains, all_dofs, reach_tolerance)
+    for f in zero_frames:
+        for q in keys:
+            keys[q].setdefault(f, np.zeros(3))
+    return _blend_ik_keys(warped, keys, graph_frames, blend)
+
+
 def motion_warping(motion: Motion, spec: EditSpec, window: float,
-                   positions: np.ndarray | None = None, reach_tolerance: float = 1e-3):
+                   positions: np.ndarray | None = None, reach_tolerance: float = 1e-3,
+                   contacts: Contacts | None = None, plant: bool = True, up: str = "+Y"):
     """Displacement mapping (Witkin and Popovic 1995) of an EDITS.json edit.
 
-    Two layers, as in an animation package:
+    Three layers, as in an animation package:
 
     1. **root layer** (:func:`_root_layer`): each whole-frame constraint
        (``fixed``, ``rotate``, an all-joint ``offset``) keys a rigid
@@ -523,11 +645,15 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
        (:func:`solve_ik`) on the limb chains of the constrained joints
        (:func:`limb_chain`); the root translation is added as a DOF only at
        frames the limbs cannot reach (residual above ``reach_tolerance`` x
-       height); the constrained joint itself keeps its global orientation
+       height) and is the only DOF of a constraint on the root itself; the
+       constrained joint itself keeps its global orientation
        (foot/hand IK: a moved foot stays flat). Each chain is keyed at the
        frames where its joint is constrained, the root translation at every
        constrained frame; the rotation-vector offsets are blended in time
-       with the same window.
+       with the same window;
+    3. **planted feet** (``plant``; :func:`plant_targets`, :func:`plant_feet`):
+       the feet no constraint moves are held at their contacts (detected on
+       the original) by IK on their legs, eased over :data:`PLANT_BLEND_S`.
 
     Whole-frame constraints key zero on every IK channel; unpinned chunk
     edges key zero on everything at the neighbouring frame (the chunk stays
@@ -545,6 +671,13 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
     positions : (F, J, 3) float, optional
         ``motion.positions()``.
     reach_tolerance : float
+    contacts : Contacts, optional
+        Detected on the whole original clip (default
+        :func:`toolkit.contacts.detect_contacts`); the same as ours.
+    plant : bool
+        Run the planted-foot layer.
+    up : str
+        The up axis (contact detection).
 
     Returns
     -------
@@ -561,13 +694,22 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
     whole_frames = _whole_frames(spec)
     layered = _root_layer(motion, spec, P, edges, graph_frames, whole_frames, pads, window)
     per_frame = _ik_targets(spec, P)
-    chains = {j: limb_chain(sk, j) for fr in per_frame.values() for j in fr}
-    all_dofs = sorted({q for ch in chains.values() for q in ch})
-    if not all_dofs:
-        return layered, layered.positions()
-    keys = _ik_keys(layered, per_frame, chains, all_dofs, reach_tolerance)
-    for f in set(whole_frames) | set(pads):
-        for q in keys:
-            keys[q][f] = np.zeros(3)
-    edited = _blend_ik_keys(layered, keys, graph_frames, window)
+    edited = layered
+    if per_frame:
+        chains = {j: limb_chain(sk, j) for fr in per_frame.values() for j in fr}
+        all_dofs = sorted({q for ch in chains.values() for q in ch})
+        keys = _ik_keys(layered, per_frame, chains, all_dofs, reach_tolerance)
+        for f in set(whole_frames) | set(pads):
+            for q in keys:
+                keys[q][f] = np.zeros(3)
+        edited = _blend_ik_keys(layered, keys, graph_frames, window)
+    if plant:
+        if contacts is None:
+            contacts = detect_contacts(P, sk, motion.frame_time, up)
+        targets = plant_targets(motion, layered, P, contacts, unedited_feet(spec, sk), spec)
+        for f, tg in targets.items():   # what the IK layer reached there stays reached
+            tg.update(per_frame.get(f, {}))
+        blend = max(PLANT_BLEND_S / motion.frame_time, 1.0)
+        edited = plant_feet(edited, targets, graph_frames, set(whole_frames) | set(pads), blend,
+                            reach_tolerance)
     return edited, edited.positions()

@@ -325,6 +325,24 @@ def joint_slides(positions: np.ndarray, contacts: Contacts, up: str | np.ndarray
     return (step * both).sum(axis=0)
 
 
+def stances(runs: list[tuple[int, int, int]], sides: list[str]) -> list[tuple[str, int, int, list]]:
+    """The runs of one foot that overlap in time, merged: ``(side, first, last, runs)``.
+
+    The ankle's and the toe's contacts of one step overlap (the toe stays
+    down after the heel lifts): what moves one of them moves the stance.
+    """
+    out = []
+    for side in dict.fromkeys(sides):
+        mine = sorted((r for r in runs if sides[r[0]] == side), key=lambda r: r[1])
+        for r in mine:
+            if out and out[-1][0] == side and r[1] <= out[-1][2] + 1:
+                s, first, last, members = out[-1]
+                out[-1] = (s, first, max(last, r[2]), members + [r])
+            else:
+                out.append((side, r[1], r[2], [r]))
+    return out
+
+
 def contact_runs(contact: np.ndarray) -> list[np.ndarray]:
     """Runs of consecutive contact frames.
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contacts import Contacts
+from .contacts import Contacts, stances
 from .environment import Shape, at_distance_targets, distance_to, outside_targets
 from .rotations import matrix_to_quat, quat_slerp, quat_to_matrix
 from .solver import MotionLaplacianEditor, SolveResult
@@ -341,24 +341,6 @@ def runs_to_keep(contacts: Contacts, chunk: tuple[int, int]) -> list[tuple[int, 
         s, e = max(s, a), min(e, b)
         if s <= e:
             out.append((i, s, e))
-    return out
-
-
-def stances(runs: list[tuple[int, int, int]], sides: list[str]) -> list[tuple[str, int, int, list]]:
-    """The runs of one foot that overlap in time, merged: ``(side, first, last, runs)``.
-
-    The ankle's and the toe's contacts of one step overlap (the toe stays
-    down after the heel lifts): what moves one of them moves the stance.
-    """
-    out = []
-    for side in dict.fromkeys(sides):
-        mine = sorted((r for r in runs if sides[r[0]] == side), key=lambda r: r[1])
-        for r in mine:
-            if out and out[-1][0] == side and r[1] <= out[-1][2] + 1:
-                s, first, last, members = out[-1]
-                out[-1] = (s, first, max(last, r[2]), members + [r])
-            else:
-                out.append((side, r[1], r[2], [r]))
     return out
 
 

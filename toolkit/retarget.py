@@ -28,14 +28,14 @@ import numpy as np
 from .errors import MotionlapError
 from .fitting import motion_from_positions
 from .contacts import (Contacts, contact_runs, detect_contacts, feet_ground, foot_joints,
-                       leg_length)
+                       leg_length, stances)
 from .rotations import kabsch, swing_rotation
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import MotionLaplacianEditor, SolverSettings
 
 CLOSE_FRACTION = 0.08        # within a body: closer than this share of the height is a contact
 INTERACTION_FRACTION = 0.06  # between two bodies
-CONTACT_WEIGHT_FACTOR = 5.0
+CONTACT_WEIGHT_FACTOR = 20.0
 BODY_PARTS = ("Hips", "Spine", "Spine1", "Head", "LeftUpLeg", "RightUpLeg")
 HANDS = ("LeftHand", "RightHand")
 
@@ -219,40 +219,98 @@ def _rest_heights(sk: Skeleton, joints: np.ndarray, up: np.ndarray) -> np.ndarra
 def _contact_rows(ch: Character, start_P: np.ndarray, up: np.ndarray, up_axis: str):
     """Position targets for the target's foot joints during their source joint's contacts.
 
-    Each foot joint (ankle, toe, toe tip) with a source joint is held
-    separately over the source joint's contact runs: horizontally, around
-    the start's mean place over the run, it moves as the source joint did,
-    scaled; vertically, it sits at its own rest height above the target's
-    ground plus the source joint's rise, scaled. Returns ``(rows, contacts)``
-    with rows ``(frame, target joint, position)`` and the source's Contacts.
+    Each foot joint (ankle, toe, toe tip) with a source joint is held over
+    its source joint's contact runs: horizontally it moves as the source joint
+    did, scaled, about its own mean place in the start over the whole stance
+    (the overlapping runs of one foot, :func:`toolkit.contacts.stances`: one
+    window for the ankle and the toe of a step, so their targets keep the
+    target's own foot shape); vertically it sits at its own rest height above
+    the target's ground plus the source joint's rise, scaled (a toe of
+    another foot shape rises no more than the source's). The places of one
+    frame are then put on the target's bones (:func:`_on_the_bones`). Returns
+    ``(rows, contacts)``: rows ``(frame, target joint, position)`` and the
+    source's Contacts.
     """
     src = ch.source
     Ps = src.positions()
     sk_s = src.skeleton
     contacts = detect_contacts(Ps, sk_s, src.frame_time, up_axis)
-    floor_s = contacts.ground
     k = ch.scale * ch.ratio
-    floor_t = floor_s * k
+    floor_s, floor_t = contacts.ground, contacts.ground * k
+    feet_t = [j for f in foot_joints(ch.target).values() for j in f]
+    target_of = {i: _target_of(ch, int(js)) for i, js in enumerate(contacts.joints)}
+    target_of = {i: jt for i, jt in target_of.items() if jt is not None and jt in feet_t}
     rest_s = _rest_heights(sk_s, contacts.joints, up)
-    feet_t = np.concatenate(list(foot_joints(ch.target).values()) or [np.zeros(0, np.int64)])
+    rest_t = dict(zip(feet_t, _rest_heights(ch.target, np.array(feet_t, dtype=np.int64), up)))
+    flat = np.eye(3) - np.outer(up, up)
+    bone = np.linalg.norm(ch.target.offsets, axis=1)
     rows = []
-    for i, js in enumerate(contacts.joints):
-        jt = _target_of(ch, int(js))
-        if jt is None or jt not in feet_t:
-            continue
-        rest_t = float(_rest_heights(ch.target, np.array([jt] + [j for j in feet_t if j != jt]),
-                                     up)[0])
-        hs = Ps[:, js] @ up
-        for run in contact_runs(contacts.mask[:, i]):
-            ps = Ps[run, js] * k
-            pt = start_P[run, jt]
-            horiz = pt.mean(0) + (ps - ps.mean(0))
-            horiz -= np.outer(horiz @ up, up)
-            rise = (hs[run] - floor_s - rest_s[i]) * k
-            height = floor_t + rest_t + rise
-            for f, h, t in zip(run, height, horiz):
-                rows.append((int(f), jt, t + h * up))
+    for side, first, last, members in stances(contacts.runs(), contacts.sides):
+        frames = np.arange(first, last + 1)
+        wanted: dict[int, dict[int, np.ndarray]] = {}    # frame -> target joint -> place
+        for i, s, e in members:
+            if i not in target_of:
+                continue
+            jt, js = target_of[i], contacts.joints[i]
+            # the joint's own place in the target's foot, averaged over the whole stance
+            offset = (start_P[frames, jt].mean(0) - k * Ps[frames, js].mean(0)) @ flat
+            run = np.arange(s, e + 1)
+            horiz = (k * Ps[run, js]) @ flat + offset
+            height = floor_t + rest_t[jt] + (Ps[run, js] @ up - floor_s - rest_s[i]) * k
+            for f, h, p in zip(run, height, horiz):
+                wanted.setdefault(int(f), {})[jt] = p + h * up
+        rows += _stance_rows(wanted, ch.target.parents, bone)
     return rows, contacts
+
+
+def _stance_rows(wanted: dict[int, dict[int, np.ndarray]], parents: np.ndarray,
+                 bone: np.ndarray) -> list:
+    """Rows ``(frame, joint, place)`` of one stance, each frame's places on the bones.
+
+    At every frame the highest planted joint of the chain (the ankle while the
+    heel is down, then the toe) is the anchor and the others hang from it at
+    their bone's length (:func:`_on_the_bones`). Where the target's foot is
+    not the source's, scaled, a hung joint sits off its wanted place; when
+    it becomes the anchor (the heel lifts) it keeps that offset, taken from
+    the nearest frame where it hung, so it does not jump: a planted toe stays
+    where the flat foot put it.
+    """
+    frames = sorted(wanted)
+    hung = {f: _on_the_bones(wanted[f], parents, bone) for f in frames}
+    offsets: dict[int, list] = {}          # joint -> [(frame, placed - wanted)] where it hung
+    for f in frames:
+        anchor = min(wanted[f])
+        for j, p in hung[f].items():
+            if j != anchor:
+                offsets.setdefault(j, []).append((f, p - wanted[f][j]))
+    rows = []
+    for f in frames:
+        anchor = min(wanted[f])
+        shift = np.zeros(3)
+        if offsets.get(anchor):
+            near = min(offsets[anchor], key=lambda x: abs(x[0] - f))
+            shift = near[1]
+        rows += [(f, int(j), p + shift) for j, p in hung[f].items()]
+    return rows
+
+
+def _on_the_bones(places: dict[int, np.ndarray], parents: np.ndarray, bone: np.ndarray
+                  ) -> dict[int, np.ndarray]:
+    """Wanted places of the planted joints of one foot at one frame, made reachable.
+
+    The highest planted joint of the chain (the anchor) stays where it is
+    wanted; the planted joints below it are put at their bone's length from
+    their parent, in the wanted direction, so no two targets ask for a bone
+    of another length.
+    """
+    joints = sorted(places)     # parents before children
+    out = {joints[0]: places[joints[0]]}
+    for j in joints[1:]:
+        p = parents[j]
+        d = places[j] - out[p] if p in out else None
+        n = 0.0 if d is None else float(np.linalg.norm(d))
+        out[j] = out[p] + (bone[j] / n) * d if n > 0 else places[j]
+    return out
 
 
 def _close_pairs(P: np.ndarray, sk: Skeleton, threshold: float, names_a, names_b):

@@ -1,9 +1,11 @@
 """Import Open3D, or say exactly what the machine lacks (one line, exit 2); quiet its log."""
 from __future__ import annotations
 
+import contextlib
 import ctypes.util
 import glob
 import os
+import re
 import sys
 import tempfile
 
@@ -74,7 +76,7 @@ def check_opengl() -> None:
 
 
 def _glx_libraries():
-    """libX11 and libGL with the prototypes :func:`glx_context_works` calls, or None."""
+    """libX11 and libGL with the prototypes the GLX probes below call, or None."""
     x11_name, gl_name = ctypes.util.find_library("X11"), ctypes.util.find_library("GL")
     if x11_name is None or gl_name is None:
         return None
@@ -90,8 +92,52 @@ def _glx_libraries():
     gl.glXCreateNewContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
                                        ctypes.c_void_p, ctypes.c_int]
     gl.glXDestroyContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    gl.glXCreatePbuffer.restype = ctypes.c_ulong
+    gl.glXCreatePbuffer.argtypes = [ctypes.c_void_p, ctypes.c_void_p,
+                                    ctypes.POINTER(ctypes.c_int)]
+    gl.glXDestroyPbuffer.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
+    gl.glXMakeContextCurrent.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_ulong,
+                                         ctypes.c_void_p]
+    gl.glGetString.restype = ctypes.c_char_p
+    gl.glGetString.argtypes = [ctypes.c_uint]
     x11.XSync.argtypes = [ctypes.c_void_p, ctypes.c_int]
     return x11, gl
+
+
+_HANDLER = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+
+
+@contextlib.contextmanager
+def _glx_session():
+    """``(x11, gl, display, errors)`` on $DISPLAY with X protocol errors collected, or None.
+
+    Xlib's default handler exits the process on a protocol error (a missing
+    driver makes GLX fall back to the server, which refuses the context);
+    here an error appends to ``errors`` instead.
+    """
+    libraries = _glx_libraries()
+    if libraries is None:
+        yield None
+        return
+    x11, gl = libraries
+    errors = []
+    on_error = _HANDLER(lambda display, event: errors.append(1) or 0)
+    x11.XSetErrorHandler.restype = ctypes.c_void_p
+    x11.XSetErrorHandler.argtypes = [_HANDLER]
+    dpy = x11.XOpenDisplay(None)
+    if not dpy:
+        yield None
+        return
+    previous = x11.XSetErrorHandler(on_error)
+    try:
+        yield x11, gl, dpy, errors
+    finally:
+        x11.XSetErrorHandler(ctypes.cast(previous, _HANDLER) if previous else _HANDLER())
+        x11.XCloseDisplay(dpy)
+
+
+_GLX_RGBA_TYPE, _GLX_DRAWABLE_TYPE, _GLX_PBUFFER_BIT = 0x8014, 0x8010, 0x4
+_GLX_PBUFFER_WIDTH, _GLX_PBUFFER_HEIGHT, _GL_RENDERER = 0x8041, 0x8040, 0x1F01
 
 
 def glx_context_works() -> bool:
@@ -100,39 +146,151 @@ def glx_context_works() -> bool:
     Filament aborts the process when it cannot; asking first turns that into
     a message.
     """
-    libraries = _glx_libraries()
-    if libraries is None:
-        return False
-    x11, gl = libraries
-    errors = []
-    # Xlib's default handler exits the process on a protocol error (a missing
-    # driver makes GLX fall back to the server, which refuses the context)
-    handler_type = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
-    on_error = handler_type(lambda display, event: errors.append(1) or 0)
-    x11.XSetErrorHandler.restype = ctypes.c_void_p
-    x11.XSetErrorHandler.argtypes = [handler_type]
-    dpy = x11.XOpenDisplay(None)
-    if not dpy:
-        return False
-    previous = x11.XSetErrorHandler(on_error)
-    try:
+    with _glx_session() as glx:
+        if glx is None:
+            return False
+        x11, gl, dpy, errors = glx
         count = ctypes.c_int(0)
         no_attributes = (ctypes.c_int * 1)(0)
         configs = gl.glXChooseFBConfig(dpy, x11.XDefaultScreen(dpy), no_attributes,
                                        ctypes.byref(count))
         if not configs or count.value == 0:
             return False
-        glx_rgba_type = 0x8014
-        ctx = gl.glXCreateNewContext(dpy, configs[0], glx_rgba_type, None, 1)
+        ctx = gl.glXCreateNewContext(dpy, configs[0], _GLX_RGBA_TYPE, None, 1)
         x11.XSync(dpy, 0)
         x11.XFree(configs)
         if ctx:
             gl.glXDestroyContext(dpy, ctx)
             x11.XSync(dpy, 0)
         return bool(ctx) and not errors
+
+
+def gl_renderer() -> str | None:
+    """OpenGL's ``GL_RENDERER`` on $DISPLAY (``"llvmpipe (LLVM 15.0.6, 256 bits)"``), or None.
+
+    The string of the driver a window's context gets, read from a context
+    made current on a 1x1 pixel buffer (no window is mapped).
+    """
+    with _glx_session() as glx:
+        if glx is None:
+            return None
+        x11, gl, dpy, errors = glx
+        count = ctypes.c_int(0)
+        wanted = (ctypes.c_int * 3)(_GLX_DRAWABLE_TYPE, _GLX_PBUFFER_BIT, 0)
+        configs = gl.glXChooseFBConfig(dpy, x11.XDefaultScreen(dpy), wanted, ctypes.byref(count))
+        if not configs or count.value == 0:
+            return None
+        try:
+            return _renderer_string(x11, gl, dpy, configs[0], errors)
+        finally:
+            x11.XFree(configs)
+
+
+def _renderer_string(x11, gl, dpy, config, errors) -> str | None:
+    """GL_RENDERER of a context on ``config``, made current on a 1x1 pbuffer."""
+    ctx = gl.glXCreateNewContext(dpy, config, _GLX_RGBA_TYPE, None, 1)
+    x11.XSync(dpy, 0)   # a refused context's error arrives now, while errors are collected
+    if not ctx:
+        return None
+    size = (ctypes.c_int * 5)(_GLX_PBUFFER_WIDTH, 1, _GLX_PBUFFER_HEIGHT, 1, 0)
+    pbuffer = gl.glXCreatePbuffer(dpy, config, size)
+    name = None
+    try:
+        if pbuffer and gl.glXMakeContextCurrent(dpy, pbuffer, pbuffer, ctx):
+            text = gl.glGetString(_GL_RENDERER)
+            name = text.decode("utf-8", "replace") if text else None
+            gl.glXMakeContextCurrent(dpy, 0, 0, None)
     finally:
-        x11.XSetErrorHandler(ctypes.cast(previous, handler_type) if previous else handler_type())
-        x11.XCloseDisplay(dpy)
+        if pbuffer:
+            gl.glXDestroyPbuffer(dpy, pbuffer)
+        gl.glXDestroyContext(dpy, ctx)
+        x11.XSync(dpy, 0)
+    return None if errors else name
+
+
+class _VkInstanceCreateInfo(ctypes.Structure):
+    _fields_ = [("sType", ctypes.c_int), ("pNext", ctypes.c_void_p), ("flags", ctypes.c_uint),
+                ("pApplicationInfo", ctypes.c_void_p), ("enabledLayerCount", ctypes.c_uint),
+                ("ppEnabledLayerNames", ctypes.c_void_p), ("enabledExtensionCount", ctypes.c_uint),
+                ("ppEnabledExtensionNames", ctypes.c_void_p)]
+
+
+#: VkPhysicalDeviceType: a device that rasterises on the CPU (lavapipe, SwiftShader).
+VK_PHYSICAL_DEVICE_TYPE_CPU = 4
+
+
+def vulkan_devices() -> list[tuple[str, int]]:
+    """``(deviceName, deviceType)`` of every Vulkan physical device ([] without a loader).
+
+    Layers from the environment (the bench's frame-counting overlay) are not
+    loaded for this instance: it presents nothing and must not touch their files.
+    """
+    name = ctypes.util.find_library("vulkan")
+    if name is None:
+        return []
+    vk = ctypes.CDLL(name)
+    vk.vkCreateInstance.argtypes = [ctypes.POINTER(_VkInstanceCreateInfo), ctypes.c_void_p,
+                                    ctypes.POINTER(ctypes.c_void_p)]
+    vk.vkEnumeratePhysicalDevices.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint),
+                                              ctypes.c_void_p]
+    vk.vkGetPhysicalDeviceProperties.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    vk.vkDestroyInstance.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    instance = ctypes.c_void_p()
+    with _without_env("VK_INSTANCE_LAYERS"):
+        if vk.vkCreateInstance(ctypes.byref(_VkInstanceCreateInfo(1)), None,
+                               ctypes.byref(instance)) != 0:
+            return []
+    try:
+        count = ctypes.c_uint(0)
+        vk.vkEnumeratePhysicalDevices(instance, ctypes.byref(count), None)
+        devices = (ctypes.c_void_p * count.value)()
+        vk.vkEnumeratePhysicalDevices(instance, ctypes.byref(count), devices)
+        out = []
+        for device in devices[:count.value]:
+            # VkPhysicalDeviceProperties: 4 uint32 (api, driver, vendor, device), the
+            # type (uint32 at byte 16), then the name (char[256] at byte 20); 4 KiB covers
+            # the whole struct with its limits
+            props = ctypes.create_string_buffer(4096)
+            vk.vkGetPhysicalDeviceProperties(device, props)
+            kind = int.from_bytes(props.raw[16:20], sys.byteorder)
+            out.append((props.raw[20:276].split(b"\0")[0].decode("utf-8", "replace"), kind))
+        return out
+    finally:
+        vk.vkDestroyInstance(instance, None)
+
+
+@contextlib.contextmanager
+def _without_env(name: str):
+    saved = os.environ.pop(name, None)
+    try:
+        yield
+    finally:
+        if saved is not None:
+            os.environ[name] = saved
+
+
+#: Renderer names of rasterisers that run on the CPU (Mesa's, Google's, Microsoft's).
+SOFTWARE_RENDERERS = re.compile(r"llvmpipe|softpipe|lavapipe|swrast|swiftshader|"
+                                r"software rasteri[sz]er|basic render driver", re.IGNORECASE)
+
+
+def detect_renderer(backend: str) -> tuple[str | None, bool]:
+    """The window's renderer: ``(name, software)``; the name None when it cannot be read.
+
+    ``backend`` is :func:`start_window_backend`'s answer: OpenGL is asked for
+    its ``GL_RENDERER`` (:func:`gl_renderer`), Vulkan for its first device
+    (Filament takes the first). Software: a name Mesa, Google or Microsoft
+    give their CPU rasterisers, or a Vulkan device of type CPU. An unknown
+    renderer counts as a GPU (the window opens at the full size).
+    """
+    if backend == "vulkan":
+        devices = vulkan_devices()
+        if not devices:
+            return None, False
+        name, kind = devices[0]
+        return name, kind == VK_PHYSICAL_DEVICE_TYPE_CPU or bool(SOFTWARE_RENDERERS.search(name))
+    name = gl_renderer()
+    return name, bool(name and SOFTWARE_RENDERERS.search(name))
 
 
 def select_opengl(open3d) -> bool:

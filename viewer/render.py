@@ -4,12 +4,15 @@ The PNG is the paper's Fig. 2/3 picture: ghost skeletons of the original
 motion (grey) and of the edited one (green) along the chunk, the control
 points (fixed blue, moving red) and the highlighted frame drawn strong. The
 MP4 plays the edited clip with the original beside it, ghosts and
-trajectories fixed in the background.
+trajectories fixed in the background. Both show what the edit keeps, as the
+window does (:mod:`viewer.drawing`): the ground grid, the feet's contact
+frames on their trajectories (the held ones magenta) and the objects.
 """
 from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,7 +36,9 @@ class _Drawer:
         self.scene.view.set_post_processing(False)
         line, unlit = drawing.line_material, drawing.unlit_material
         self.mats = {"ghost": line(R, 1.5), "current": line(R, 5.0), "traj": line(R, 1.0),
-                     "points": unlit(R, 12.0), "joints": unlit(R, 7.0)}
+                     "points": unlit(R, 12.0), "joints": unlit(R, 7.0), "ground": line(R, 1.0),
+                     "contacts": unlit(R, 5.0), "kept": unlit(R, 7.0), "edges": line(R, 2.5),
+                     "solid": unlit(R, 1.0)}
 
     def _replace(self, name, geometry, mat):
         if self.scene.has_geometry(name):
@@ -47,6 +52,18 @@ class _Drawer:
     def points(self, name, points, colors, mat="points"):
         self._replace(name, drawing.point_cloud(self.o3d, points, colors) if len(points) else None,
                       mat)
+
+    def world(self, solved, vertices, joint_vertex, height):
+        """The ground, the contact frames (held ones highlighted) and the objects."""
+        o3d, (a, b) = self.o3d, solved.chunk
+        self._replace("ground", drawing.ground_set(o3d, vertices[a:b + 1].reshape(-1, 3),
+                                                   solved.ground, height), "ground")
+        free, kept = drawing.contact_clouds(o3d, vertices, solved.contacts, solved.planted,
+                                            joint_vertex, solved.chunk)
+        self._replace("contacts", free, "contacts")
+        self._replace("kept", kept, "kept")
+        for name, geometry, kind in drawing.world_objects(o3d, solved.objects, height):
+            self._replace(name, geometry, kind)
 
     def camera(self, vertices, height, fov=40.0):
         """Look at the chunk from its side, a little above."""
@@ -62,19 +79,37 @@ class _Drawer:
         return np.asarray(self.renderer.render_to_image())
 
 
-def _solve(motion, edits):
+@dataclass
+class _Solved:
+    """An edit solved for a picture: the clip before and after, and what the edit kept."""
+
+    original: np.ndarray            # (F, J, 3)
+    edited: np.ndarray              # (F, J, 3)
+    chunk: tuple[int, int]
+    controls: list                  # (position (3,), moving) per control vertex
+    ground: float | None            # the ground kept (the clip's floor without an edit)
+    contacts: object                # toolkit.contacts.Contacts
+    planted: list = field(default_factory=list)
+    objects: dict = field(default_factory=dict)
+
+
+def _solve(motion, edits) -> _Solved:
+    from toolkit.contacts import detect_contacts, floor_height
     from toolkit.edits import apply_edits, parse_edits
 
     if edits is None:
+        # the clip alone: its floor (an edit's default ground) and its contacts, none held
         P = motion.positions()
-        return P, P, (0, motion.num_frames - 1), [], None
+        return _Solved(P, P, (0, motion.num_frames - 1), [], floor_height(P),
+                       detect_contacts(P, motion.skeleton, motion.frame_time))
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
     out = apply_edits(motion, spec)
     ed = out.editor
     V = out.result.vertices.reshape(-1, 3)
     req = np.linalg.norm(out.requested, axis=1) if len(out.requested) else np.zeros(0)
     controls = [(V[v], bool(r > 1e-9 * ed.height)) for v, r in zip(out.control_vertices, req)]
-    return out.original, out.positions, out.chunk, controls, ed
+    return _Solved(out.original, out.positions, out.chunk, controls, out.ground, out.contacts,
+                   out.planted, spec.objects)
 
 
 class _ChunkPicture:
@@ -84,13 +119,14 @@ class _ChunkPicture:
     def __init__(self, motion, edits, width, height, ghost_every, verbose=False):
         from toolkit.graph import skeleton_graph
 
-        original, edited, (a, b), controls, _ = _solve(motion, edits)
-        g = skeleton_graph(motion.skeleton, original)
-        self.motion, self.chunk, self.bones = motion, (a, b), g.bones
+        solved = _solve(motion, edits)
+        g = skeleton_graph(motion.skeleton, solved.original)
+        self.motion, self.chunk, self.bones = motion, solved.chunk, g.bones
         self.size = (width, height)
-        self.V0, self.V1 = original[:, g.vertex_joint], edited[:, g.vertex_joint]
+        self.V0, self.V1 = solved.original[:, g.vertex_joint], solved.edited[:, g.vertex_joint]
         self.drawer = _Drawer(width, height, verbose)
-        self._draw_background(ghost_every, controls)
+        self._draw_background(ghost_every, solved.controls)
+        self.drawer.world(solved, self.V1, g.joint_vertex, motion.skeleton.height())
 
     def _draw_background(self, ghost_every, controls):
         d, (a, b), V0, V1, bones = self.drawer, self.chunk, self.V0, self.V1, self.bones

@@ -2,6 +2,9 @@
 
 Colours follow the paper's figures: the original motion grey, the edited one
 green, fixed control points blue, moving ones red; the selected vertex yellow.
+What the edit keeps besides: the feet's contact frames orange on their
+trajectories, those the edit holds magenta; the ground a beige grid; the
+world's objects teal.
 """
 from __future__ import annotations
 
@@ -16,6 +19,10 @@ FIXED = np.array([0.10, 0.25, 0.95])
 MOVING = np.array([0.92, 0.10, 0.10])
 SELECTED = np.array([1.00, 0.80, 0.00])
 MESH = np.array([0.85, 0.72, 0.62])
+CONTACT = np.array([0.98, 0.55, 0.05])
+KEPT = np.array([0.80, 0.05, 0.75])
+GROUND = np.array([0.80, 0.72, 0.55])
+OBJECT = np.array([0.00, 0.55, 0.60])
 UP = np.array([0.0, 1.0, 0.0])
 
 
@@ -201,6 +208,155 @@ def side_view(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return heading, side
 
 
+def ground_grid(points: np.ndarray, height: float, spacing: float, margin: float = 0.0,
+                up: np.ndarray = UP) -> tuple[np.ndarray, np.ndarray]:
+    """A square-celled grid on the ground plane, under the points' horizontal extent.
+
+    The grid lines lie on multiples of ``spacing`` (in the plane's own
+    coordinates), so a grid made again over a slightly different extent
+    keeps its lines where they were.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        What the grid must reach under (the chunk's vertices).
+    height : float
+        The ground's height along ``up``.
+    spacing : float
+        Cell size, > 0.
+    margin : float
+        How far the grid reaches beyond the points.
+    up : (3,) float
+        Unit up vector.
+
+    Returns
+    -------
+    vertices : (m, 3) float
+    lines : (k, 2) int
+    """
+    u, v = _plane_basis(up)
+    uv = np.stack([points @ u, points @ v], axis=1)
+    lo = np.floor((uv.min(0) - margin) / spacing) * spacing
+    hi = np.ceil((uv.max(0) + margin) / spacing) * spacing
+    n = np.round((hi - lo) / spacing).astype(int) + 1
+    us, vs = lo[0] + spacing * np.arange(n[0]), lo[1] + spacing * np.arange(n[1])
+    ends = [(a, lo[1], a, hi[1]) for a in us] + [(lo[0], b, hi[0], b) for b in vs]
+    ends = np.array(ends, dtype=np.float64).reshape(-1, 2)          # (2k, 2) in (u, v)
+    vertices = ends[:, :1] * u + ends[:, 1:] * v + height * up
+    return vertices, np.arange(len(vertices)).reshape(-1, 2)
+
+
+def _plane_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane normal to ``up`` (x and z for +Y)."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    u = helper - (helper @ up) * up
+    u /= np.linalg.norm(u)
+    return u, np.cross(u, up)
+
+
+def planted_mask(joints: np.ndarray, planted, first: int, last: int) -> np.ndarray:
+    """Which contact frames of the foot joints an edit holds.
+
+    Parameters
+    ----------
+    joints : (k,) int
+        The foot joints (``Contacts.joints``).
+    planted : list of PlantedRun
+        ``EditOutcome.planted``: each has ``joint`` and ``held`` (frames).
+    first, last : int
+        The frames of the mask (inclusive).
+
+    Returns
+    -------
+    held : (last - first + 1, k) bool
+    """
+    held = np.zeros((last - first + 1, len(joints)), dtype=bool)
+    column = {int(j): i for i, j in enumerate(joints)}
+    for run in planted:
+        frames = np.asarray(run.held, dtype=np.int64)
+        frames = frames[(frames >= first) & (frames <= last)]
+        if int(run.joint) in column:
+            held[frames - first, column[int(run.joint)]] = True
+    return held
+
+
+def contact_markers(vertices: np.ndarray, mask: np.ndarray, columns: np.ndarray,
+                    held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The contact frames of the foot joints, as points on their trajectories.
+
+    Foot joints merged into one graph vertex (zero-length bones) give one
+    marker, held when any of them is.
+
+    Parameters
+    ----------
+    vertices : (K, Jg, 3) float
+        Graph vertices of K frames (the chunk).
+    mask : (K, k) bool
+        Contact frames of each foot joint over those frames.
+    columns : (k,) int
+        The graph vertex (within a frame) of each foot joint.
+    held : (K, k) bool, optional
+        Contact frames the edit holds (:func:`planted_mask`); none by default.
+
+    Returns
+    -------
+    points : (m, 3) float
+    kept : (m,) bool
+        Sorted by frame then vertex.
+    """
+    K, Jg = vertices.shape[:2]
+    held = np.zeros_like(mask) if held is None else held
+    on = np.zeros((K, Jg), dtype=bool)
+    kept = np.zeros((K, Jg), dtype=bool)
+    for i, v in enumerate(np.asarray(columns, dtype=np.int64)):
+        on[:, v] |= mask[:, i]
+        kept[:, v] |= mask[:, i] & held[:, i]
+    f, v = np.nonzero(on)
+    return vertices[f, v], kept[f, v]
+
+
+def box_lines(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 12 edges of an axis-aligned box: corners (8, 3), edges (12, 2)."""
+    bits = (np.arange(8)[:, None] >> np.arange(3)[None]) & 1          # corner i: bit k of axis k
+    corners = np.where(bits == 1, high, low).astype(np.float64)
+    edges = [(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)]
+    return corners, np.array(edges, dtype=np.int64)
+
+
+def sphere_lines(center: np.ndarray, radius: float, meridians: int = 6, parallels: int = 5,
+                 segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    """A globe wireframe of a sphere: meridians through the poles (+Y), and parallels.
+
+    Parameters
+    ----------
+    center : (3,) float
+    radius : float
+    meridians, parallels : int
+        Circles through the poles (half great circles each side), circles of
+        constant height (the equator among them when ``parallels`` is odd).
+    segments : int
+        Chords per circle.
+
+    Returns
+    -------
+    points : ((meridians + parallels) * segments, 3) float
+    lines : ((meridians + parallels) * segments, 2) int
+        Each circle closed.
+    """
+    t = 2 * np.pi * np.arange(segments) / segments
+    circles = []
+    for phi in np.pi * np.arange(meridians) / meridians:         # a full circle per angle
+        circles.append(np.stack([np.cos(t) * np.cos(phi), np.sin(t), np.cos(t) * np.sin(phi)], 1))
+    for lat in np.pi * (np.arange(parallels) + 1) / (parallels + 1) - np.pi / 2:
+        circles.append(np.stack([np.cos(lat) * np.cos(t), np.full(segments, np.sin(lat)),
+                                 np.cos(lat) * np.sin(t)], 1))
+    points = np.asarray(center, dtype=np.float64) + radius * np.concatenate(circles)
+    i = np.arange(segments)
+    ring = np.stack([i, (i + 1) % segments], axis=1)
+    lines = np.concatenate([k * segments + ring for k in range(len(circles))])
+    return points, lines
+
+
 def ghost_frames(first: int, last: int, every: int) -> np.ndarray:
     """Frames that get a ghost skeleton: every ``every`` frames, both ends included."""
     frames = np.arange(first, last + 1, max(int(every), 1))
@@ -278,6 +434,40 @@ def pick(pixels: np.ndarray, ndc_z: np.ndarray, click: tuple[float, float], radi
 #: Sizes a window or a render may have, in pixels: below, Filament aborts (a zero
 #: width); above, a software renderer would take minutes a frame and gigabytes.
 MIN_SIZE, MAX_SIZE = 16, 8192
+
+
+#: Window sizes: what a GPU draws fluidly, and what a software rasteriser (llvmpipe,
+#: lavapipe) presents at 30 frames/s or more on two cores (``motionlap bench --viewer``).
+GPU_WINDOW = (1280, 800)
+SOFTWARE_WINDOW = (640, 400)
+
+
+def window_size(software: bool, width: int | None = None, height: int | None = None
+                ) -> tuple[int, int]:
+    """The window's size: the one asked for, else the renderer's default.
+
+    A software renderer is fragment-bound (its frame time grows with the
+    pixels), so it gets :data:`SOFTWARE_WINDOW`; a GPU :data:`GPU_WINDOW`. When
+    only one side is given, the other keeps the default's aspect.
+
+    Parameters
+    ----------
+    software : bool
+        The renderer rasterises on the CPU.
+    width, height : int, optional
+
+    Returns
+    -------
+    (width, height) : (int, int)
+    """
+    w0, h0 = SOFTWARE_WINDOW if software else GPU_WINDOW
+    if width is None and height is None:
+        return w0, h0
+    if height is None:
+        return width, max(MIN_SIZE, round(width * h0 / w0))
+    if width is None:
+        return max(MIN_SIZE, round(height * w0 / h0)), height
+    return width, height
 
 
 def check_size(width: int, height: int, what: str = "the picture") -> None:

@@ -1,9 +1,12 @@
 """The state of an interactive editing session, without any window.
 
 Constraints are kept as EDITS.json entries (the format ``motionlap edit``
-replays); every change re-solves through one :class:`toolkit.edits.EditSession`
-that stays alive, so a drag is back-substitution. Undo/redo keep snapshots of
-the constraint list; every committed change is autosaved.
+replays), and so is what the edit keeps besides them: the foot contacts, the
+ground, the objects of the world, ``avoid`` and the distances (to joints and
+to objects). Every change re-solves through one
+:class:`toolkit.edits.EditSession` that stays alive, so a drag is
+back-substitution. Undo/redo keep snapshots of the constraints and of the
+world keys; every committed change is autosaved.
 """
 from __future__ import annotations
 
@@ -24,6 +27,25 @@ from toolkit.solver import SolverSettings
 
 # the settings a session starts with (the solver's defaults); "tolerance" only when given
 DEFAULT_SETTINGS = {k: v for k, v in SolverSettings().edits_json().items() if k != "tolerance"}
+# what an edit keeps besides its constraints, with EDITS.json's defaults (toolkit.edits)
+DEFAULT_WORLD = {"contacts": "keep", "ground": True, "objects": [], "avoid": []}
+
+
+def _settings_of(doc: dict) -> dict:
+    """The solver settings of a document, every key present (a partial ``weights`` or
+    ``temporal`` keeps the defaults of the keys it leaves out)."""
+    settings = {}
+    for k, v in DEFAULT_SETTINGS.items():
+        given = copy.deepcopy(doc.get(k, v))
+        settings[k] = {**v, **given} if isinstance(v, dict) and isinstance(given, dict) else given
+    if "tolerance" in doc:
+        settings["tolerance"] = doc["tolerance"]
+    return settings
+
+
+def _world_of(doc: dict) -> dict:
+    """``contacts``, ``ground``, ``objects`` and ``avoid`` of a document (defaults filled)."""
+    return {k: copy.deepcopy(doc.get(k, v)) for k, v in DEFAULT_WORLD.items()}
 
 
 def output_paths(clip: str | os.PathLike, out_dir: str | os.PathLike | None) -> dict[str, Path]:
@@ -59,16 +81,15 @@ class ViewerSession:
         self.positions = motion.positions()
         self.paths = output_paths(clip, out_dir)
         doc = copy.deepcopy(edits) if edits else {}
-        self.settings = {k: copy.deepcopy(doc.get(k, v)) for k, v in DEFAULT_SETTINGS.items()}
-        for k in ("tolerance",):
-            if k in doc:
-                self.settings[k] = doc[k]
+        self.settings = _settings_of(doc)
         F = motion.num_frames
         self.frames = tuple(frames or doc.get("frames") or (0, F - 1))
         self.constraints: list[dict] = list(doc.get("constraints", []))
+        # joint-joint and joint-object distances, as written ({"object": name} ends)
         self.distances: list[dict] = list(doc.get("distances", []))
-        self.undo_stack: list[list[dict]] = []
-        self.redo_stack: list[list[dict]] = []
+        self.world = _world_of(doc)
+        self.undo_stack: list[dict] = []
+        self.redo_stack: list[dict] = []
         self.session: EditSession | None = None
         self.outcome = None
         self.last_solve_s = 0.0
@@ -76,13 +97,43 @@ class ViewerSession:
 
     # ----------------------------------------------------------- documents
     def document(self) -> dict:
-        """The session as an EDITS.json document."""
+        """The session as an EDITS.json document: everything ``motionlap edit`` replays.
+
+        ``contacts`` and ``ground`` are always written (a saved session
+        replays the same even if a default changes); ``objects``, ``avoid``
+        and ``distances`` when there are any.
+        """
         doc = {"frames": [int(self.frames[0]), int(self.frames[1])]}
         doc.update(copy.deepcopy(self.settings))
+        doc["contacts"] = self.world["contacts"]
+        doc["ground"] = copy.deepcopy(self.world["ground"])
+        for key in ("objects", "avoid"):
+            if self.world[key]:
+                doc[key] = copy.deepcopy(self.world[key])
         doc["constraints"] = copy.deepcopy(self.constraints)
         if self.distances:
             doc["distances"] = copy.deepcopy(self.distances)
         return doc
+
+    def load_document(self, doc: dict) -> None:
+        """Take the constraints, distances, world and settings of an EDITS.json document
+        (an autosave offered back), undoably, and re-solve. The chunk stays."""
+        self.checkpoint()
+        self.constraints = list(copy.deepcopy(doc.get("constraints", [])))
+        self.distances = list(copy.deepcopy(doc.get("distances", [])))
+        self.world = _world_of(doc)
+        self.settings = _settings_of(doc)
+        self.solve()
+        self.autosave()
+
+    @property
+    def spec(self):
+        """The :class:`toolkit.edits.EditSpec` of the last solve (objects parsed, ...)."""
+        return self.session.spec
+
+    @property
+    def keeps_contacts(self) -> bool:
+        return self.world["contacts"] == "keep"
 
     def solve(self):
         """Re-solve with the current constraints; returns the EditOutcome."""
@@ -123,9 +174,18 @@ class ViewerSession:
                 return i
         return None
 
+    def _snapshot(self) -> dict:
+        return copy.deepcopy({"constraints": self.constraints, "distances": self.distances,
+                              "world": self.world})
+
+    def _restore(self, snapshot: dict) -> None:
+        self.constraints = snapshot["constraints"]
+        self.distances = snapshot["distances"]
+        self.world = snapshot["world"]
+
     def checkpoint(self) -> None:
-        """Remember the constraints before a change (for undo)."""
-        self.undo_stack.append(copy.deepcopy(self.constraints))
+        """Remember the constraints and the world before a change (for undo)."""
+        self.undo_stack.append(self._snapshot())
         self.redo_stack.clear()
 
     def set_offset(self, frame: int, joint: str, offset, commit: bool = False) -> None:
@@ -163,11 +223,11 @@ class ViewerSession:
         return True
 
     def _step_history(self, source: list, target: list) -> bool:
-        """Take the constraints from ``source``, keeping the current ones on ``target``."""
+        """Take the state from ``source``, keeping the current one on ``target``."""
         if not source:
             return False
-        target.append(copy.deepcopy(self.constraints))
-        self.constraints = source.pop()
+        target.append(self._snapshot())
+        self._restore(source.pop())
         self.solve()
         self.autosave()
         return True
@@ -177,6 +237,17 @@ class ViewerSession:
 
     def redo(self) -> bool:
         return self._step_history(self.redo_stack, self.undo_stack)
+
+    def set_contacts(self, keep: bool) -> None:
+        """Keep the foot contacts (``"contacts": "keep"``) or not (``"off"``), undoably,
+        and re-solve."""
+        mode = "keep" if keep else "off"
+        if mode == self.world["contacts"]:
+            return
+        self.checkpoint()
+        self.world["contacts"] = mode
+        self.solve()
+        self.autosave()
 
     def set_setting(self, path: tuple[str, ...], value) -> None:
         """Change a setting (``("weights", "position")``, ``("rotation",)``...) and re-solve."""
