@@ -58,6 +58,9 @@ TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "toleranc
 CONTACT_MODES = ("keep", "off")
 CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
 BOUNDARY_WEIGHT_FACTOR = 10.0
+#: The user's moving targets (offset, position, rotate) are held this much firmer than
+#: their weight asks.
+MOVING_TARGET_FACTOR = 3.0
 #: The most moving targets :class:`~toolkit.keeping.TargetCorrection` corrects.
 MAX_CORRECTED = 256
 #: The range of every number of EDITS.json: (low, high, low included). Weights are
@@ -772,6 +775,9 @@ class EditSession:
         self.rows = tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
         self.keys = keys
         moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
+        # a firmer moving target wins more of its pull against what the edit keeps, so the
+        # target correction converges in a few rounds
+        self.rows[2][moving] *= MOVING_TARGET_FACTOR
         previous = getattr(self, "correction", None)
         # at most MAX_CORRECTED targets are corrected (a dense response of 3m x 3m)
         self.correction = TargetCorrection(moving, verts[moving], targets[moving],
@@ -863,7 +869,7 @@ class EditSession:
         verts, targets, weights = self.rows
         kept = solve_kept(self.editor, verts, targets, weights, self.keys,
                           self._floating + self._world,
-                          BOUNDARY_WEIGHT_FACTOR * self.spec.settings.contact_weight,
+                          self.spec.settings.contact_weight,
                           self.correction, track_energy)
         result = kept.result
         out = P.copy()

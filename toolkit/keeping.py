@@ -27,9 +27,11 @@ from .rotations import matrix_to_quat, quat_slerp, quat_to_matrix
 from .solver import MotionLaplacianEditor, SolveResult
 
 #: Rounds of the active set before giving up (each is one solve).
-MAX_ROUNDS = 12
+MAX_ROUNDS = 20
 #: An inequality or distance is met within this fraction of the body's height.
 TOLERANCE_FRACTION = 2e-5
+#: Rounds go on while a bone is off its length by more than this fraction.
+BONE_FRACTION = 2e-3
 #: A user's target is met within this fraction of its displacement.
 TARGET_FRACTION = 2e-3
 
@@ -88,11 +90,12 @@ class WorldRows:
         """Update the active rows from the solution V (n, 3); True if they changed."""
         X = V[self.vertices]
         if self.kind == "planted":
-            shift = self._planted_shift(V)
-            first = not self.active.any()
-            moved = float(np.linalg.norm(shift - self.shift))
-            self.shift, self.active[:] = shift, True
-            return first or moved > tol
+            # planted once, where the first solve (the run free) carries it; re-estimating
+            # would only creep, the rows hold it where they were put
+            if self.active.any():
+                return False
+            self.shift, self.active[:] = self._planted_shift(V), True
+            return True
         if self.kind == "distance":
             err = distance_to(self.shape, X) - self.margins
             self.correction -= err
@@ -131,14 +134,12 @@ class TargetCorrection:
     The rows the edit keeps pull against the user's targets, so the least
     squares solution stops short of them (a swing foot moved while the other
     foot stays planted reaches 70% of the way on a CMU walk). This shifts the
-    targets the solver sees by a correction found by Broyden's method on
-    ``error(correction) = 0`` (the bone-length projection makes the solve
-    non-linear, so the response is learnt from the rounds, starting from
-    the identity). It stops once every target is within
+    targets the solver sees by the error that is left, round after round (a
+    fixed point: the error shrinks by the share of the pull the target does
+    not win each time). It stops once every target is within
     :data:`TARGET_FRACTION` of its displacement, or when the error stops
-    shrinking (an unreachable target: the bones win, as the paper wants).
-    A drag keeps the correction and the learnt response from one solve to
-    the next.
+    shrinking twice in a row (an unreachable target: the bones win, as the
+    paper wants). A drag keeps the correction from one solve to the next.
 
     Parameters
     ----------
@@ -157,18 +158,17 @@ class TargetCorrection:
         self.allowed = TARGET_FRACTION * np.linalg.norm(requested, axis=1)
         self.limit = 3.0 * np.linalg.norm(requested, axis=1)
         self.correction = np.zeros_like(self.targets)
-        self.response = np.eye(self.targets.size)   # d(achieved) / d(correction), learnt
         self.start()
 
     def start(self) -> None:
-        """Begin a solve (the correction and the response are kept)."""
+        """Begin a solve (the correction is kept)."""
         self.stalled = False
-        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self._misses = 0
+        self._last_error = np.inf
 
     def warm_from(self, previous: "TargetCorrection") -> None:
         if np.array_equal(previous.vertices, self.vertices):
             self.correction = previous.correction.copy()
-            self.response = previous.response.copy()
 
     def error(self, V: np.ndarray) -> np.ndarray:
         return self.targets - V[self.vertices]
@@ -177,34 +177,26 @@ class TargetCorrection:
         return bool(np.all(np.linalg.norm(self.error(V), axis=1) <= self.allowed + tol))
 
     def step(self, V: np.ndarray, system_changed: bool = False) -> None:
-        """One Broyden step on the corrections from the solution V (n, 3).
+        """Shift the targets by the error of the solution V (n, 3).
 
-        ``system_changed``: the last round also changed other rows (the active
-        set grew), so the error's change says nothing about the response.
+        ``system_changed``: the next solve also has other rows (the active set
+        changed), so its error is no measure of progress.
         """
-        e = self.error(V).ravel()
-        c = self.correction.ravel()
-        if system_changed:
-            self._last = None
-        if self._last is not None:
-            c_prev, e_prev = self._last
-            if np.linalg.norm(e) > 0.9 * np.linalg.norm(e_prev):
+        e = self.error(V)
+        size = float(np.linalg.norm(e))
+        if size > 0.9 * self._last_error:
+            self._misses += 1
+            if self._misses >= 2:
                 self.stalled = True
                 return
-            dc, de = c - c_prev, e - e_prev
-            dd = float(dc @ dc)
-            if dd > 0:   # achieved moved by -de for a shift dc
-                self.response += np.outer(-de - self.response @ dc, dc) / dd
-        self._last = (c.copy(), e.copy())
-        try:
-            delta = np.linalg.solve(self.response, e)
-        except np.linalg.LinAlgError:
-            delta = e
-        new = (c + delta).reshape(-1, 3)
-        n = np.linalg.norm(new, axis=1)
+        else:
+            self._misses = 0
+        self._last_error = np.inf if system_changed else size
+        c = self.correction + e
+        n = np.linalg.norm(c, axis=1)
         over = n > self.limit
-        new[over] *= (self.limit[over] / n[over])[:, None]
-        self.correction = new
+        c[over] *= (self.limit[over] / n[over])[:, None]
+        self.correction = c
 
     def apply(self, targets: np.ndarray) -> np.ndarray:
         out = targets.copy()
@@ -249,7 +241,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
     """
     tol = TOLERANCE_FRACTION * editor.height
     V = editor.original
-    rounds, converged = 0, True
+    rounds, converged, loose = 0, True, False
     if correction is not None:
         correction.start()
     while True:
@@ -259,12 +251,17 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                                np.concatenate([base_t, extra_t]),
                                np.concatenate([weights, np.full(len(extra_v), weight)]),
                                key_rotations=keys)
-        result = editor.solve(track_energy=track_energy)
+        # a loose bone (see below) asks for the iterations the mean RDE would skip
+        result = editor.solve(track_energy=track_energy, warm_start=rounds > 0,
+                              tolerance=0.0 if loose else None)
         rounds += 1
         V = result.vertices.reshape(-1, 3)
         changed = [w.step(V, tol) for w in world]
         aim = correction is not None and not correction.stalled and not correction.met(V, tol)
-        if not any(changed) and not aim:
+        # every bone as exact as the mean asks, to a margin: the written file's forward
+        # kinematics has no slack for a bone the alternation left long
+        loose = editor.worst_length_error(V) > BONE_FRACTION
+        if not any(changed) and not aim and not loose:
             break
         if rounds >= MAX_ROUNDS:
             converged = False

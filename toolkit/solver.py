@@ -244,6 +244,8 @@ class MotionLaplacianEditor:
         self._factored_diag: np.ndarray | None = None
         self._regularized = False
         self._motion_scale: float | None = None
+        self._gamma: np.ndarray | None = None     # the last solve's bone vectors and dual
+        self._dual: np.ndarray | None = None
         self.last: SolveResult | None = None
 
     # ------------------------------------------------------------------ build
@@ -455,7 +457,8 @@ class MotionLaplacianEditor:
         return float(s.laplacian_weight ** 2 * el + s.position_weight ** 2 * ep
                      + s.distance_weight ** 2 * ed)
 
-    def solve(self, iterations: int | None = None, track_energy: bool = False) -> SolveResult:
+    def solve(self, iterations: int | None = None, track_energy: bool = False,
+              warm_start: bool = False, tolerance: float | None = None) -> SolveResult:
         """One update: first solve, then bone-length iterations until converged.
 
         Parameters
@@ -464,13 +467,19 @@ class MotionLaplacianEditor:
             Maximum bone-length iterations (default: the settings').
         track_energy : bool
             Also record the total energy after each solve (costs ~25%).
+        warm_start : bool
+            Start the dual correction from where the last solve left it
+            (an active set re-solving a nearly equal system converges in a
+            few iterations instead of starting over).
+        tolerance : float, optional
+            Stop below this RDE (default: the settings'; 0 runs every iteration).
 
         Returns
         -------
         SolveResult
         """
         with single_thread_blas():
-            return self._solve(iterations, track_energy)
+            return self._solve(iterations, track_energy, warm_start, tolerance)
 
     def _check_health(self, V: np.ndarray) -> None:
         """Refuse a solution that is not finite or that diverged (numerical health check).
@@ -498,13 +507,22 @@ class MotionLaplacianEditor:
                 f"{DIVERGENCE_FACTOR:g} x the size of the problem ({scale:.3g}); expected "
                 "moderate weights and targets")
 
+    def worst_length_error(self, vertices: np.ndarray) -> float:
+        """The largest relative length error of a bone in ``vertices`` (n, 3): the RDE's max."""
+        X = self.D @ vertices
+        norm = np.sqrt(np.einsum("ij,ij->i", X, X))
+        rel = np.abs(norm / self._safe_lengths - 1.0)
+        return float(rel[self.is_bone_row].max(initial=0.0))
+
     def _rde(self, X: np.ndarray) -> float:
         norm = np.sqrt(np.einsum("ij,ij->i", X, X))
         return float(self._bone_mean @ np.abs(norm / self._safe_lengths - 1.0))
 
-    def _solve(self, iterations: int | None, track_energy: bool) -> SolveResult:
+    def _solve(self, iterations: int | None, track_energy: bool,
+               warm_start: bool = False, tolerance: float | None = None) -> SolveResult:
         s = self.settings
         iterations = s.iterations if iterations is None else int(iterations)
+        tolerance = s.tolerance if tolerance is None else tolerance
         factor = self.factor
         t0 = time.perf_counter()
         F, Jg = self.num_frames, self.Jg
@@ -523,6 +541,8 @@ class MotionLaplacianEditor:
         gamma = np.einsum("rab,rb->ra", T[self.frame_of_row], self.orig_vectors)
         gamma = _project_lengths(gamma, self.lengths, self.orig_vectors)
         dual = np.zeros_like(gamma)
+        if warm_start and self._dual is not None and self.settings.dual:
+            gamma, dual = self._gamma.copy(), self._dual.copy()
         Dt = self._Dt
         V = factor.solve(rhs_l + rhs_u + wd2 * (Dt @ (gamma - dual)))
         X = self.D @ V
@@ -530,7 +550,7 @@ class MotionLaplacianEditor:
         energy = [self.energy(V, Td, gamma)] if track_energy else []
         done = 0
         for _ in range(iterations):
-            if rde[-1] <= s.tolerance:
+            if rde[-1] <= tolerance:
                 break
             if s.rotation == "fit":
                 T = self._frame_rotations_fit(V)
@@ -546,6 +566,7 @@ class MotionLaplacianEditor:
             done += 1
         elapsed = time.perf_counter() - t0
         self._check_health(V)
+        self._gamma, self._dual = gamma, dual
         verts = V.reshape(F, Jg, 3)
         result = SolveResult(verts[:, self.graph.joint_vertex], verts, rde, energy, T, elapsed,
                              done)

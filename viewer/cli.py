@@ -54,6 +54,22 @@ def parse_frames(text: str | None, num_frames: int):
     return a, b
 
 
+def parse_size(text: str | None, width: int | None, height: int | None):
+    """``--size WxH`` or ``--width``/``--height``: ``(width, height)``, None where not given
+    (the window then takes its renderer's default, :func:`viewer.scene.window_size`)."""
+    if text is None:
+        return width, height
+    if width is not None or height is not None:
+        raise MotionlapError("--size: give either --size or --width/--height, not both")
+    parts = text.lower().split("x")
+    try:
+        w, h = (int(x) for x in parts)
+    except ValueError:
+        raise MotionlapError(f"--size: expected WIDTHxHEIGHT (640x400), found {text!r}") \
+            from None
+    return w, h
+
+
 def load_edits_document(path, skeleton, num_frames):
     """An EDITS.json as a dict, checked against the clip (errors name the file and line)."""
     from toolkit.edits import parse_edits, read_edits_document
@@ -99,6 +115,7 @@ def check_view_outputs(clip: str, edits: str | None, out: str | None) -> None:
 
 def run_view(args) -> int:
     check_view_outputs(args.clip, args.edits, args.out)
+    width, height = parse_size(args.size, args.width, args.height)
     from .app import EditorWindow
     from .session import ViewerSession, autosaved_document
 
@@ -122,7 +139,7 @@ def run_view(args) -> int:
                              f"{session.frames[0]}:{session.frames[1]}")
     mesh = _mesh_for_view(args, motion)
     win = EditorWindow(session, focus=focus, ghost_every=args.ghosts, mesh=mesh,
-                       width=args.width, height=args.height, offer_restore=offer,
+                       width=width, height=height, offer_restore=offer,
                        bench=args.bench_json, verbose=args.verbose)
     win.run()
     return 0
@@ -262,10 +279,11 @@ def _add_view(sub) -> None:
     q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
                    help="an autosaved session newer than the last save: ask, restore, ignore")
     q.add_argument("--ghosts", type=int, default=10, help="a ghost skeleton every N frames")
-    q.add_argument("--width", type=int, default=1280,
-                   help="window width in pixels (software rendering: 640x400 plays at 30+ "
-                        "frames/s, 1280x800 at about 15)")
-    q.add_argument("--height", type=int, default=800, help="window height in pixels")
+    q.add_argument("--size", help="window size WIDTHxHEIGHT (default: 640x400 on a software "
+                                  "renderer, where it plays at 30+ frames/s; 1280x800 on a GPU)")
+    q.add_argument("--width", type=int, help="window width in pixels (the height follows at "
+                                             "16:10 unless given)")
+    q.add_argument("--height", type=int, help="window height in pixels")
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
     q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
     q.add_argument("--bench-json", help=argparse.SUPPRESS)
