@@ -97,10 +97,27 @@ def test_good_edits_roundtrip_through_to_json(bundled_walk):
                {"joint": "LeftFoot", "frames": [100, 140], "fixed": True},
                {"frames": [1, 1], "fixed": True},
                {"frame": 150, "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}],
-           "distances": [{"a": ["LeftHand", 50], "b": ["RightHand", 50], "length": 3.0}]}
+           "distances": [{"a": ["LeftHand", 50], "b": ["RightHand", 50], "length": 3.0},
+                         {"a": {"object": "cup"}, "b": ["RightHand", 60], "length": 0.5},
+                         {"a": ["LeftHand", 70], "b": {"object": "crate"}}],
+           "contacts": "off", "ground": {"height": -0.25},
+           "objects": [{"name": "cup", "point": [1, 2, 3]},
+                       {"name": "crate", "box": {"min": [0, 0, 0], "max": [1, 2, 3]}},
+                       {"name": "ball", "sphere": {"center": [0, 1, 0], "radius": 0.5}}],
+           "avoid": [{"object": "crate", "frames": [100, 140], "joints": ["RightHand"],
+                      "margin": 0.25}, {"object": "ball"}]}
     spec = parse_edits(doc, m.skeleton, m.num_frames)
     again = parse_edits(spec.to_json(m.skeleton), m.skeleton, m.num_frames)
     assert again.to_json(m.skeleton) == spec.to_json(m.skeleton)
+    written = spec.to_json(m.skeleton)
+    assert written["contacts"] == "off" and written["ground"] == {"height": -0.25}
+    assert [o["name"] for o in written["objects"]] == ["cup", "crate", "ball"]
+    assert written["avoid"][1] == {"object": "ball", "frames": [1, 150], "margin": 0.0}
+    assert {"a": {"object": "cup"}, "b": ["RightHand", 60], "length": 0.5} in written["distances"]
+    assert len(spec.object_distances) == 2 and len(spec.distances) == 1
+    # the defaults, written out: contacts kept, the clip's floor
+    plain = parse_edits({"constraints": []}, m.skeleton, m.num_frames).to_json(m.skeleton)
+    assert plain["contacts"] == "keep" and plain["ground"] is True
     assert spec.settings.position_weight == 5.0 and spec.settings.distance_weight == 20.0
     assert spec.settings.rotation == "fit" and len(spec.constraints) == 5
 
@@ -132,6 +149,38 @@ SECTION_CASES = {
     "distance_joint": ('{"constraints": [], "distances": [{"a": ["Hips", 6],\n'
                        ' "b": ["Hed", 1]}]}', 1, ["distances[0].b", "unknown joint 'Hed'"]),
     "distances": ('{"constraints": [],\n "distances": 4}', 1, ["distances", "a list"]),
+    # the world: objects, distances to them, avoid, the ground and contacts
+    "unknown_object": ('{"constraints": [], "objects": [{"name": "cup", "point": [0, 1, 0]}],\n'
+                       ' "distances": [\n  {"a": ["RightHand", 5], "b": {"object": "mug"}}]}', 3,
+                       ["distances[0].b.object", "unknown object", "mug", "cup"]),
+    "empty_box": ('{"constraints": [], "objects": [\n {"name": "crate",\n  "box": {"min": '
+                  '[0, 0, 0], "max": [1, 0, 1]}}]}', 3, ["objects[0].box", "empty or inverted"]),
+    "inverted_box": ('{"constraints": [], "objects": [\n {"name": "crate", "box": {"min": '
+                     '[0, 2, 0],\n "max": [1, 1, 1]}}]}', 2, ["objects[0].box", "min < max"]),
+    "negative_radius": ('{"constraints": [], "objects": [\n {"name": "ball", "sphere":\n'
+                        '  {"center": [0, 1, 0], "radius": -0.5}}]}', 3,
+                        ["objects[0].sphere.radius", ">= 0"]),
+    "nan_point": ('{"constraints": [], "objects": [\n {"name": "cup", "point": [0, NaN, 0]}]}',
+                  2, ["objects[0].point", "finite"]),
+    "object_twice": ('{"constraints": [], "objects": [{"name": "cup", "point": [0, 1, 0]},\n'
+                     ' {"name": "cup", "point": [0, 2, 0]}]}', 2, ["objects[1].name", "twice"]),
+    "object_kind": ('{"constraints": [], "objects": [\n {"name": "cup"}]}', 2,
+                    ["objects[0]", "exactly one of"]),
+    "two_object_ends": ('{"constraints": [], "objects": [{"name": "cup", "point": [0, 1, 0]}],\n'
+                        ' "distances": [{"a": {"object": "cup"},\n  "b": {"object": "cup"}}]}',
+                        2, ["distances[0]", "both ends"]),
+    "avoid_unknown": ('{"constraints": [],\n "avoid": [{"object": "crate"}]}', 2,
+                      ["avoid[0].object", "unknown object", "none are defined"]),
+    "avoid_margin": ('{"constraints": [], "objects": [{"name": "b", "sphere": {"center": [0, 1, 0],'
+                     ' "radius": 1}}],\n "avoid": [{"object": "b",\n "margin": -1}]}', 2,
+                     ["avoid[0].margin", ">= 0"]),
+    "avoid_joint": ('{"constraints": [], "objects": [{"name": "b", "point": [0, 1, 0]}],\n'
+                    ' "avoid": [{"object": "b", "joints": ["RightHnd"]}]}', 2,
+                    ["avoid[0].joints", "RightHnd"]),
+    "ground": ('{"constraints": [],\n "ground": {"heigth": 0}}', 2, ["ground", "heigth"]),
+    "ground_nan": ('{"constraints": [],\n "ground": {"height": NaN}}', 2,
+                   ["ground.height", "finite"]),
+    "contacts": ('{"constraints": [],\n "contacts": "hold"}', 1, ["contacts", "keep", "hold"]),
 }
 
 

@@ -1,0 +1,211 @@
+"""What an edit keeps (toolkit.keeping, toolkit.environment): planted feet, the ground, objects.
+
+The judged properties of the contacts issue, on real CMU clips through the command line and
+read back from the written BVH by an independent reader (bvhio): single-joint edits with nothing
+pinned by hand keep every contact away from the edit, lowering the hips keeps every joint above
+the floor, a hand holds its distance to a point and stays out of a box it passed through.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from helpers import bvhio_positions, write_json
+from toolkit.bvh import read_bvh
+from toolkit.cli import main
+from toolkit.contacts import ContactSettings, detect_contacts, floor_height
+from toolkit.edits import apply_edits, parse_edits
+from toolkit.environment import Box, Ground, Point, Sphere, outside_targets
+
+CM = 0.01 / 0.056444     # CMU units
+MM = 0.1 * CM
+
+
+def edit_through_the_cli(path, doc, tmp_path):
+    """Edit with ``motionlap edit``; the written clip's positions by bvhio, and the report."""
+    out, rep = tmp_path / "out.bvh", tmp_path / "r.json"
+    assert main(["edit", str(path), "--edits", str(write_json(tmp_path / "e.json", doc)),
+                 "-o", str(out), "--report", str(rep), "-q"]) == 0
+    m = read_bvh(path)
+    names = [n for j, n in enumerate(m.skeleton.names) if not m.skeleton.end_site[j]]
+    got = bvhio_positions(out, names, list(range(m.num_frames)))
+    return m, names, got, json.loads(rep.read_text())
+
+
+def contacts_away_from(m, side, frame, margin):
+    """Contact runs (joint, frames) of the original, found with stricter thresholds than the
+    editor's, leaving out the edited foot's stances within ``margin`` frames of the edit."""
+    c = detect_contacts(m.positions(), m.skeleton, m.frame_time,
+                        settings=ContactSettings(height=0.06, speed=0.4, min_duration=0.05))
+    out = []
+    for i, s, e in c.runs():
+        if c.sides[i] == side and s - margin <= frame <= e + margin:
+            continue
+        out.append((int(c.joints[i]), np.arange(s, e + 1)))
+    return out
+
+
+def worst_contact_change(m, names, got, runs):
+    """Largest (slide, height change, drift) of the written clip over the runs, in units."""
+    P0 = m.positions()
+    worst = np.zeros(3)
+    for j, fr in runs:
+        name = m.skeleton.names[j]
+        if name not in names:
+            continue
+        new, old = got[fr][:, names.index(name)], P0[fr, j]
+        d = new - old
+        step_new = np.linalg.norm(np.diff(new[:, [0, 2]], axis=0), axis=1).sum()
+        step_old = np.linalg.norm(np.diff(old[:, [0, 2]], axis=0), axis=1).sum()
+        worst = np.maximum(worst, [abs(step_new - step_old), np.abs(d[:, 1]).max(),
+                                   np.linalg.norm(d, axis=1).max()])
+    return worst
+
+
+SINGLE_JOINT_EDITS = [
+    # clip, joint, frame, offset (CMU units): the issue's own edit first
+    ("cmu_12_03_walk.bvh", "RightFoot", 283, [0.0, 1.24, 2.21]),
+    ("cmu_02_01_walk.bvh", "LeftHand", 200, [0.0, 2.0, 1.0]),
+    ("cmu_02_03_run_jog.bvh", "LeftFoot", 90, [0.0, 1.0, 1.0]),
+    ("cmu_05_03_dance_arabesque_turn.bvh", "LeftHand", 217, [2.5, 0.0, 0.0]),
+    ("cmu_131_02_start_walk_stop.bvh", "RightAnkle", 600, [0.0, 1.2, 1.2]),
+]
+
+
+@pytest.mark.parametrize("clip,joint,frame,offset", SINGLE_JOINT_EDITS)
+def test_single_joint_edit_keeps_every_contact_away_from_it(cmu_clip, tmp_path, clip, joint,
+                                                            frame, offset):
+    m = read_bvh(cmu_clip(clip))
+    side = "right" if joint.startswith("Right") else "left" if joint.startswith("Left") else ""
+    side = side if joint.endswith(("Foot", "Ankle")) else ""
+    if side:   # a foot is edited in its swing (inside a contact it takes the stance along)
+        swing = np.flatnonzero(~detect_contacts(m.positions(), m.skeleton,
+                                                m.frame_time).foot(side))
+        frame = int(swing[np.argmin(abs(swing - frame))])
+    doc = {"constraints": [{"joint": joint, "frame": frame, "offset": offset}]}
+    m, names, got, report = edit_through_the_cli(cmu_clip(clip), doc, tmp_path)
+    runs = contacts_away_from(m, side, frame, 40)
+    assert len(runs) >= 4
+    slide, height, drift = worst_contact_change(m, names, got, runs)
+    assert slide <= 0.5 * CM and height <= 0.5 * CM and drift <= 0.5 * CM, (slide, height, drift)
+    # the target, on the written file, and the bones
+    target = m.positions()[frame, m.skeleton.index(joint)] + offset
+    assert np.linalg.norm(got[frame, names.index(joint)] - target) <= 0.01 * np.linalg.norm(offset)
+    assert report["rde"] <= 1e-4 and report["bvh"]["rde"] <= 1e-4
+    assert report["kept"]["contacts"]["mode"] == "keep"
+    assert report["kept"]["contacts"]["kept_runs"] >= len(runs) // 2
+
+
+def test_without_contacts_the_planted_foot_slides(cmu_clip, tmp_path):
+    """The issue's symptom, still there with "contacts": "off" (the test above can fail)."""
+    clip, joint, frame, offset = SINGLE_JOINT_EDITS[0]
+    doc = {"contacts": "off", "frames": [0, 565],
+           "constraints": [{"frames": [0, 0], "fixed": True}, {"frames": [565, 565], "fixed": True},
+                           {"joint": joint, "frame": frame, "offset": offset}]}
+    m, names, got, report = edit_through_the_cli(cmu_clip(clip), doc, tmp_path)
+    slide, height, drift = worst_contact_change(m, names, got, contacts_away_from(m, "right",
+                                                                                  frame, 40))
+    assert drift > 2 * CM
+    assert report["kept"]["contacts"]["kept_runs"] == 0
+
+
+def test_a_foot_moved_inside_its_contact_takes_the_stance_with_it(cmu_clip):
+    m = read_bvh(cmu_clip("cmu_05_03_dance_arabesque_turn.bvh"))
+    lift = [0.0, 1.25, 0.0]
+    spec = parse_edits({"constraints": [{"joint": "RightFoot", "frame": 145, "offset": lift}]},
+                       m.skeleton, m.num_frames)
+    out = apply_edits(m, spec)
+    moved = [r for r in out.planted if np.any(r.displacement)]
+    assert moved and all(np.allclose(r.displacement, lift) for r in moved)
+    assert any(r.frames[0] <= 145 <= r.frames[1] for r in moved)
+    for r in moved:   # the whole run is planted at the new place, not a spike at one frame
+        d = out.positions[r.held, r.joint] - out.original[r.held, r.joint]
+        assert np.abs(d - lift).max() < 0.5 * CM, m.skeleton.names[r.joint]
+
+
+@pytest.mark.parametrize("clip", ["cmu_02_01_walk.bvh", "cmu_05_03_dance_arabesque_turn.bvh"])
+def test_lowering_the_hips_keeps_every_joint_above_the_floor(cmu_clip, tmp_path, clip):
+    m = read_bvh(cmu_clip(clip))
+    h, fps = m.skeleton.height(), round(1 / m.frame_time)
+    a = m.num_frames // 2 - fps // 2
+    doc = {"constraints": [{"joint": "Hips", "frames": [a, a + fps],
+                            "offset": [0.0, -0.15 * h, 0.0]}]}
+    m, names, got, report = edit_through_the_cli(cmu_clip(clip), doc, tmp_path)
+    floor = floor_height(m.positions())
+    assert report["kept"]["ground"]["height"] == pytest.approx(floor)
+    assert (floor - got[..., 1]).max() <= MM
+    slide, height, drift = worst_contact_change(m, names, got, contacts_away_from(m, "", 0, 0))
+    assert drift <= 0.5 * CM, drift
+    hips = names.index("Hips")
+    assert got[a + fps // 2, hips, 1] < m.positions()[a + fps // 2, 0, 1] - 0.14 * h
+    # without the ground, the same edit puts a foot through the floor
+    spec = parse_edits(dict(doc, ground=False), m.skeleton, m.num_frames)
+    assert (floor - apply_edits(m, spec).positions[..., 1]).max() > 1 * CM
+
+
+def test_a_hand_holds_its_distance_to_a_point(cmu_clip):
+    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+    P, hand = m.positions(), m.skeleton.index("RightHand")
+    cup = (P[150, hand] + [1.0, 0.5, 0.5]).tolist()
+    length = 5 * CM
+    spec = parse_edits({"objects": [{"name": "cup", "point": cup}], "constraints": [],
+                        "distances": [{"a": ["RightHand", 150], "b": {"object": "cup"},
+                                       "length": length}]}, m.skeleton, m.num_frames)
+    out = apply_edits(m, spec)
+    assert abs(np.linalg.norm(out.positions[150, hand] - cup) - length) <= MM
+    assert out.result.rde_history[-1] <= 1e-4
+
+
+def test_a_hand_stays_out_of_a_box_it_passed_through(cmu_clip, tmp_path):
+    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+    path = m.positions()[100:161, m.skeleton.index("RightHand")]
+    low, high = path.min(0) - 0.3, path.max(0) + 0.3
+    low[2], high[2] = path[:, 2].mean() - 1.0, path[:, 2].mean() + 1.0   # a slab across the path
+    box = Box("crate", low, high)
+    assert box.depth(path).max() > 1 * CM        # the original goes through it
+    doc = {"objects": [{"name": "crate", "box": {"min": low.tolist(), "max": high.tolist()}}],
+           "avoid": [{"object": "crate", "frames": [100, 160], "joints": ["RightHand"]}],
+           "constraints": []}
+    m, names, got, report = edit_through_the_cli(cmu_clip("cmu_02_01_walk.bvh"), doc, tmp_path)
+    assert box.depth(got[100:161, names.index("RightHand")]).max() <= MM
+    assert report["kept"]["active_set"]["rows"]["crate"] > 0
+    assert report["bvh"]["rde"] <= 1e-4
+
+
+def test_contacts_are_kept_on_the_bundled_walk(bundled_walk):
+    m = read_bvh(bundled_walk)
+    h = m.skeleton.height()
+    edit = {"constraints": [{"joint": "LeftHand", "frame": 150, "offset": [0.0, 0.1 * h, 0.0]},
+                            {"joint": "RightFoot", "frame": 100, "offset": [0.0, 0.05 * h, 0.0]}]}
+    kept = apply_edits(m, parse_edits(edit, m.skeleton, m.num_frames))
+    off = apply_edits(m, parse_edits(dict(edit, contacts="off"), m.skeleton, m.num_frames))
+    left = kept.contacts.of_side("left")
+    held = [r for r in kept.planted if r.joint in kept.contacts.joints[left]]
+    assert held
+    drift = max(np.abs(kept.positions[r.held, r.joint] - r.targets).max() for r in held)
+    drift_off = max(np.abs(off.positions[r.held, r.joint] - r.targets).max() for r in held)
+    assert drift < 0.002 * h < drift_off
+    assert kept.kept.rounds >= 1 and kept.ground == floor_height(m.positions())
+
+
+# ---------------------------------------------------------------- shapes
+SHAPES = [Point("p", np.array([0.0, 1.0, 0.0])),
+          Sphere("s", np.array([0.0, 1.0, 0.0]), 0.5),
+          Box("b", np.array([-1.0, 0.0, -0.5]), np.array([1.0, 2.0, 0.5])),
+          Ground(0.25, np.array([0.0, 1.0, 0.0]))]
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_shapes_nearest_surface_and_depth_agree(shape):
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-2, 3, size=(500, 3))
+    q, n = shape.nearest_surface(X)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+    depth = shape.depth(X)
+    # the nearest surface point is on the surface: depth 0 there
+    assert np.abs(shape.depth(q)).max() < 1e-9
+    # and as far from X as the depth says (for a point: its distance, negated)
+    assert np.allclose(np.linalg.norm(X - q, axis=1), np.abs(depth), atol=1e-9)
+    # pushed out by a margin, every point is that margin outside
+    out = outside_targets(shape, X, 0.1)
+    assert np.allclose(shape.depth(out), -0.1, atol=1e-9)
