@@ -5,7 +5,9 @@ For each graph size: build, factor, one 3-column solve, one full update
 (``spsolve`` from scratch at every solve of an update) with the ratio, the
 physical limit of a solve (the factor's bytes read twice at the measured
 memory bandwidth) with the ratio, and a drag that pins one more vertex
-(Woodbury update) against a refactor. BVH loading is timed here; ``bench --peers``
+(Woodbury update) against a refactor; an edit with contacts and the ground
+kept against the same edit without (:func:`bench_kept_edits`). BVH loading
+is timed here; ``bench --peers``
 (the evaluation layer) times ``bvhio`` on the same file.
 
 The other layers add their own sections (``bench --skin``, ``bench --viewer``)
@@ -225,6 +227,48 @@ def bench_edits_parse(motion, constraints: int = 100_000) -> dict:
     return {"constraints": constraints, "bytes": size, "parse_s": seconds}
 
 
+def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict]:
+    """Median time of one edit (session, rows, every solve of the active set) and its rounds."""
+    from .edits import apply_edits, parse_edits
+
+    spec = parse_edits(doc, motion.skeleton, motion.num_frames)
+    outcome = apply_edits(motion, spec)
+    seconds = median_time(lambda: apply_edits(motion, spec), repeats)
+    return seconds, {"rounds": outcome.kept.rounds, "rows": outcome.kept.rows,
+                     "kept_runs": len(outcome.planted)}
+
+
+def bench_kept_edits(motion, repeats: int) -> dict:
+    """What keeping contacts and the ground costs an edit, against the same edit without.
+
+    Two edits of the whole clip, nothing pinned by hand: the swinging right
+    foot moved at mid-clip (contacts kept / ``"contacts": "off"``), and the
+    hips lowered by 15% of the height for a second (ground kept / ``"ground":
+    false``, contacts kept in both): its active set adds rows for the joints
+    that would go below the floor.
+    """
+    from .contacts import detect_contacts
+
+    F, h = motion.num_frames, motion.skeleton.height()
+    swing = np.flatnonzero(~detect_contacts(motion.positions(), motion.skeleton,
+                                            motion.frame_time).foot("right"))
+    frame = int(swing[np.argmin(abs(swing - F // 2))]) if len(swing) else F // 2
+    foot = {"constraints": [{"joint": "RightFoot", "frame": frame,
+                             "offset": [0.0, 0.05 * h, 0.09 * h]}]}
+    fps = max(int(round(1.0 / motion.frame_time)), 1)
+    a, b = max(F // 2 - fps // 2, 0), min(F // 2 + fps // 2, F - 1)
+    hips = {"constraints": [{"joint": motion.skeleton.names[0], "frames": [a, b],
+                             "offset": [0.0, -0.15 * h, 0.0]}]}
+    out = {"frames": F}
+    for name, doc, plain in (("foot_contacts", foot, dict(foot, contacts="off")),
+                             ("hips_ground", hips, dict(hips, ground=False))):
+        kept_s, kept = _edit_time(motion, doc, repeats)
+        plain_s, _ = _edit_time(motion, plain, repeats)
+        out[name] = {"kept_s": kept_s, "without_s": plain_s, "extra_s": kept_s - plain_s,
+                     **kept}
+    return out
+
+
 def run_bench(quick: bool = False, clip: str | None = None, progress: bool = True,
               sections: list[str] = ()) -> dict:
     """Run every measurement, and the named layers' sections; returns the JSON-ready dict."""
@@ -257,6 +301,8 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     results["large"] = bench_graph(motion, 124_000, max(repeats // 2, 2), not quick, log)
     log("BVH load")
     results["bvh_load"] = bench_bvh_load(bvh_load_clip(clip), repeats)
+    log("what keeping contacts and the ground costs an edit")
+    results["kept_edits"] = bench_kept_edits(motion, repeats)
     log("EDITS.json of 100,000 constraints")
     results["edits_parse"] = bench_edits_parse(motion)
     results["targets"]["edits_parse_100k_s"] = 2.0

@@ -773,6 +773,8 @@ class EditSession:
         else:
             self._floating, self._floating_key = [], None
         self.rows = tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+        # the user's constraints key the frame rotations T_k; what the edit keeps does not
+        keys.update(editor.kabsch_keys(verts, targets, weights, skip=keys))
         self.keys = keys
         moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
         # a firmer moving target wins more of its pull against what the edit keeps, so the

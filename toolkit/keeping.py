@@ -226,7 +226,9 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
     editor : MotionLaplacianEditor
     verts, targets, weights, keys
         The base constraint rows (the user's, held edges, contacts), as
-        :meth:`MotionLaplacianEditor.set_constraints` takes them.
+        :meth:`MotionLaplacianEditor.set_constraints` takes them; ``keys``
+        are every rotation key (the user's constraints' Kabsch keys included:
+        the rows that keep contacts and the world key nothing).
     world : list of WorldRows
     weight : float
         The weight of every world row.
@@ -250,7 +252,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
         editor.set_constraints(np.concatenate([verts, extra_v]),
                                np.concatenate([base_t, extra_t]),
                                np.concatenate([weights, np.full(len(extra_v), weight)]),
-                               key_rotations=keys)
+                               key_rotations=keys, kabsch_keys=False)
         # a loose bone (see below) asks for the iterations the mean RDE would skip
         result = editor.solve(track_energy=track_energy, warm_start=rounds > 0,
                               tolerance=0.0 if loose else None)

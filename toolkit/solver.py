@@ -240,6 +240,7 @@ class MotionLaplacianEditor:
         self.control_weights = np.zeros(0)
         self.control_targets = np.zeros((0, 3))
         self.key_rotations: dict[int, np.ndarray] = {}
+        self._kabsch_keys = True
         self._factor: Factorization | None = None
         self._factored_diag: np.ndarray | None = None
         self._regularized = False
@@ -325,7 +326,7 @@ class MotionLaplacianEditor:
 
     def set_constraints(self, vertices, targets, weights=None,
                         key_rotations: dict[int, np.ndarray] | None = None,
-                        max_low_rank: int = 24) -> None:
+                        max_low_rank: int = 24, kabsch_keys: bool = True) -> None:
         """Choose the control vertices and their targets.
 
         Refactors only when the set of (vertex, weight) changes; a few added
@@ -344,6 +345,10 @@ class MotionLaplacianEditor:
             Rotations ``T_k`` at keyed frames for the ``slerp`` mode.
         max_low_rank : int
             Refactor once more than this many vertices differ from the factor.
+        kabsch_keys : bool
+            Also key the frames holding three or more control vertices by their
+            Kabsch rotation (:meth:`kabsch_keys`); False when ``key_rotations``
+            already says every key (rows that hold things in place key nothing).
         """
         vertices = np.asarray(vertices, dtype=np.int64).reshape(-1)
         targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
@@ -359,6 +364,7 @@ class MotionLaplacianEditor:
         self.control_vertices, self.control_targets, self.control_weights = \
             vertices, targets, weights
         self.key_rotations = dict(key_rotations or {})
+        self._kabsch_keys = kabsch_keys
         diag = self._diag_of(vertices, weights)
         if self._factor is not None and self._factored_diag is not None:
             changed = np.flatnonzero(diag != self._factored_diag)
@@ -412,28 +418,38 @@ class MotionLaplacianEditor:
         return self._factor
 
     # ------------------------------------------------------------------ solve
-    def keyed_rotations(self) -> dict[int, np.ndarray]:
-        """Rotations at keyed frames: explicit ones, else Kabsch of the frame's controls.
+    def kabsch_keys(self, vertices: np.ndarray, targets: np.ndarray, weights: np.ndarray,
+                    skip=()) -> dict[int, np.ndarray]:
+        """Per frame holding at least three non-collinear of ``vertices``, the rotation
+        (Kabsch) carrying them onto their targets: frame -> (3, 3).
 
-        A frame gets a Kabsch key when it holds at least three control
-        vertices that are not collinear (a single moved foot says nothing
-        about a rotation of the whole skeleton).
+        A single moved foot says nothing about a rotation of the whole skeleton,
+        so frames with fewer or collinear vertices get none; ``skip``: frames left out.
         """
-        keys = dict(self.key_rotations)
-        if not len(self.control_vertices):
+        keys: dict[int, np.ndarray] = {}
+        if not len(vertices):
             return keys
-        frames = self.control_vertices // self.Jg
-        for k in np.unique(frames):
-            if int(k) in keys:
+        frames = vertices // self.Jg
+        order = np.argsort(frames, kind="stable")
+        uniq, start, count = np.unique(frames[order], return_index=True, return_counts=True)
+        for k, s, c in zip(uniq, start, count):
+            if c < 3 or int(k) in skip:
                 continue
-            sel = frames == k
-            src = self.original[self.control_vertices[sel]]
-            if len(src) < 3:
-                continue
+            sel = order[s:s + c]
+            src = self.original[vertices[sel]]
             sv = np.linalg.svd(src - src.mean(0), compute_uv=False)
             if sv[1] < 1e-3 * self.height:
                 continue
-            keys[int(k)] = kabsch(src, self.control_targets[sel], self.control_weights[sel])
+            keys[int(k)] = kabsch(src, targets[sel], weights[sel])
+        return keys
+
+    def keyed_rotations(self) -> dict[int, np.ndarray]:
+        """Rotations at keyed frames: explicit ones, and (unless the constraints were set
+        with ``kabsch_keys=False``) :meth:`kabsch_keys` of the other frames' controls."""
+        keys = dict(self.key_rotations)
+        if self._kabsch_keys:
+            keys.update(self.kabsch_keys(self.control_vertices, self.control_targets,
+                                         self.control_weights, skip=keys))
         return keys
 
     def _frame_rotations_fit(self, V: np.ndarray) -> np.ndarray:
