@@ -773,8 +773,12 @@ class EditSession:
         else:
             self._floating, self._floating_key = [], None
         self.rows = tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
-        # the user's constraints key the frame rotations T_k; what the edit keeps does not
+        # the user's constraints key the frame rotations T_k, and so do the kept contacts: a
+        # planted foot turned with the body (a rotate) turns its frames' coordinates with it
         keys.update(editor.kabsch_keys(verts, targets, weights, skip=keys))
+        for run in self.planted:
+            for f in run.held:
+                keys.setdefault(int(f) - g0, run.rotation)
         self.keys = keys
         moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
         # a firmer moving target wins more of its pull against what the edit keeps, so the

@@ -330,6 +330,7 @@ class PlantedRun:
     displacement: np.ndarray      # (3,) how far the user moved it (zero: kept in place)
     held: np.ndarray              # (k,) frames held (user-constrained frames are the user's)
     targets: np.ndarray           # (k, 3) where they are held
+    rotation: np.ndarray          # (3, 3) the body's turn the run was moved with
 
 
 def runs_to_keep(contacts: Contacts, chunk: tuple[int, int]) -> list[tuple[int, int, int]]:
@@ -436,4 +437,4 @@ def _keep_run(P, j, run, frames, anchors, d, floats, rows, kept, floating, relea
     else:
         targets = P[frames, j] @ R.T + t + d
         rows.append((frames, j, targets))
-        kept.append(PlantedRun(j, (s, e), d, frames, targets))
+        kept.append(PlantedRun(j, (s, e), d, frames, targets, R))
