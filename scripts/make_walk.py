@@ -20,7 +20,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
 from toolkit.bvh import read_bvh, write_bvh  # noqa: E402
-from toolkit.contacts import detect_contacts, foot_joints, horizontal_travel  # noqa: E402
+from toolkit.contacts import detect_contacts, foot_joints, joint_slides  # noqa: E402
 from walkgen import CMU_UNIT_METRES, procedural_walk  # noqa: E402  (scripts/walkgen.py)
 
 
@@ -49,14 +49,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"root height: {root[:, 1].min():.2f} .. {root[:, 1].max():.2f} units, "
           f"sideways: {root[:, 0].min():.2f} .. {root[:, 0].max():.2f}")
     print(f"lowest joint over the clip: {_tidy(positions[:, :, 1].min()):.4f} units")
-    height = motion.skeleton.height()
+    contacts = detect_contacts(positions, motion.skeleton, motion.frame_time)
+    slides = joint_slides(positions, contacts)
     for foot, joints in foot_joints(motion.skeleton).items():
         low = positions[:, joints, 1].min(axis=1)
-        contact = detect_contacts(positions, joints, motion.frame_time, height=height)
-        travel = horizontal_travel(positions, joints, contact)
+        cols = contacts.of_side(foot)
         print(f"{foot} foot: height {_tidy(low.min()):.3f} .. {low.max():.3f} units; "
-              f"planted {contact.sum()} of {motion.num_frames} frames, sliding "
-              f"{travel:.3f} units in all while planted")
+              f"planted {contacts.foot(foot).sum()} of {motion.num_frames} frames, its joints "
+              f"sliding {slides[cols].sum():.3f} units in all while planted")
     return 0
 
 

@@ -31,8 +31,9 @@ def test_walk_is_deterministic_walks_forward_and_touches_the_floor():
     speed = (P[-1, 0, 2] - P[0, 0, 2]) / ((len(P) - 1) * a.frame_time) * CMU_UNIT_METRES
     assert 1.0 < speed < 1.4  # m/s
     assert abs(P[:, :, 1].min()) < 1e-6
-    for joints in foot_joints(a.skeleton).values():
-        c = detect_contacts(P, joints, a.frame_time, height=a.skeleton.height())
+    contacts = detect_contacts(P, a.skeleton, a.frame_time)
+    for side in foot_joints(a.skeleton):
+        c = contacts.foot(side)
         assert 0.3 * len(P) < c.sum() < 0.8 * len(P)
 
 

@@ -433,8 +433,10 @@ def _plant(editor: MotionLaplacianEditor, rows: list, base: np.ndarray, F: int,
         targets = editor.original[verts]
     # contacts are reachable by construction: held firmer than an edit's targets, so
     # the residual does not add a jitter to the planted feet (bones still win: dual rows)
+    # the feet's rows hold the feet; they say nothing of how the whole frame turns
     editor.set_constraints(verts, targets, np.full(len(verts), CONTACT_WEIGHT_FACTOR
-                                                   * settings.position_weight))
+                                                   * settings.position_weight),
+                           kabsch_keys=False)
 
 
 def _report(characters: list[Character], editor: MotionLaplacianEditor, result,
