@@ -142,6 +142,19 @@ def cmd_edit(args) -> int:
               f"({100 * report['target_error_relative_max']:.2f}% of the displacement); "
               f"build {1e3 * t['build_s']:.1f} ms, factor {1e3 * t['factor_s']:.1f} ms, "
               f"solve {1e3 * t['solve_s']:.1f} ms")
+        kept = report["kept"]
+        ground = kept["ground"]
+        rounds = kept.get("active_set", {}).get("rounds", 1)
+        print(f"  contacts {kept['contacts']['mode']}: {kept['contacts']['kept_runs']} runs held, "
+              f"{len(kept['contacts']['moved_runs'])} moved with the edit, "
+              f"{len(kept['contacts']['released_runs'])} released by a turn; ground "
+              + ("off" if ground is None else f"{ground['height']:.4g}") + f"; {rounds} rounds")
+    left = {k: v for k, v in report["kept"].get("active_set", {}).get("worst", {}).items()
+            if v > 1e-3 * report["metrics"]["height"]}
+    if left:
+        print("motionlap: warning: the edit could not keep everything it was asked to (most "
+              "left, in units: " + ", ".join(f"{k} {v:.3g}" for k, v in left.items()) + ")",
+              file=sys.stderr)
     return 0
 
 

@@ -43,8 +43,8 @@ from .environment import Box, Ground, Point, Sphere, distance_to
 from .errors import MotionlapError
 from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
 from .jsonio import load_json_with_lines
-from .keeping import (Anchor, KeptSolve, PlantedRun, TargetCorrection, WorldRows, contact_rows,
-                      solve_kept)
+from .keeping import (CORRECTION_CAP, Anchor, KeptSolve, PlantedRun, TargetCorrection, WorldRows,
+                      contact_rows, solve_kept)
 from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
@@ -61,6 +61,9 @@ BOUNDARY_WEIGHT_FACTOR = 10.0
 #: The user's moving targets (offset, position, rotate) are held this much firmer than
 #: their weight asks.
 MOVING_TARGET_FACTOR = 3.0
+#: An edit whose bones end this far off their lengths (mean, relative) could not keep what
+#: it was asked to keep: an error rather than a stretched skeleton.
+MAX_KEPT_RDE = 1e-2
 #: The most moving targets :class:`~toolkit.keeping.TargetCorrection` corrects.
 MAX_CORRECTED = 256
 #: The range of every number of EDITS.json: (low, high, low included). Weights are
@@ -843,28 +846,28 @@ class EditSession:
         """The ground, ``avoid`` and object ``distances`` of a spec, as active-set rows."""
         editor, Jg = self.editor, self.editor.Jg
         a, b = spec.frames
+        cap = CORRECTION_CAP * editor.height
         world = []
         H = self.ground_height(spec)
         if H is not None:
             up = up_vector(self.up)
             verts = np.arange((a - g0) * Jg, (b - g0 + 1) * Jg)
-            h0 = editor.original[verts] @ up
-            # a joint the capture has below the floor may stay where it was, no lower
-            world.append(WorldRows(Ground(H, up), verts, np.minimum(h0 - H, 0.0), "outside",
-                                   "ground"))
+            world.append(WorldRows(Ground(H, up), verts, np.zeros(len(verts)), "outside",
+                                   "ground", cap=cap))
         for x in spec.avoid:
             cols = np.arange(Jg) if x.joints is None else \
                 np.unique(editor.graph.joint_vertex[x.joints])
             frames = np.arange(x.frames[0], x.frames[1] + 1) - g0
             verts = (frames[:, None] * Jg + cols[None]).ravel()
             world.append(WorldRows(spec.objects[x.object], verts, np.full(len(verts), x.margin),
-                                   "outside", x.object))
+                                   "outside", x.object, cap=cap))
         for j, f, name, L, _ in spec.object_distances:
             shape = spec.objects[name]
             v = (f - g0) * Jg + editor.graph.joint_vertex[j]
             if L is None:
                 L = float(distance_to(shape, self.positions[f, j][None])[0])
-            world.append(WorldRows(shape, np.array([v]), np.array([L]), "distance", name))
+            world.append(WorldRows(shape, np.array([v]), np.array([L]), "distance", name,
+                                   cap=cap))
         return world
 
     def solve(self, track_energy: bool = False) -> EditOutcome:
@@ -878,6 +881,13 @@ class EditSession:
                           self.spec.settings.contact_weight,
                           self.correction, track_energy)
         result = kept.result
+        if result.rde_history[-1] > MAX_KEPT_RDE:
+            left = ", ".join(f"{k} {v:.3g}" for k, v in kept.worst.items() if v > 0) or "-"
+            raise MotionlapError(
+                f"the edit asks for what the skeleton cannot do: after {kept.rounds} rounds its "
+                f"bones are {100 * result.rde_history[-1]:.3g}% off their lengths (left "
+                f"undone, in units: {left}); expected a ground below the body, objects it can "
+                "stay out of and distances it can reach", self.spec.source)
         out = P.copy()
         out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
         # frames beyond a pinned edge move rigidly as that edge was asked to

@@ -17,6 +17,7 @@ so the paper's system (eq. 10) is unchanged: these are more ``U`` rows.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,8 @@ MAX_ROUNDS = 20
 TOLERANCE_FRACTION = 2e-5
 #: Rounds go on while a bone is off its length by more than this fraction.
 BONE_FRACTION = 2e-3
+#: A world row is shifted at most this fraction of the body's height past its surface.
+CORRECTION_CAP = 0.05
 #: A user's target is met within this fraction of its displacement.
 TARGET_FRACTION = 2e-3
 
@@ -63,6 +66,7 @@ class WorldRows:
     kind: str
     name: str
     original: np.ndarray | None = None
+    cap: float = np.inf             # the largest correction of a row (units)
     correction: np.ndarray = field(init=False)
     active: np.ndarray = field(init=False)
 
@@ -98,7 +102,7 @@ class WorldRows:
             return True
         if self.kind == "distance":
             err = distance_to(self.shape, X) - self.margins
-            self.correction -= err
+            self.correction = np.clip(self.correction - err, -self.cap, self.cap)
             return bool(np.abs(err).max(initial=0.0) > tol)
         depth = self.shape.depth(X) + self.margins
         changed = False
@@ -112,7 +116,10 @@ class WorldRows:
             self.active &= ~release
             changed = True
         grow = self.active & (depth > tol)
-        self.correction = np.where(self.active, np.maximum(self.correction + depth, 0.0), 0.0)
+        # capped: what cannot be kept (a contact held inside an object) ends in a compromise
+        # instead of rows pushed ever farther
+        self.correction = np.where(self.active, np.clip(self.correction + depth, 0.0,
+                                                        self.cap), 0.0)
         return changed or bool(grow.any())
 
     def rows(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -213,6 +220,7 @@ class KeptSolve:
     rows: dict[str, int]
     worst: dict[str, float]
     converged: bool
+    seconds: float = 0.0            # every round's solve and row update
 
 
 def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.ndarray,
@@ -241,6 +249,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
     -------
     KeptSolve
     """
+    t0 = time.perf_counter()
     tol = TOLERANCE_FRACTION * editor.height
     V = editor.original
     rounds, converged, loose = 0, True, False
@@ -276,7 +285,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
         left = float(np.maximum(w.violation(V), 0.0).max(initial=0.0))
         worst[w.name] = max(worst.get(w.name, 0.0), left)
         rows[w.name] = rows.get(w.name, 0) + int(w.active.sum())
-    return KeptSolve(result, rounds, rows, worst, converged)
+    return KeptSolve(result, rounds, rows, worst, converged, time.perf_counter() - t0)
 
 
 def _world_rows(world: list[WorldRows], V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -209,3 +209,21 @@ def test_shapes_nearest_surface_and_depth_agree(shape):
     # pushed out by a margin, every point is that margin outside
     out = outside_targets(shape, X, 0.1)
     assert np.allclose(shape.depth(out), -0.1, atol=1e-9)
+
+
+@pytest.mark.parametrize("world", [
+    {"ground": {"height": 1e5}},
+    {"objects": [{"name": "p", "point": [1e5, 0, 0]}],
+     "distances": [{"a": ["Head", 10], "b": {"object": "p"}, "length": 0}]},
+])
+def test_what_the_skeleton_cannot_do_is_refused_not_stretched(bundled_walk, tmp_path, world,
+                                                              capsys):
+    """A ground above the whole body or a distance no pose reaches: one line, exit 2, the
+    output left as it was (not a clip whose bones stretched to reach)."""
+    out = tmp_path / "out.bvh"
+    out.write_text("previous")
+    edits = write_json(tmp_path / "e.json", {"constraints": [], **world})
+    assert main(["edit", str(bundled_walk), "--edits", str(edits), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot do" in err[0] and str(edits) in err[0]
+    assert out.read_text() == "previous"
