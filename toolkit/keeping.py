@@ -10,7 +10,10 @@
   solved by an active set (:func:`solve_kept`): solve, add rows for the
   vertices that went below the ground or into an object, solve again with
   the cached factor (a low-rank update when few rows change, else a
-  refactor), until none is left.
+  refactor), until none is left. Each row is shifted by what its last solve
+  left undone (so soft rows end exact), the user's moving targets likewise
+  (:class:`TargetCorrection`), and the bone-length alternation goes on from
+  one round to the next.
 
 The rows of both go through :meth:`MotionLaplacianEditor.set_constraints`,
 so the paper's system (eq. 10) is unchanged: these are more ``U`` rows.
