@@ -6,9 +6,9 @@ batch)::
     {
       "frames": [0, 253],                   # edited chunk, inclusive (default: all)
       "weights": {"laplacian": 1.0, "position": 10.0, "distance": 20.0},
-      "temporal": {"alpha": 10.0, "beta": 5.0, "uniform": false},
+      "temporal": {"alpha": 100.0, "beta": 0.0, "uniform": false},
       "rotation": "slerp",                  # none | slerp | fit
-      "iterations": 10,                     # max bone-length iterations
+      "iterations": 30,                     # max bone-length iterations
       "tolerance": 1e-5,                    # stop when the RDE is below
       "constraints": [
         {"joint": "RightFoot", "frame": 120, "offset": [0.0, 2.5, 2.5]},
@@ -60,12 +60,10 @@ CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "r
 BOUNDARY_WEIGHT_FACTOR = 10.0
 #: The user's moving targets (offset, position, rotate) are held this much firmer than
 #: their weight asks.
-MOVING_TARGET_FACTOR = 3.0
+MOVING_TARGET_FACTOR = 10.0
 #: An edit whose bones end this far off their lengths (mean, relative) could not keep what
 #: it was asked to keep: an error rather than a stretched skeleton.
 MAX_KEPT_RDE = 1e-2
-#: The most moving targets :class:`~toolkit.keeping.TargetCorrection` corrects.
-MAX_CORRECTED = 256
 #: The range of every number of EDITS.json: (low, high, low included). Weights are
 #: relative (the solver squares them: 1e6 squared is far from overflowing), the
 #: temporal alpha multiplies and beta sits in an exponent; a tolerance is an RDE.
@@ -771,8 +769,10 @@ class EditSession:
             parts.append((vs, editor.original[vs], np.full(Jg, boundary_w)))
             keys.setdefault(f - g0, np.eye(3))
         self.planted, self.released = [], []
+        n_held = 0
         if spec.contacts == "keep":
             parts.append(self._contact_rows(spec, g0))
+            n_held = len(parts[-1][0])
         else:
             self._floating, self._floating_key = [], None
         self.rows = tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
@@ -785,13 +785,18 @@ class EditSession:
         self.keys = keys
         moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
         # a firmer moving target wins more of its pull against what the edit keeps, so the
-        # target correction converges in a few rounds
+        # correction converges in a few rounds
         self.rows[2][moving] *= MOVING_TARGET_FACTOR
+        # corrected: the moving targets, and the held contacts (the last rows), each to
+        # what it asks for
+        held = np.arange(len(self.rows[0]) - n_held, len(self.rows[0]))
+        rows = np.concatenate([moving, held])
+        requested = np.concatenate([self.requested[moving], np.zeros((len(held), 3))])
+        limit = np.concatenate([3.0 * np.linalg.norm(self.requested[moving], axis=1),
+                                np.full(len(held), CORRECTION_CAP * editor.height)])
         previous = getattr(self, "correction", None)
-        # at most MAX_CORRECTED targets are corrected (a dense response of 3m x 3m)
-        self.correction = TargetCorrection(moving, verts[moving], targets[moving],
-                                           self.requested[moving]) \
-            if 0 < len(moving) <= MAX_CORRECTED else None
+        self.correction = TargetCorrection(rows, self.rows[0][rows], self.rows[1][rows],
+                                           requested, limit) if len(rows) else None
         if previous is not None and self.correction is not None:
             self.correction.warm_from(previous)     # a drag: start where it was
         world_key = (spec.frames, spec.ground, tuple(spec.objects.items()),

@@ -139,11 +139,12 @@ class WorldRows:
 
 
 class TargetCorrection:
-    """Meets the user's moving targets although the edit keeps contacts and the world.
+    """Meets the user's moving targets, and the held contacts, though they pull on each other.
 
-    The rows the edit keeps pull against the user's targets, so the least
-    squares solution stops short of them (a swing foot moved while the other
-    foot stays planted reaches 70% of the way on a CMU walk). This shifts the
+    The rows the edit keeps pull against the user's targets (and the targets
+    against them), so the least squares solution stops short of them (a
+    swing foot moved while the other foot stays planted reaches 70% of the
+    way on a CMU walk). This shifts the
     targets the solver sees by the error that is left, round after round (a
     fixed point: the error shrinks by the share of the pull the target does
     not win each time). It stops once every target is within
@@ -154,19 +155,22 @@ class TargetCorrection:
     Parameters
     ----------
     rows : (m,) int
-        Which base rows are the user's moving targets.
+        Which base rows are corrected: the user's moving targets, the held contacts.
     vertices : (m,) int
     targets : (m, 3) float
     requested : (m, 3) float
-        The displacements asked for.
+        The displacements asked for (zero for a contact: met within the tolerance).
+    limit : (m,) float, optional
+        The largest correction of each row (default: 3 times its displacement).
     """
 
-    def __init__(self, rows, vertices, targets, requested):
+    def __init__(self, rows, vertices, targets, requested, limit=None):
         self.rows = np.asarray(rows, dtype=np.int64)
         self.vertices = np.asarray(vertices, dtype=np.int64)
         self.targets = np.asarray(targets, dtype=np.float64)
         self.allowed = TARGET_FRACTION * np.linalg.norm(requested, axis=1)
-        self.limit = 3.0 * np.linalg.norm(requested, axis=1)
+        self.limit = 3.0 * np.linalg.norm(requested, axis=1) if limit is None else \
+            np.asarray(limit, dtype=np.float64)
         self.correction = np.zeros_like(self.targets)
         self.start()
 

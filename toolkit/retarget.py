@@ -357,7 +357,9 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
     -------
     RetargetResult
     """
-    settings = settings or SolverSettings(iterations=200)
+    # the paper's Gaussian temporal weights: a retarget holds every foot joint of every
+    # contact of the source, so nothing switches on and off, and its dynamics are the start's
+    settings = settings or SolverSettings(iterations=200, alpha=10.0, beta=5.0)
     up = up_vector(up_axis)
     F = characters[0].source.num_frames
     for ch in characters[1:]:

@@ -73,11 +73,14 @@ class SolverSettings:
     position_weight: float = 10.0
     distance_weight: float = 20.0
     contact_weight: float = 50.0
-    alpha: float = 10.0
-    beta: float = 5.0
+    # heavy uniform temporal edges, measured with contacts kept (README, "Results"): with
+    # the paper's alpha 10, beta 5 a held foot's displacement switches on and off within a
+    # few frames (8x the acceleration change of the best baseline on a walk edit)
+    alpha: float = 100.0
+    beta: float = 0.0
     uniform: bool = False
     rotation: str = "slerp"
-    iterations: int = 10
+    iterations: int = 30
     tolerance: float = 1e-5
     dual: bool = True
 

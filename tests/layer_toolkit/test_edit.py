@@ -90,7 +90,9 @@ def test_offset_zero_gives_the_bundled_walk_back(bundled_walk, tmp_path):
 
 
 def turn_edit(a, rotation):
+    # the paper's claim in the paper's setting: its Gaussian temporal weights
     return {"frames": [a, a + 119], "rotation": rotation, "iterations": 30,
+            "temporal": {"alpha": 10.0, "beta": 5.0},
             "constraints": [{"frames": [a, a], "fixed": True},
                             {"frame": a + 119,
                              "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}]}

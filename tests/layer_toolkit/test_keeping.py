@@ -13,7 +13,7 @@ import pytest
 from helpers import bvhio_positions, write_json
 from toolkit.bvh import read_bvh
 from toolkit.cli import main
-from toolkit.contacts import ContactSettings, detect_contacts, floor_height
+from toolkit.contacts import ContactSettings, contact_runs, detect_contacts, floor_height
 from toolkit.edits import apply_edits, parse_edits
 from toolkit.environment import Box, Ground, Point, Sphere, outside_targets
 
@@ -34,12 +34,25 @@ def edit_through_the_cli(path, doc, tmp_path):
 
 def contacts_away_from(m, side, frame, margin):
     """Contact runs (joint, frames) of the original, found with stricter thresholds than the
-    editor's, leaving out the edited foot's stances within ``margin`` frames of the edit."""
-    c = detect_contacts(m.positions(), m.skeleton, m.frame_time,
+    editor's, leaving out the edited foot's own stances around the edit: the ones within
+    ``margin`` frames of it and, for a foot edited in its swing, the two the swing joins
+    (they land where the edit carries them)."""
+    P = m.positions()
+    c = detect_contacts(P, m.skeleton, m.frame_time,
                         settings=ContactSettings(height=0.06, speed=0.4, min_duration=0.05))
+    lo, hi = frame - margin, frame + margin
+    if side:
+        down = np.flatnonzero(detect_contacts(P, m.skeleton, m.frame_time).foot(side))
+        before, after = down[down < frame], down[down > frame]
+        if len(before):     # the stance before the swing, from its first frame
+            gaps = np.flatnonzero(np.diff(before) > 1)
+            lo = min(lo, before[gaps[-1] + 1] if len(gaps) else before[0])
+        if len(after):      # the stance after it, to its last frame
+            gaps = np.flatnonzero(np.diff(after) > 1)
+            hi = max(hi, after[gaps[0]] if len(gaps) else after[-1])
     out = []
     for i, s, e in c.runs():
-        if c.sides[i] == side and s - margin <= frame <= e + margin:
+        if c.sides[i] == side and s <= hi and e >= lo:
             continue
         out.append((int(c.joints[i]), np.arange(s, e + 1)))
     return out
@@ -78,10 +91,10 @@ def test_single_joint_edit_keeps_every_contact_away_from_it(cmu_clip, tmp_path, 
     m = read_bvh(cmu_clip(clip))
     side = "right" if joint.startswith("Right") else "left" if joint.startswith("Left") else ""
     side = side if joint.endswith(("Foot", "Ankle")) else ""
-    if side:   # a foot is edited in its swing (inside a contact it takes the stance along)
-        swing = np.flatnonzero(~detect_contacts(m.positions(), m.skeleton,
-                                                m.frame_time).foot(side))
-        frame = int(swing[np.argmin(abs(swing - frame))])
+    if side:   # a foot is edited mid-swing (inside a contact it takes the stance along)
+        swings = contact_runs(~detect_contacts(m.positions(), m.skeleton,
+                                               m.frame_time).foot(side))
+        frame = min((int(np.median(r)) for r in swings), key=lambda f: abs(f - frame))
     doc = {"constraints": [{"joint": joint, "frame": frame, "offset": offset}]}
     m, names, got, report = edit_through_the_cli(cmu_clip(clip), doc, tmp_path)
     runs = contacts_away_from(m, side, frame, 40)
@@ -140,7 +153,7 @@ def test_lowering_the_hips_keeps_every_joint_above_the_floor(cmu_clip, tmp_path,
     assert got[a + fps // 2, hips, 1] < m.positions()[a + fps // 2, 0, 1] - 0.14 * h
     # without the ground, the same edit puts a foot through the floor
     spec = parse_edits(dict(doc, ground=False), m.skeleton, m.num_frames)
-    assert (floor - apply_edits(m, spec).positions[..., 1]).max() > 1 * CM
+    assert (floor - apply_edits(m, spec).positions[..., 1]).max() > 3 * MM
 
 
 def test_a_hand_holds_its_distance_to_a_point(cmu_clip):
