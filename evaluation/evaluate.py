@@ -1,7 +1,8 @@
 """``motionlap evaluate``: the paper's results on CMU clips, in one run.
 
 :func:`evaluate` runs the four edits of :data:`evaluation.paper.EVALUATION_EDITS`
-through :func:`evaluation.compare.compare` (one folder each), the Table 1
+through :func:`evaluation.compare.compare` (one folder each), the held-out
+edits of :data:`evaluation.paper.HELD_OUT_EDITS` (``DIR/heldout/NAME``), the Table 1
 reproduction (paper sec. 6.1), the alpha/beta sweep (paper sec. 4.1), and
 writes ``DIR/table1.json``, ``DIR/alpha_beta.json``, ``DIR/alpha_beta.png``
 and ``DIR/results.md`` (:mod:`evaluation.results`).
@@ -21,8 +22,10 @@ from toolkit.paths import shared_dir
 from toolkit.skeleton import Motion
 
 from .compare import compare
-from .paper import (EVALUATION_EDITS, QUICK_SWEEP_ALPHAS, QUICK_SWEEP_BETAS, SWEEP_ALPHAS,
-                    SWEEP_BETAS, alpha_beta_sweep, combine_sweeps, resolve_pivots, table1)
+from .methods import OURS
+from .paper import (EVALUATION_EDITS, HELD_OUT_EDITS, QUICK_SWEEP_ALPHAS, QUICK_SWEEP_BETAS,
+                    SWEEP_ALPHAS, SWEEP_BETAS, alpha_beta_sweep, combine_sweeps,
+                    resolve_pivots, table1, without_contacts)
 from .plots import plot_sweep
 from .progress import progress
 from .results import results_markdown
@@ -40,21 +43,25 @@ def _clip_loader(mocap: str) -> Callable[[str], Motion]:
     return clip
 
 
-def _run_edits(clip: Callable[[str], Motion], out: str) -> dict:
-    """Every evaluation edit through :func:`compare`, in ``out/NAME``; its EDITS.json too."""
+def _run_edits(clip: Callable[[str], Motion], out: str, catalogue: dict = EVALUATION_EDITS,
+               folder: str = "") -> dict:
+    """Every edit of ``catalogue`` through :func:`compare`, in ``out/folder/NAME``; its
+    EDITS.json too. Each entry gets ``result`` and ``folder`` (relative to ``out``)."""
     edits = {}
-    names = list(EVALUATION_EDITS)
+    names = list(catalogue)
     for i, name in enumerate(names):
-        e = EVALUATION_EDITS[name]
+        e = catalogue[name]
         progress(f"[{i + 1}/{len(names)}] compare {name} on {e['clip']}")
         m = clip(e["clip"])
         doc = resolve_pivots(e["edits"], m)
         spec = parse_edits(doc, m.skeleton, m.num_frames)
-        write_text_atomic(os.path.join(out, name, "EDITS.json"), dumps(doc))
-        edits[name] = {**e, "result": compare(m, spec, os.path.join(out, name), "+Y", name)}
-        s = edits[name]["result"]["summary"]["laplacian3dt"]
+        where = os.path.join(folder, name) if folder else name
+        write_text_atomic(os.path.join(out, where, "EDITS.json"), dumps(doc))
+        edits[name] = {**e, "folder": where,
+                       "result": compare(m, spec, os.path.join(out, where), "+Y", name)}
+        s = edits[name]["result"]["summary"][OURS]
         progress(f"    ours: target {s['target_error_relative_max']:.3g}, rde {s['rde']:.2g}, "
-                 f"skate {s['foot_skate']:.3g}")
+                 f"skate {s['foot_skate']:.3g}, accel {s['acceleration_change']:.3g}")
     return edits
 
 
@@ -75,7 +82,7 @@ def _run_sweeps(clip: Callable[[str], Motion], quick: bool) -> dict:
 
 
 def evaluate(out: str, mocap: str | os.PathLike | None = None, quick: bool = False) -> str:
-    """The whole evaluation: the edits, Table 1, the sweep, results.md.
+    """The whole evaluation: the edits, the held-out edits, Table 1, the sweep, results.md.
 
     Parameters
     ----------
@@ -100,6 +107,11 @@ def evaluate(out: str, mocap: str | os.PathLike | None = None, quick: bool = Fal
         raise MotionlapError("-o: is a file, expected a folder", out)
     clip = _clip_loader(mocap)
     edits = _run_edits(clip, out)
+    for name, e in edits.items():   # the paper's sliding claim is about free feet
+        m = clip(e["clip"])
+        e["without_contacts"] = without_contacts(m, resolve_pivots(e["edits"], m))
+    progress("held-out edits")
+    held_out = _run_edits(clip, out, HELD_OUT_EDITS, "heldout")
     progress("Table 1 (254- and 115-frame chunks, plain and dual alternation)")
     table = table1(clip("cmu_02_01_walk.bvh"), repeats=2 if quick else 5)
     sweep = _run_sweeps(clip, quick)
@@ -107,7 +119,7 @@ def evaluate(out: str, mocap: str | os.PathLike | None = None, quick: bool = Fal
     write_text_atomic(os.path.join(out, "table1.json"), dumps(table))
     write_text_atomic(os.path.join(out, "alpha_beta.json"), dumps(sweep))
     elapsed = time.perf_counter() - t_start
-    md = results_markdown(edits, table, sweep, elapsed, quick)
+    md = results_markdown(edits, table, sweep, elapsed, quick, held_out)
     write_text_atomic(os.path.join(out, "results.md"), md)
     progress(f"done in {elapsed:.1f} s: {os.path.join(out, 'results.md')}")
     return md

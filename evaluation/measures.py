@@ -15,11 +15,12 @@ from toolkit.edits import EditOutcome, EditSpec
 from toolkit.metrics import (acceleration_change, foot_skate, pose_distortion,
                              relative_distance_error)
 from toolkit.report import chunk_vertices, free_vertex_mask, target_errors
+from toolkit.rotations import kabsch
 from toolkit.skeleton import Motion, up_vector
 
 #: The measures of :func:`edit_metrics`, plus the run's wall time.
-METRICS = ("target_error_relative_max", "rde", "acceleration_change", "foot_skate",
-           "pose_distortion", "time_s")
+METRICS = ("target_error_relative_max", "rde", "acceleration_change",
+           "acceleration_change_body", "foot_skate", "pose_distortion", "time_s")
 
 
 def moving_joints(spec: EditSpec) -> set[int]:
@@ -72,6 +73,42 @@ def unedited_foot_skate(original: np.ndarray, edited: np.ndarray, motion: Motion
     return float(sum(sides[s]["travel_after"] for s in unedited_feet(spec, motion.skeleton)))
 
 
+def body_acceleration_change(original: np.ndarray, edited: np.ndarray, frame_time: float,
+                             mask: np.ndarray | None = None) -> float:
+    """RMS change of joint accelerations seen from the body: each frame's turn taken out.
+
+    :func:`toolkit.metrics.acceleration_change` compares acceleration vectors
+    in the world, so an edit that turns the body (a 90-degree turn) changes
+    every acceleration's direction and scores as a large change even when it
+    turns the motion rigidly. Here the edited frame's accelerations are first
+    turned back by that frame's rigid alignment onto the original (Kabsch, as
+    :func:`toolkit.metrics.pose_distortion`); what is left is the change of the
+    dynamics in the body's own frame (plus the turn's own Coriolis and
+    centripetal terms). For an edit that does not turn the body the two agree.
+
+    Parameters
+    ----------
+    original, edited : (F, J, 3) float
+    frame_time : float
+    mask : (F, J) bool, optional
+        Vertices to measure; default all.
+
+    Returns
+    -------
+    float
+        Units/s^2.
+    """
+    if original.shape[0] < 3:
+        return 0.0
+    R = kabsch(edited, original)[1:-1]
+    a0 = np.diff(original, 2, axis=0)
+    a1 = np.einsum("fab,fjb->fja", R, np.diff(edited, 2, axis=0))
+    diff = np.linalg.norm(a1 - a0, axis=2) / frame_time ** 2
+    if mask is not None:
+        diff = diff[np.asarray(mask)[1:-1]]
+    return float(np.sqrt(np.mean(diff ** 2))) if diff.size else 0.0
+
+
 def chunk_contacts(outcome: EditOutcome, motion: Motion, up_axis: str = "+Y") -> Contacts:
     """The contacts of the chunk: the ones our edit kept (detected on the whole original).
 
@@ -106,8 +143,10 @@ def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
         ``target_error_relative_max`` (largest target miss over requested
         displacement), ``rde`` (eq. 11 over the chunk, from the skeleton's
         rest lengths), ``acceleration_change`` (RMS, units/s^2, unconstrained
-        vertices of the chunk), ``foot_skate`` (horizontal travel of the
-        unedited feet over contacts detected on the original, units),
+        vertices of the chunk), ``acceleration_change_body`` (the same, each
+        frame's turn taken out: :func:`body_acceleration_change`),
+        ``foot_skate`` (horizontal travel of the unedited feet over the
+        contacts the edit keeps, :func:`chunk_contacts`, units),
         ``pose_distortion`` (mean over the chunk, relative to the height).
     """
     sk = motion.skeleton
@@ -115,11 +154,13 @@ def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
     _, rel = target_errors(chunk_vertices(positions, outcome), outcome)
     orig = outcome.original[a:b + 1]
     new = positions[a:b + 1]
+    free = free_vertex_mask(outcome, sk.num_joints)
     return {
         "target_error_relative_max": float(rel),
         "rde": relative_distance_error(new, sk),
-        "acceleration_change": acceleration_change(orig, new, motion.frame_time,
-                                                   free_vertex_mask(outcome, sk.num_joints)),
+        "acceleration_change": acceleration_change(orig, new, motion.frame_time, free),
+        "acceleration_change_body": body_acceleration_change(orig, new, motion.frame_time,
+                                                             free),
         "foot_skate": unedited_foot_skate(orig, new, motion, spec, up_axis,
                                           chunk_contacts(outcome, motion, up_axis)),
         "pose_distortion": float(pose_distortion(orig, new, sk.height(up_axis)).mean()),

@@ -14,8 +14,11 @@ on a small grid of its one parameter (motion warping: the blend window;
 per-frame Laplacian: the smoothness weight) and the value with the lowest
 ``acceleration_change`` among those whose ``target_error_relative_max`` is at
 most :data:`TARGET_BOUND` is kept (the lowest target error if none is). Ours
-is *not* tuned per edit: it runs the EDITS.json settings (defaults
-alpha 10, beta 5).
+is *not* tuned per edit: it runs the EDITS.json settings (the defaults of
+:class:`toolkit.solver.SolverSettings` unless the file sets them).
+
+:func:`judged` checks the property the issue judges: ours no worse than every
+baseline, within :data:`JUDGED_TOLERANCE`, on :data:`JUDGED`.
 """
 from __future__ import annotations
 
@@ -40,6 +43,9 @@ METHODS = (OURS, NO_CONTACTS, "motion_warping", "uniform_weights", "no_rotation"
            "per_frame_spatial")
 #: The methods ours is judged against (ours without contacts is ours, shown for reference).
 BASELINES = METHODS[2:]
+#: The judged measures, and how much worse than a baseline ours may be on each (relative).
+JUDGED = ("foot_skate", "acceleration_change")
+JUDGED_TOLERANCE = 0.02
 TARGET_BOUND = 0.05
 WARPING_WINDOWS = (5, 10, 20, 40, 80, 160)
 SMOOTHNESS_WEIGHTS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
@@ -115,6 +121,39 @@ def held_contact_frames(outcome: EditOutcome, spec: EditSpec, skeleton) -> int:
     side = dict(zip(map(int, outcome.contacts.joints), outcome.contacts.sides))
     feet = unedited_feet(spec, skeleton)
     return int(sum(len(p.held) for p in outcome.planted if side.get(int(p.joint)) in feet))
+
+
+def judged(summary: dict[str, dict[str, float]], tolerance: float = JUDGED_TOLERANCE) -> dict:
+    """Is ours no worse than every baseline, within ``tolerance``, on each judged measure?
+
+    Baselines whose ``target_error_relative_max`` exceeds :data:`TARGET_BOUND`
+    are left out (they did not make the edit); the others are compared one by one.
+
+    Parameters
+    ----------
+    summary : dict method -> {metric: value}
+        One edit (:func:`evaluation.compare.compare`'s ``summary``).
+    tolerance : float
+        Ours passes a measure when ``ours <= (1 + tolerance) * baseline`` for every baseline.
+
+    Returns
+    -------
+    dict measure -> dict
+        ``ours``, ``best`` (the baseline lowest on that measure), ``baseline`` (its
+        value), ``ratio`` (ours / it), ``losses`` (baselines ours is worse than beyond
+        the tolerance, with their values) and ``ok``.
+    """
+    ours = summary[OURS]
+    fair = [b for b in BASELINES if b in summary
+            and summary[b]["target_error_relative_max"] <= TARGET_BOUND]
+    out = {}
+    for m in JUDGED:
+        best = min(fair, key=lambda b: summary[b][m])
+        losses = {b: summary[b][m] for b in fair if ours[m] > (1 + tolerance) * summary[b][m]}
+        out[m] = {"ours": ours[m], "best": best, "baseline": summary[best][m],
+                  "ratio": ours[m] / max(summary[best][m], 1e-300), "losses": losses,
+                  "ok": not losses}
+    return out
 
 
 def _pick(candidates: list[dict]) -> dict:

@@ -1,8 +1,11 @@
 """The paper's experiments on CMU clips: the four edits, Table 1, the alpha/beta sweep.
 
 * :data:`EVALUATION_EDITS`: the edits ``motionlap evaluate`` runs through
-  :func:`evaluation.compare.compare`;
+  :func:`evaluation.compare.compare`; :data:`HELD_OUT_EDITS`: more edits on
+  other clips, never used to choose a setting;
 * :func:`table1`: the paper's Table 1 (sec. 6.1) on CMU chunks;
+* :func:`without_contacts`: Gaussian against uniform weights with the
+  contacts off (the paper's sliding claim);
 * :func:`alpha_beta_sweep` and :func:`combine_sweeps`: the temporal weights
   ``1 + alpha exp(-beta d^2 / dmax^2)`` (sec. 4.1) over a grid, per edit and
   summed over the edits.
@@ -14,6 +17,7 @@ import json
 
 import numpy as np
 
+from toolkit.contacts import detect_contacts
 from toolkit.edits import parse_edits
 from toolkit.skeleton import Motion
 
@@ -56,6 +60,48 @@ EVALUATION_EDITS = {
             {"frames": [1, 1], "fixed": True},
             {"frame": 254, "rotate": {"axis": [0, 1, 0], "degrees": 90,
                                       "pivot_at": [127, "Hips"]}}]},
+    },
+}
+
+#: Edits that no setting was chosen on (``motionlap evaluate`` runs them after the four above):
+#: other clips, one joint moved, nothing pinned by hand (the chunk edges are held neighbours).
+HELD_OUT_EDITS = {
+    "jog_swing_foot_raised": {
+        "clip": "cmu_02_03_run_jog.bvh",
+        "what": "the right foot 3 units higher at mid-swing (frame 71 of the swing 38-104)",
+        "edits": {"frames": [1, 173], "constraints": [
+            {"joint": "RightFoot", "frame": 71, "offset": [0.0, 3.0, 0.0]}]},
+    },
+    "walk_hand_lifted": {
+        "clip": "cmu_20_03_link_arms_walk_subjA.bvh",
+        "what": "the left hand 5 units higher at frame 160",
+        "edits": {"frames": [1, 274], "constraints": [
+            {"joint": "LeftHand", "frame": 160, "offset": [0.0, 5.0, 0.0]}]},
+    },
+    "walk_swing_foot_out": {
+        "clip": "cmu_21_03_link_arms_walk_subjB.bvh",
+        "what": "the right foot 2.5 units outward and 1 up at mid-swing (frame 155 of the swing "
+                "125-188)",
+        "edits": {"frames": [1, 274], "constraints": [
+            {"joint": "RightFoot", "frame": 155, "offset": [2.5, 1.0, 0.0]}]},
+    },
+    "walk_hips_lowered": {
+        "clip": "cmu_131_02_start_walk_stop.bvh",
+        "what": "the hips 2 units lower over frames 450-550 (3dsMax-friendly names, no T-pose)",
+        "edits": {"frames": [300, 700], "constraints": [
+            {"joint": "Hips", "frames": [450, 550], "offset": [0.0, -2.0, 0.0]}]},
+    },
+    "dance_hips_lowered": {
+        "clip": "cmu_05_03_dance_arabesque_turn.bvh",
+        "what": "the hips 1.5 units lower over frames 160-190 (on the right leg alone)",
+        "edits": {"frames": [100, 250], "constraints": [
+            {"joint": "Hips", "frames": [160, 190], "offset": [0.0, -1.5, 0.0]}]},
+    },
+    "leap_hand_raised": {
+        "clip": "cmu_49_05_run_leap.bvh",
+        "what": "the right hand 4 units higher at frame 80, in the air",
+        "edits": {"frames": [1, 164], "constraints": [
+            {"joint": "RightHand", "frame": 80, "offset": [0.0, 4.0, 0.0]}]},
     },
 }
 
@@ -182,6 +228,7 @@ def alpha_beta_sweep(motion: Motion, doc: dict, alphas, betas, up_axis: str = "+
     """
     P = motion.positions()
     spec0 = parse_edits(doc, motion.skeleton, motion.num_frames)
+    contacts = detect_contacts(P, motion.skeleton, motion.frame_time, up_axis)  # once
     skate = np.zeros((len(alphas), len(betas)))
     accel = np.zeros_like(skate)
     target = np.zeros_like(skate)
@@ -189,7 +236,8 @@ def alpha_beta_sweep(motion: Motion, doc: dict, alphas, betas, up_axis: str = "+
         for j, be in enumerate(betas):
             spec = dataclasses.replace(spec0, settings=dataclasses.replace(
                 spec0.settings, alpha=float(al), beta=float(be)))
-            out = apply_edits_with(laplacian_editor, motion, spec, P)
+            out = apply_edits_with(laplacian_editor, motion, spec, P, up=up_axis,
+                                   contacts=contacts)
             m = edit_metrics(out.positions, out, motion, spec, up_axis)
             skate[i, j], accel[i, j] = m["foot_skate"], m["acceleration_change"]
             target[i, j] = m["target_error_relative_max"]
@@ -204,6 +252,36 @@ def alpha_beta_sweep(motion: Motion, doc: dict, alphas, betas, up_axis: str = "+
             "target_error_relative_max": target.tolist(), "score": score.tolist(),
             "best": {"alpha": float(alphas[bi]), "beta": float(betas[bj])},
             "uniform": {"foot_skate": float(ref_s), "acceleration_change": float(ref_a)}}
+
+
+def without_contacts(motion: Motion, doc: dict, up_axis: str = "+Y") -> dict:
+    """Gaussian against uniform temporal weights with ``"contacts": "off"`` (the paper's setting).
+
+    The paper's sliding claim (sec. 4.1) is about the Laplacian alone, with no
+    rows holding the feet; with contacts kept both weightings hold them.
+
+    Parameters
+    ----------
+    motion : Motion
+    doc : dict
+        The edit (pivots resolved).
+    up_axis : str
+
+    Returns
+    -------
+    dict
+        ``gaussian`` and ``uniform``: :func:`evaluation.measures.edit_metrics`
+        of each, read against the Gaussian run.
+    """
+    P = motion.positions()
+    spec = parse_edits({**doc, "contacts": "off"}, motion.skeleton, motion.num_frames)
+    contacts = detect_contacts(P, motion.skeleton, motion.frame_time, up_axis)
+    ref = apply_edits_with(laplacian_editor, motion, spec, P, up=up_axis, contacts=contacts)
+    uniform = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, uniform=True))
+    out = apply_edits_with(laplacian_editor, motion, uniform, P, up=up_axis, contacts=contacts)
+    # measured on the contacts of the clip (ours without contacts carries them, unused)
+    return {"gaussian": edit_metrics(ref.positions, ref, motion, spec, up_axis),
+            "uniform": edit_metrics(out.positions, ref, motion, spec, up_axis)}
 
 
 def combine_sweeps(sweeps: dict[str, dict], alphas, betas,

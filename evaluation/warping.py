@@ -543,8 +543,9 @@ def plant_targets(original: Motion, layered: Motion, P: np.ndarray, contacts: Co
     (the overlapping runs of one foot, :func:`toolkit.keeping.stances`), or at
     the first frame of the stance that a whole-frame constraint pins: one
     motion per stance, so the planted joints do not slide, nor pull apart,
-    even where the root layer turns the body (a turn). Frames a whole-frame constraint pins and
-    frames where the user constrains that joint are left to the edit.
+    even where the root layer turns the body (a turn). Frames a whole-frame
+    constraint pins and frames where the user constrains that joint are left
+    to the edit.
 
     Parameters
     ----------
@@ -594,10 +595,9 @@ def plant_feet(warped: Motion, targets: dict[int, dict[int, np.ndarray]], graph_
     together, with the root translation as a DOF only at frames the legs
     cannot reach (as footskate cleanup moves the root); ``targets`` also
     carries the user's joint targets of those frames, so a moved root keeps
-    them. The offsets are keyed at the contact frames
-    and eased to zero over ``blend`` frames outside them
-    (:func:`windowed_displacement`), and zero at ``zero_frames`` (whole-frame
-    constraints, held chunk neighbours).
+    them. The offsets are keyed at the contact frames and eased to zero over
+    ``blend`` frames outside them (:func:`windowed_displacement`), and zero at
+    ``zero_frames`` (whole-frame constraints, held chunk neighbours).
 
     Parameters
     ----------
