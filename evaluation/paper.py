@@ -254,6 +254,10 @@ def alpha_beta_sweep(motion: Motion, doc: dict, alphas, betas, up_axis: str = "+
             "uniform": {"foot_skate": float(ref_s), "acceleration_change": float(ref_a)}}
 
 
+#: The paper's Gaussian temporal weights (sec. 4.1); the library's defaults differ (README).
+PAPER_TEMPORAL = {"alpha": 10.0, "beta": 5.0}
+
+
 def without_contacts(motion: Motion, doc: dict, up_axis: str = "+Y") -> dict:
     """Gaussian against uniform temporal weights with ``"contacts": "off"`` (the paper's setting).
 
@@ -274,7 +278,8 @@ def without_contacts(motion: Motion, doc: dict, up_axis: str = "+Y") -> dict:
         of each, read against the Gaussian run.
     """
     P = motion.positions()
-    spec = parse_edits({**doc, "contacts": "off"}, motion.skeleton, motion.num_frames)
+    spec = parse_edits({**doc, "contacts": "off", "temporal": dict(PAPER_TEMPORAL)},
+                       motion.skeleton, motion.num_frames)
     contacts = detect_contacts(P, motion.skeleton, motion.frame_time, up_axis)
     ref = apply_edits_with(laplacian_editor, motion, spec, P, up=up_axis, contacts=contacts)
     uniform = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, uniform=True))

@@ -18,6 +18,9 @@ from .methods import (BASELINES, JUDGED, JUDGED_TOLERANCE, METHODS, NO_CONTACTS,
                       SMOOTHNESS_WEIGHTS, TARGET_BOUND, WARPING_WINDOWS, judged)
 from .paper import PAPER_TABLE1
 
+#: The library's own settings, named in the text.
+DEFAULTS = SolverSettings()
+
 
 #: The default tolerance of the bone-length iterations (an RDE), the claim's "about 0".
 RDE_TOLERANCE = SolverSettings().tolerance
@@ -148,7 +151,8 @@ def _sweep_grid(sweep: dict) -> list[str]:
           f"Chosen by the rule (min skate/skate_uniform + accel/accel_uniform, target error "
           f"<= {TARGET_BOUND}): "
           f"alpha {sweep['best']['alpha']:g}, beta {sweep['best']['beta']:g} "
-          "(the library default is alpha 10, beta 5).", ""]
+          f"(the library default is alpha {DEFAULTS.alpha:g}, beta {DEFAULTS.beta:g}; the "
+          "paper's is alpha 10, beta 5).", ""]
     return L
 
 
@@ -156,7 +160,7 @@ def _sweep_per_edit(sweep: dict) -> list[str]:
     """The rule on each edit and on the sum of the edits' scores."""
     a, b = sweep["alphas"], sweep["betas"]
     L = ["The same rule on each edit, and on the sum of the four edits' scores (score 2 = as "
-         "good as uniform weights on both measures; defaults alpha 10, beta 5 shown for "
+         "good as uniform weights on both measures; the paper's alpha 10, beta 5 shown for "
          "reference):", "",
          "| edit | best alpha, beta | its score | score at alpha 10, beta 5 | score at uniform |",
          "|---|---|---|---|---|"]
@@ -311,19 +315,22 @@ def _foot_sliding_claim(edits: dict) -> list[str]:
     rest = [f"{k}: {_fmt(v[OURS]['foot_skate'])} vs {_fmt(v['uniform_weights']['foot_skate'])}"
             for k, v in s.items() if k != "walk_foot_placement"]
     out = [f"* **Gaussian weights limit foot sliding compared with uniform weights "
-           f"(sec. 4.1, Fig. 2)**, contacts kept: "
+           f"(sec. 4.1, Fig. 2)**, contacts kept, ours at its default temporal weights "
+           f"(alpha {DEFAULTS.alpha:g}, beta {DEFAULTS.beta:g}) against uniform: "
            f"{verdict(g['foot_skate'], u['foot_skate'])} on walk_foot_placement: the unedited "
-           f"left foot slides {_fmt(g['foot_skate'])} units (Gaussian) vs "
+           f"left foot slides {_fmt(g['foot_skate'])} units (ours) vs "
            f"{_fmt(u['foot_skate'])} (uniform); acceleration change "
            f"{_fmt(g['acceleration_change'])} vs {_fmt(u['acceleration_change'])}.",
-           "  Other edits (Gaussian vs uniform foot skate): " + "; ".join(rest) + "."]
+           "  Other edits (ours vs uniform foot skate): " + "; ".join(rest) + "."]
     free = {k: e["without_contacts"] for k, e in edits.items() if "without_contacts" in e}
     if free:
-        out.append("  Contacts off (the paper's setting): " + "; ".join(
+        pairs = "; ".join(
             f"{k}: {_fmt(v['gaussian']['foot_skate'])} vs {_fmt(v['uniform']['foot_skate'])}, "
             f"{verdict(v['gaussian']['foot_skate'], v['uniform']['foot_skate'])}; "
             f"acceleration change {_fmt(v['gaussian']['acceleration_change'])} vs "
-            f"{_fmt(v['uniform']['acceleration_change'])}" for k, v in free.items()) + ".")
+            f"{_fmt(v['uniform']['acceleration_change'])}" for k, v in free.items())
+        out.append("  Contacts off and the paper's alpha 10, beta 5 (the paper's setting), "
+                   f"Gaussian vs uniform: {pairs}.")
     return out
 
 
