@@ -740,6 +740,7 @@ class EditSession:
         self._world_key = None
         self._floating: list[WorldRows] = []
         self._floating_key = None
+        self._solved = False
         self.update(spec)
 
     def update(self, spec: EditSpec) -> None:
@@ -755,6 +756,7 @@ class EditSession:
                                               distances or None)
             self._layout = layout
             self._world_key = self._floating_key = None
+            self._solved = False
         self.spec, self.edges, self.graph_frames = spec, edges, (g0, g1)
         editor = self.editor
         verts, targets, weights, keys = constraint_rows(spec, editor, sk, g0)
@@ -875,16 +877,33 @@ class EditSession:
                                    cap=cap))
         return world
 
-    def solve(self, track_energy: bool = False) -> EditOutcome:
-        """Solve with the current constraints; the whole clip comes back."""
+    def solve(self, track_energy: bool = False, fresh: bool = False) -> EditOutcome:
+        """Solve with the current constraints; the whole clip comes back.
+
+        A session solved before starts from its last solve (a drag moves the
+        targets a little): the bone alternation, the corrections, the stances
+        planted around an edited swing, the active rows of the ground and the
+        objects. ``fresh`` forgets them, so the result is the one ``motionlap
+        edit`` gives the saved EDITS.json (to rounding: the cached factor may
+        carry low-rank updates); the viewer solves fresh when a drag ends.
+        """
+        if fresh:
+            self._solved = False
+            self._floating = [WorldRows(w.shape, w.vertices, w.margins, w.kind, w.name,
+                                        original=w.original) for w in self._floating]
+            self._world = self._world_rows(self.spec, self.graph_frames[0])
+            if self.correction is not None:
+                self.correction.correction[:] = 0.0
         P, F = self.positions, self.motion.num_frames
         a, b = self.spec.frames
         g0, g1 = self.graph_frames
         verts, targets, weights = self.rows
+        # a session solved before starts from its last solve (a drag moves targets a little)
         kept = solve_kept(self.editor, verts, targets, weights, self.keys,
                           self._floating + self._world,
                           self.spec.settings.contact_weight,
-                          self.correction, track_energy)
+                          self.correction, track_energy, warm=self._solved)
+        self._solved = True
         result = kept.result
         if result.rde_history[-1] > MAX_KEPT_RDE:
             left = ", ".join(f"{k} {v:.3g}" for k, v in kept.worst.items() if v > 0) or "-"

@@ -233,7 +233,7 @@ class KeptSolve:
 def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.ndarray,
                weights: np.ndarray, keys: dict, world: list[WorldRows], weight: float,
                correction: TargetCorrection | None = None,
-               track_energy: bool = False) -> KeptSolve:
+               track_energy: bool = False, warm: bool = False) -> KeptSolve:
     """Solve with the base rows, then the active set of the world's rows.
 
     Parameters
@@ -251,6 +251,9 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
         The user's moving targets among the base rows, met by correcting them
         (its ``correction`` is the warm start, and is updated).
     track_energy : bool
+    warm : bool
+        Start the bone alternation from the editor's last solve (a drag: the
+        same graph, targets moved a little).
 
     Returns
     -------
@@ -270,7 +273,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                                np.concatenate([weights, np.full(len(extra_v), weight)]),
                                key_rotations=keys, kabsch_keys=False)
         # a loose bone (see below) asks for the iterations the mean RDE would skip
-        result = editor.solve(track_energy=track_energy, warm_start=rounds > 0,
+        result = editor.solve(track_energy=track_energy, warm_start=warm or rounds > 0,
                               tolerance=0.0 if loose else None)
         rounds += 1
         V = result.vertices.reshape(-1, 3)

@@ -240,3 +240,25 @@ def test_what_the_skeleton_cannot_do_is_refused_not_stretched(bundled_walk, tmp_
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot do" in err[0] and str(edits) in err[0]
     assert out.read_text() == "previous"
+
+
+def test_a_drag_ends_where_a_fresh_solve_of_the_saved_edit_does(bundled_walk):
+    """A session warm-starts each solve from the last (the viewer's drag); solved ``fresh``
+    it gives exactly what ``motionlap edit`` gives the same EDITS.json."""
+    m = read_bvh(bundled_walk)
+    h = m.skeleton.height()
+
+    def lift(k):
+        return parse_edits({"constraints": [{"joint": "RightFoot", "frame": 100,
+                                             "offset": [0.0, 0.02 * h, 0.01 * h * k]}]},
+                           m.skeleton, m.num_frames)
+
+    from toolkit.edits import EditSession
+    session = EditSession(m, lift(0))
+    session.solve()
+    for k in range(1, 8):
+        session.update(lift(k))
+        dragged = session.solve()
+    fresh = apply_edits(m, lift(7))
+    assert np.abs(dragged.positions - fresh.positions).max() < 0.05 * h   # close while dragging
+    assert np.abs(session.solve(fresh=True).positions - fresh.positions).max() < 1e-6 * h
