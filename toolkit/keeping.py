@@ -233,7 +233,8 @@ class KeptSolve:
 def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.ndarray,
                weights: np.ndarray, keys: dict, world: list[WorldRows], weight: float,
                correction: TargetCorrection | None = None,
-               track_energy: bool = False, warm: bool = False) -> KeptSolve:
+               track_energy: bool = False, warm: bool = False,
+               max_rounds: int | None = None) -> KeptSolve:
     """Solve with the base rows, then the active set of the world's rows.
 
     Parameters
@@ -254,6 +255,8 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
     warm : bool
         Start the bone alternation from the editor's last solve (a drag: the
         same graph, targets moved a little).
+    max_rounds : int, optional
+        At most this many rounds (default :data:`MAX_ROUNDS`).
 
     Returns
     -------
@@ -284,11 +287,11 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
         loose = editor.worst_length_error(V) > BONE_FRACTION
         if not any(changed) and not aim and not loose:
             break
-        if rounds >= MAX_ROUNDS:
+        if aim:   # also when the rounds run out: the next solve of a drag starts nearer
+            correction.step(V, any(changed))
+        if rounds >= (max_rounds or MAX_ROUNDS):
             converged = False
             break
-        if aim:
-            correction.step(V, any(changed))
     worst: dict[str, float] = {}
     rows: dict[str, int] = {}
     for w in world:
@@ -316,6 +319,11 @@ class Anchor:
     R: np.ndarray
     t: np.ndarray
 
+    @property
+    def still(self) -> bool:
+        """No motion at all (a fixed frame, a held edge)."""
+        return bool(np.array_equal(self.R, np.eye(3)) and not np.any(self.t))
+
 
 def blended_transform(anchors: list[Anchor], frame: float) -> tuple[np.ndarray, np.ndarray]:
     """The rigid motion at ``frame``: the nearest anchors' on each side, blended in time.
@@ -332,6 +340,8 @@ def blended_transform(anchors: list[Anchor], frame: float) -> tuple[np.ndarray, 
     if hi == len(anchors):
         return anchors[-1].R, anchors[-1].t
     a, b = anchors[hi - 1], anchors[hi]
+    if a.still and b.still:          # the common case: held edges, fixed frames
+        return np.eye(3), np.zeros(3)
     s = (frame - a.frame) / max(b.frame - a.frame, 1e-12)
     qa, qb = matrix_to_quat(a.R[None])[0], matrix_to_quat(b.R[None])[0]
     if np.dot(qa, qb) < 0:
