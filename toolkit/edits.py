@@ -801,7 +801,8 @@ class EditSession:
                                            requested, limit) if len(rows) else None
         if previous is not None and self.correction is not None:
             self.correction.warm_from(previous)     # a drag: start where it was
-        world_key = (spec.frames, spec.ground, tuple(spec.objects.items()),
+        world_key = (spec.frames, spec.ground,
+                     json.dumps([o.to_json() for o in spec.objects.values()]),
                      tuple(spec.object_distances), tuple((x.object, x.frames, tuple(x.joints or ()),
                                                           x.margin) for x in spec.avoid))
         if world_key != self._world_key:

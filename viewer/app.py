@@ -10,6 +10,7 @@ pan). Keys:
 Space              play / pause
 Left / Right       previous / next frame (Shift: 10 frames)
 P                  pin / unpin the selected vertex (fixed)
+K                  keep the foot contacts on / off
 Delete, Backspace  remove the constraint on the selected vertex
 Ctrl+Z / Ctrl+Y    undo / redo
 Ctrl+S             save EDITS.json and the edited BVH
@@ -32,7 +33,7 @@ from toolkit.jsonio import dumps
 
 from . import drawing
 from . import scene as sc
-from ._open3d import NativeLog, import_open3d, start_window_backend
+from ._open3d import NativeLog, detect_renderer, import_open3d, start_window_backend
 
 PICK_RADIUS_PX = 8
 # drawn paths may leave the graph by this fraction of the body height (under a
@@ -40,6 +41,8 @@ PICK_RADIUS_PX = 8
 DRAW_TOLERANCE = 1e-3
 BENCH_WARMUP_SECONDS = 1.5
 BENCH_PLAY_SECONDS = 10.0
+BENCH_DRAG_STEPS = 30
+STATUS_LINES = 5    # solve (2), contacts, ground, the active set when it stopped short
 
 
 def presented_rows() -> list[float] | None:
@@ -75,6 +78,11 @@ def presented_rows() -> list[float] | None:
     return rows
 
 
+def _rect(r) -> list[int]:
+    """An Open3D ``gui.Rect`` as ``[x, y, width, height]``."""
+    return [int(r.x), int(r.y), int(r.width), int(r.height)]
+
+
 def _guarded(fn, fallback=None):
     """A GUI callback that reports an exception instead of taking the window down."""
     def call(*args):
@@ -100,8 +108,10 @@ class EditorWindow:
     mesh : object, optional
         Something with ``deform(positions (J,3)) -> (V,3)`` and ``faces``
         (the skinning layer), drawn at the current frame.
-    width, height : int
-        Window size in pixels.
+    width, height : int, optional
+        Window size in pixels; by default the renderer's
+        (:func:`viewer.scene.window_size`: 560x350 on a software renderer,
+        1280x800 on a GPU). One side alone keeps the default's aspect.
     offer_restore : dict, optional
         An autosaved EDITS document to offer back in a dialog.
     bench : str, optional
@@ -112,12 +122,16 @@ class EditorWindow:
     """
 
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
-                 width: int = 1280, height: int = 800, offer_restore=None, bench=None,
-                 verbose: bool = False):
-        sc.check_size(width, height, "the window")
+                 width: int | None = None, height: int | None = None, offer_restore=None,
+                 bench=None, verbose: bool = False):
+        # what was asked is checked before any display or driver is looked at
+        sc.check_size(*sc.window_size(False, width, height), "the window")
         sc.check_ghosts(ghost_every)
         o3d = import_open3d(window=True)
         self.backend = start_window_backend(o3d)
+        self.renderer, self.software = detect_renderer(self.backend)
+        self.size_asked = width is not None or height is not None
+        width, height = sc.window_size(self.software, width, height)
         self.o3d = o3d
         self.gui = o3d.visualization.gui
         self.rendering = o3d.visualization.rendering
@@ -211,24 +225,35 @@ class EditorWindow:
         # current skeletons get a pixel more than they would need otherwise
         self.mat = {"ghost": line(1.0), "traj": line(1.0), "current": line(5.0),
                     "orig_current": line(3.5), "joints": unlit(8.0), "controls": unlit(13.0),
-                    "selected": unlit(18.0)}
+                    "selected": unlit(18.0), "ground": line(1.0), "contacts": unlit(5.0),
+                    "kept": unlit(7.0), "edges": line(2.5), "solid": unlit(1.0)}
         self.mat["mesh"] = unlit(1.0)       # coloured per vertex (headlight)
 
     def _build_panel(self):
+        """The side panel: status, toggles and buttons first; the solver's settings fold
+        away (closed in a small window, where the toggles must stay in view)."""
         gui = self.gui
         em = self.window.theme.font_size
         self.em = em
+        roomy = self.window.size.height >= 700
         panel = gui.Vert(0.3 * em, gui.Margins(0.6 * em, 0.6 * em, 0.6 * em, 0.6 * em))
         self.panel = panel
         self.status = gui.Label("")
         panel.add_child(gui.Label("3D+t motion Laplacian"))
+        self.renderer_label = gui.Label(sc.renderer_text(
+            self.renderer, self.software, (self.window.size.width, self.window.size.height),
+            self.size_asked))
+        panel.add_child(self.renderer_label)
         panel.add_child(self.status)
-        self._add_settings(panel)
         self._add_toggles(panel)
         self._add_buttons(panel)
+        settings = gui.CollapsableVert("solver settings", 0.3 * em, gui.Margins(0.4 * em, 0, 0, 0))
+        self._add_settings(settings)
+        settings.set_is_open(roomy)
+        panel.add_child(settings)
         panel.add_child(gui.Label("constraints"))
         self.constraint_list = gui.ListView()
-        self.constraint_list.set_max_visible_items(8)
+        self.constraint_list.set_max_visible_items(8 if roomy else 3)
         self.constraint_list.set_on_selection_changed(self._on_list_select)
         panel.add_child(self.constraint_list)
         panel.add_child(gui.Label("click a vertex, drag it; Space play,\n"
@@ -247,15 +272,18 @@ class EditorWindow:
             lambda v, p=path, i=integer: self._set_setting(p, int(v) if i else float(v)))
         row.add_child(edit)
         panel.add_child(row)
+        self._setting_widgets[path] = edit
 
     def _add_settings(self, panel):
         """The solver's settings, as EDITS.json spells them (weights, temporal, rotation...)."""
         gui = self.gui
         s = self.session.settings
+        self._setting_widgets = {}
         number = functools.partial(self._add_number, panel)
         number("laplacian w", ("weights", "laplacian"), s["weights"]["laplacian"], lo=1e-6)
         number("position w", ("weights", "position"), s["weights"]["position"], lo=1e-6)
         number("distance w", ("weights", "distance"), s["weights"]["distance"], lo=1e-6)
+        number("contact w", ("weights", "contact"), s["weights"]["contact"], lo=1e-6)
         number("alpha", ("temporal", "alpha"), s["temporal"]["alpha"])
         number("beta", ("temporal", "beta"), s["temporal"]["beta"])
         number("iterations", ("iterations",), s["iterations"], integer=True, hi=1000)
@@ -263,6 +291,7 @@ class EditorWindow:
         uniform.checked = bool(s["temporal"].get("uniform", False))
         uniform.set_on_checked(lambda c: self._set_setting(("temporal", "uniform"), bool(c)))
         panel.add_child(uniform)
+        self._setting_widgets[("temporal", "uniform")] = uniform
         row = gui.Horiz(0.3 * self.em)
         row.add_child(gui.Label("rotation"))
         combo = gui.Combobox()
@@ -272,27 +301,53 @@ class EditorWindow:
         combo.set_on_selection_changed(lambda text, i: self._set_setting(("rotation",), text))
         row.add_child(combo)
         panel.add_child(row)
+        self._setting_widgets[("rotation",)] = combo
+
+    def _sync_settings(self):
+        """The settings' fields show the session's values (after a restored document)."""
+        for path, widget in self._setting_widgets.items():
+            value = self.session.settings
+            for k in path:
+                value = value[k]
+            if isinstance(widget, self.gui.Checkbox):
+                widget.checked = bool(value)
+            elif isinstance(widget, self.gui.Combobox):
+                widget.selected_text = value
+            else:
+                widget.set_value(value)
 
     def _add_toggles(self, panel):
         boxes = []
-        for text, fn in (("ghosts (G)", self._toggle_ghosts),
-                         ("trajectories (T)", self._toggle_trajectories)):
+        for text, fn, on in (("keep contacts (K)", self._set_contacts,
+                              self.session.keeps_contacts),
+                             ("ghosts (G)", self._toggle_ghosts, True),
+                             ("trajectories (T)", self._toggle_trajectories, True)):
             cb = self.gui.Checkbox(text)
-            cb.checked = True
+            cb.checked = on
             cb.set_on_checked(lambda c, f=fn: f(bool(c)))
             panel.add_child(cb)
             boxes.append(cb)
-        self.ghost_box, self.traj_box = boxes
+        self.contacts_box, self.ghost_box, self.traj_box = boxes
 
     def _add_buttons(self, panel):
-        buttons = self.gui.Horiz(0.3 * self.em)
-        for text, fn in (("Pin (P)", self._pin_selected), ("Remove", self._remove_selected),
-                         ("Undo", self._undo), ("Redo", self._redo), ("Save", self._save)):
-            b = self.gui.Button(text)
-            b.horizontal_padding_em = 0.3
-            b.set_on_clicked(fn)
-            buttons.add_child(b)
-        panel.add_child(buttons)
+        """One row of buttons; two in a narrow panel (a small window's)."""
+        actions = (("Pin (P)", self._pin_selected), ("Remove", self._remove_selected),
+                   ("Undo", self._undo), ("Redo", self._redo), ("Save", self._save))
+        rows = [actions] if self._panel_width(self.window.size.width) >= 20 * self.em \
+            else [actions[:2], actions[2:]]
+        for row_actions in rows:
+            row = self.gui.Horiz(0.3 * self.em)
+            for text, fn in row_actions:
+                b = self.gui.Button(text)
+                b.horizontal_padding_em = 0.3
+                b.set_on_clicked(fn)
+                row.add_child(b)
+            panel.add_child(row)
+
+    def _panel_width(self, width: int) -> int:
+        """The panel's width in a window ``width`` pixels wide: 22 em, less in a small
+        window (a software renderer's), which keeps most of its width for the scene."""
+        return int(min(22 * self.em, max(15 * self.em, 0.38 * width)))
 
     def _build_timeline(self):
         gui = self.gui
@@ -320,7 +375,7 @@ class EditorWindow:
         # the scene fills the window (its centre is the window's centre: --focus relies on
         # it); the panel and the timeline are drawn over it
         self.widget.frame = r
-        pw = int(22 * self.em)
+        pw = self._panel_width(r.width)
         ph = min(self.panel.calc_preferred_size(ctx, self.gui.Widget.Constraints()).height,
                  r.height)
         self.panel.frame = self.gui.Rect(r.get_right() - pw, r.y, pw, ph)
@@ -397,7 +452,36 @@ class EditorWindow:
         self.edited_vertices = self._vertices(self.session.outcome.positions)
         self._draw_chunk(self.edited_vertices)
         self._draw_controls(self.edited_vertices)
+        self._draw_world(self.edited_vertices)
         self._show_status()
+
+    def _draw_world(self, V):
+        """What the edit keeps: the ground under the chunk, the contact frames on the feet's
+        paths (the held ones magenta, none over a control point), the objects."""
+        s, o3d = self.session, self.o3d
+        out = s.outcome
+        a, b = s.frames
+        h = s.motion.skeleton.height()
+        under = np.concatenate([V[a:b + 1], self.original_vertices[a:b + 1]]).reshape(-1, 3)
+        self._put("ground", drawing.ground_set(o3d, under, out.ground, h), "ground")
+        controls = np.array([V[f, v] for f, v, _ in s.control_points()]).reshape(-1, 3)
+        free, kept = drawing.contact_clouds(o3d, V, out.contacts, out.planted,
+                                            s.editor.graph.joint_vertex, s.frames, controls, h)
+        self._put("contacts", free, "contacts", self.show_trajectories)
+        self._put("kept", kept, "kept", self.show_trajectories)
+        self._draw_objects(s.spec.objects, h)
+
+    def _draw_objects(self, objects: dict, height: float):
+        """The world's objects, drawn again only when they change (a restored document)."""
+        key = [o.to_json() for o in objects.values()]
+        if key == getattr(self, "_objects_drawn", None):
+            return
+        for name in getattr(self, "_object_names", []):
+            self._put(name, None, "solid")
+        parts = drawing.world_objects(self.o3d, objects, height)
+        for name, geometry, kind in parts:
+            self._put(name, geometry, kind)
+        self._objects_drawn, self._object_names = key, [n for n, _, _ in parts]
 
     def _draw_chunk(self, V):
         """Ghosts and paths of the original and the edited chunk."""
@@ -433,8 +517,11 @@ class EditorWindow:
         s = self.session
         out = s.outcome
         res = out.result
-        self.status.text = (f"{out.editor.n} vertices, {res.iterations} iterations\n"
-                            f"RDE {res.rde_history[-1]:.2e}   solve {1e3 * s.last_solve_s:.1f} ms")
+        text = (f"{out.editor.n} vertices, {res.iterations} iterations\n"
+                f"RDE {res.rde_history[-1]:.2e}   solve {1e3 * s.last_solve_s:.1f} ms\n"
+                + sc.kept_text(out))
+        # always as many lines: the toggles below stay where they are (and where a click is)
+        self.status.text = text + "\n" * max(STATUS_LINES - 1 - text.count("\n"), 0)
         self.constraint_list.set_items([self._describe(c) for c in s.constraints] or ["(none)"])
 
     @staticmethod
@@ -522,7 +609,13 @@ class EditorWindow:
         r = self.widget.frame
         return {"view_matrix": view.tolist(), "projection_matrix": proj.tolist(),
                 "viewport": [r.x, r.y, r.width, r.height], "frame": self.frame,
-                "camera_right": view[0, :3].tolist(), "camera_up": view[1, :3].tolist()}
+                "camera_right": view[0, :3].tolist(), "camera_up": view[1, :3].tolist(),
+                "window": [self.window.size.width, self.window.size.height],
+                "renderer": self.renderer, "software_renderer": self.software,
+                # where the panel's toggles are (window pixels), for scripted clicks
+                "widgets": {name: _rect(box.frame) for name, box in (
+                    ("keep_contacts", self.contacts_box), ("ghosts", self.ghost_box),
+                    ("trajectories", self.traj_box))}}
 
     # ------------------------------------------------------------- picking
     def pick_at(self, x: float, y: float):
@@ -620,6 +713,7 @@ class EditorWindow:
             action = {K.SPACE: self._toggle_play, K.P: self._pin_selected,
                       K.DELETE: self._remove_selected, K.BACKSPACE: self._remove_selected,
                       K.G: lambda: self._toggle_ghosts(not self.show_ghosts),
+                      K.K: lambda: self._set_contacts(not self.session.keeps_contacts),
                       K.T: lambda: self._toggle_trajectories(not self.show_trajectories),
                       K.ESCAPE: self._quit,
                       K.LEFT: lambda: self._step(-10 if self.shift else -1),
@@ -648,7 +742,12 @@ class EditorWindow:
 
     def _toggle_trajectories(self, on):
         self.show_trajectories = on
-        self._show(("orig_traj", "edit_traj"), on, self.traj_box)
+        self._show(("orig_traj", "edit_traj", "contacts", "kept"), on, self.traj_box)
+
+    def _set_contacts(self, keep):
+        """Keep the foot contacts or not (EDITS.json ``contacts``) and re-solve."""
+        self.session.set_contacts(keep)
+        self._after_edit()
 
     def _selected_joint(self):
         if self.selected is None:
@@ -676,12 +775,14 @@ class EditorWindow:
             self._after_edit()
 
     def _after_edit(self):
+        self.contacts_box.checked = self.session.keeps_contacts   # undo may have changed it
         self._refresh_solution()
         self._refresh_frame()
         self._redraw()
 
     def _save(self):
         paths = self.session.save(self.view_state())
+        self._after_edit()   # the saved solve, made afresh (ViewerSession.save)
         print(f"saved {paths['edits']} and {paths['bvh']}", file=sys.stderr, flush=True)
 
     def _quit(self):
@@ -755,9 +856,8 @@ class EditorWindow:
 
         def restore():
             self.window.close_dialog()
-            self.session.checkpoint()
-            self.session.constraints = list(document.get("constraints", []))
-            self.session.solve()
+            self.session.load_document(document)
+            self._sync_settings()
             self._after_edit()
 
         yes.set_on_clicked(restore)
@@ -792,7 +892,7 @@ class EditorWindow:
         st["stamps"].append(time.perf_counter())
         if now - st["t0"] >= BENCH_PLAY_SECONDS:
             st["result"] = self._bench_playback(st, now)
-            st.update(phase="drag", n=0, drag_ms=[])
+            st.update(phase="drag", drag={})
 
     def _bench_playback(self, st, now) -> dict:
         gaps = np.diff(st["stamps"])
@@ -807,29 +907,49 @@ class EditorWindow:
                 "backend": self.backend}
 
     def _bench_drag(self, st, now):
-        """Move the right foot mid-chunk a little further each tick; after 30 steps, write."""
+        """Move the right foot mid-chunk a little further each tick, BENCH_DRAG_STEPS steps
+        with the contacts kept, then as many with them off; then write."""
         s = self.session
+        if not st["drag"]:
+            s.set_contacts(True)
+            st["drag"] = {"keep": [], "off": []}
+        mode = "keep" if len(st["drag"]["keep"]) < BENCH_DRAG_STEPS else "off"
+        if mode == "off" and s.keeps_contacts:
+            s.set_contacts(False)
+        steps = st["drag"][mode]
         f = (s.frames[0] + s.frames[1]) // 2
         joint = s.motion.skeleton.names[s.motion.skeleton.index("RightFoot")]
         h = s.motion.skeleton.height()
+        n = len(steps)
         t = time.perf_counter()
-        s.set_offset(f, joint, [0.0, 0.002 * h * st["n"], 0.001 * h * st["n"]])
+        s.set_offset(f, joint, [0.0, 0.002 * h * n, 0.001 * h * n])
         self._refresh_solution()
         self._refresh_frame()
-        st["drag_ms"].append(1e3 * (time.perf_counter() - t))
-        st["n"] += 1
-        if st["n"] >= 30:
+        out = s.outcome
+        steps.append((1e3 * (time.perf_counter() - t), 1e3 * s.last_solve_s,
+                      out.kept.rounds if out.kept is not None else 1, len(out.planted)))
+        if mode == "off" and len(steps) >= BENCH_DRAG_STEPS:
             self._bench_write(st)
+
+    @staticmethod
+    def _drag_numbers(steps, suffix="") -> dict:
+        """Medians of one drag (its first step, a refactor after a new constraint, left out)."""
+        x = np.array(steps[1:], dtype=float)
+        return {f"drag_step_ms_median{suffix}": float(np.median(x[:, 0])),
+                f"drag_step_ms_max{suffix}": float(np.max(x[:, 0])),
+                f"drag_solve_ms_median{suffix}": float(np.median(x[:, 1])),
+                f"drag_rounds_median{suffix}": float(np.median(x[:, 2])),
+                f"drag_planted_runs{suffix}": int(np.median(x[:, 3]))}
 
     def _bench_write(self, st):
         s = self.session
         width, height = self.window.size.width, self.window.size.height
-        result = dict(st["result"], **{
-            "drag_step_ms_median": float(np.median(st["drag_ms"][1:])),
-            "drag_step_ms_max": float(np.max(st["drag_ms"][1:])),
-            "vertices": s.editor.n, "frames": s.frames[1] - s.frames[0] + 1,
-            "joints": s.motion.skeleton.num_joints, "ghost_every": self.ghost_every,
-            "window": [width, height]})
+        result = dict(st["result"], **self._drag_numbers(st["drag"]["keep"]),
+                      **self._drag_numbers(st["drag"]["off"], "_contacts_off"), **{
+                          "vertices": s.editor.n, "frames": s.frames[1] - s.frames[0] + 1,
+                          "joints": s.motion.skeleton.num_joints,
+                          "ghost_every": self.ghost_every, "window": [width, height],
+                          "renderer": self.renderer, "software_renderer": self.software})
         write_text_atomic(self.bench_path, dumps(result))
         self._quit()
 

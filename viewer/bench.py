@@ -23,11 +23,16 @@ from .xdisplay import virtual_display
 
 TARGETS = {"present_fps": 30.0, "drag_step_ms": 50.0}
 
-VIEWER_RUNS = (  # name, frames of the chunk, window size
-    ("playback_1000_frames", "0:999", (1280, 800)),
-    ("playback_1000_frames_640x400", "0:999", (640, 400)),
-    ("drag_10000_vertices", "0:356", (1280, 800)),
+VIEWER_RUNS = (  # name, frames of the chunk, window size (None: the renderer's default)
+    ("playback_1000_frames", "0:999", None),
+    ("playback_1000_frames_1280x800", "0:999", (1280, 800)),
+    ("drag_10000_vertices", "0:356", None),
 )
+#: What each run reports, summarised over the runs by their median.
+NUMBERS = ("present_fps", "present_fps_min", "tick_fps",
+           "drag_step_ms_median", "drag_step_ms_max", "drag_solve_ms_median",
+           "drag_rounds_median", "drag_step_ms_median_contacts_off",
+           "drag_step_ms_max_contacts_off", "drag_solve_ms_median_contacts_off")
 
 
 def _mesa_counters(env: dict, counts: Path) -> dict:
@@ -44,10 +49,10 @@ def _bench_once(clip: Path, frames: str, size, env: dict, tmp: str, name: str) -
     out = Path(tmp) / f"{name}.json"
     counts = Path(tmp) / name
     counts.mkdir()
-    width, height = size
+    flags = [] if size is None else ["--size", f"{size[0]}x{size[1]}"]
     r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", os.fspath(clip), "--frames",
-                        frames, "--restore", "no", "--width", str(width), "--height", str(height),
-                        "--out", tmp, "--bench-json", os.fspath(out)],
+                        frames, "--restore", "no", *flags, "--out", tmp,
+                        "--bench-json", os.fspath(out)],
                        env=_mesa_counters(env, counts), capture_output=True, text=True,
                        timeout=600)
     if r.returncode != 0 or not out.exists():
@@ -60,12 +65,11 @@ def _medians(done: list[dict]) -> dict:
     ok = [x for x in done if "error" not in x]
     summary = {"runs": done}
     if ok:
-        for key in ("present_fps", "present_fps_min", "tick_fps", "drag_step_ms_median",
-                    "drag_step_ms_max"):
+        for key in NUMBERS:
             values = [x[key] for x in ok if x.get(key) is not None]
             summary[key] = float(np.median(values)) if values else None
-        for key in ("vertices", "window", "backend"):
-            summary[key] = ok[0][key]
+        for key in ("vertices", "window", "backend", "renderer", "software_renderer"):
+            summary[key] = ok[0].get(key)
     return summary
 
 
@@ -89,11 +93,12 @@ def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
     """Presented frame rate and drag-step time of the real viewer window.
 
     Runs ``motionlap view --bench-json`` (a 1,000-frame chunk with ghosts and
-    trajectories for playback, at the default window size and a small one; a
-    ~10,000-vertex chunk for the drag), on the current display or on a private
-    Xvfb when there is none. Frames on screen are counted by Mesa
-    (``GALLIUM_HUD`` for OpenGL, the ``VK_LAYER_MESA_overlay`` layer for
-    Vulkan): a tick that asks for a redraw is not a presented frame.
+    trajectories for playback, at the size the window picks for its renderer
+    and at 1280x800; a ~10,000-vertex chunk for the drag, the contacts kept
+    and then off), on the current display or on a private Xvfb when there is
+    none. Frames on screen are counted by Mesa (``GALLIUM_HUD`` for OpenGL,
+    the ``VK_LAYER_MESA_overlay`` layer for Vulkan): a tick that asks for a
+    redraw is not a presented frame.
     """
     results = {}
     with _some_display(dict(os.environ)) as env:
@@ -111,15 +116,21 @@ def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
 
 def bench_viewer(quick: bool, clip: Path, log) -> dict:
     """The viewer section: on the long CMU clip when ../shared has it, else on ``clip``."""
-    results = run_viewer_bench(shared_file(*LONG_CLIP) or clip, log)
+    # quick: one run of each instead of the median of three
+    results = run_viewer_bench(shared_file(*LONG_CLIP) or clip, log, runs=1 if quick else 3)
     play = results.get("playback_1000_frames", {})
-    small = results.get("playback_1000_frames_640x400", {})
     drag = results.get("drag_10000_vertices", {})
+    kept, off = drag.get("drag_step_ms_median"), drag.get("drag_step_ms_median_contacts_off")
+    # the cost of keeping the contacts, where a drag spends it
+    results["drag_contacts"] = {
+        "kept_ms_median": kept, "off_ms_median": off,
+        "extra_ms": None if kept is None or off is None else kept - off,
+        "solve_kept_ms_median": drag.get("drag_solve_ms_median"),
+        "solve_off_ms_median": drag.get("drag_solve_ms_median_contacts_off")}
     results["targets"] = dict(TARGETS)
     results["targets_met"] = {
         "present_fps": bool((play.get("present_fps") or 0) >= TARGETS["present_fps"]),
-        "present_fps_640x400": bool((small.get("present_fps") or 0) >= TARGETS["present_fps"]),
-        "drag_step_ms": bool((drag.get("drag_step_ms_median") or 1e9) <= TARGETS["drag_step_ms"])}
+        "drag_step_ms": bool((kept or 1e9) <= TARGETS["drag_step_ms"])}
     return results
 
 

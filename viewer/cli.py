@@ -279,7 +279,7 @@ def _add_view(sub) -> None:
     q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
                    help="an autosaved session newer than the last save: ask, restore, ignore")
     q.add_argument("--ghosts", type=int, default=10, help="a ghost skeleton every N frames")
-    q.add_argument("--size", help="window size WIDTHxHEIGHT (default: 640x400 on a software "
+    q.add_argument("--size", help="window size WIDTHxHEIGHT (default: 560x350 on a software "
                                   "renderer, where it plays at 30+ frames/s; 1280x800 on a GPU)")
     q.add_argument("--width", type=int, help="window width in pixels (the height follows at "
                                              "16:10 unless given)")

@@ -102,7 +102,12 @@ def ground_set(o3d, vertices, ground: float | None, body_height: float):
     return line_set(o3d, points, lines, sc.GROUND)
 
 
-def contact_clouds(o3d, vertices, contacts, planted, joint_vertex, chunk):
+#: Contact markers keep this far from a control point (body heights), so it stays in view.
+CONTROL_CLEARANCE = 0.02
+
+
+def contact_clouds(o3d, vertices, contacts, planted, joint_vertex, chunk, controls=None,
+                   body_height: float = 0.0):
     """The chunk's contact frames on the foot trajectories: (contacts, kept) point clouds.
 
     Parameters
@@ -115,6 +120,10 @@ def contact_clouds(o3d, vertices, contacts, planted, joint_vertex, chunk):
     joint_vertex : (J,) int
         Graph vertex of each joint.
     chunk : (int, int)
+    controls : (c, 3) float, optional
+        The control points: no marker within :data:`CONTROL_CLEARANCE` body heights
+        hides them (:func:`viewer.scene.contact_markers`).
+    body_height : float
 
     Returns
     -------
@@ -128,7 +137,8 @@ def contact_clouds(o3d, vertices, contacts, planted, joint_vertex, chunk):
     a, b = chunk
     held = sc.planted_mask(contacts.joints, planted, a, b)
     points, kept = sc.contact_markers(vertices[a:b + 1], contacts.mask[a:b + 1],
-                                      np.asarray(joint_vertex)[contacts.joints], held)
+                                      np.asarray(joint_vertex)[contacts.joints], held, controls,
+                                      CONTROL_CLEARANCE * body_height)
     return (point_cloud(o3d, points[~kept], sc.CONTACT) if (~kept).any() else None,
             point_cloud(o3d, points[kept], sc.KEPT) if kept.any() else None)
 

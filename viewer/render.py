@@ -58,8 +58,9 @@ class _Drawer:
         o3d, (a, b) = self.o3d, solved.chunk
         self._replace("ground", drawing.ground_set(o3d, vertices[a:b + 1].reshape(-1, 3),
                                                    solved.ground, height), "ground")
+        controls = np.array([p for p, _ in solved.controls]).reshape(-1, 3)
         free, kept = drawing.contact_clouds(o3d, vertices, solved.contacts, solved.planted,
-                                            joint_vertex, solved.chunk)
+                                            joint_vertex, solved.chunk, controls, height)
         self._replace("contacts", free, "contacts")
         self._replace("kept", kept, "kept")
         for name, geometry, kind in drawing.world_objects(o3d, solved.objects, height):
@@ -76,7 +77,18 @@ class _Drawer:
         self.renderer.setup_camera(fov, center, eye, [0.0, 1.0, 0.0])
 
     def image(self) -> np.ndarray:
+        """The picture: (height, width, 3) uint8."""
         return np.asarray(self.renderer.render_to_image())
+
+    def depth(self) -> np.ndarray:
+        """The depth buffer: (height, width) float in [0, 1] (1: nothing drawn there);
+        ``2 * depth - 1`` is the NDC depth :func:`viewer.scene.unproject` takes."""
+        return np.asarray(self.renderer.render_to_depth_image())
+
+    def camera_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera's view and projection matrices (4, 4) (OpenGL conventions)."""
+        cam = self.scene.camera
+        return np.asarray(cam.get_view_matrix()), np.asarray(cam.get_projection_matrix())
 
 
 @dataclass
@@ -112,14 +124,22 @@ def _solve(motion, edits) -> _Solved:
                    out.planted, spec.objects)
 
 
-class _ChunkPicture:
-    """The original and edited chunk drawn offscreen: ghosts, paths and control points
-    fixed, the skeletons of one frame drawn strong (:meth:`show_frame`)."""
+class ChunkPicture:
+    """The original and edited chunk drawn offscreen: ghosts, paths, control points and
+    what the edit kept (ground, contacts, objects) fixed, the skeletons of one frame drawn
+    strong (:meth:`show_frame`).
+
+    ``solved`` holds the edit (positions, the ground, the contacts and planted
+    runs, the objects); ``drawer.image()``, ``drawer.depth()`` and
+    ``drawer.camera_matrices()`` give the picture, its depth and its camera,
+    to find on it where a world point was drawn (:func:`viewer.scene.project`).
+    """
 
     def __init__(self, motion, edits, width, height, ghost_every, verbose=False):
         from toolkit.graph import skeleton_graph
 
         solved = _solve(motion, edits)
+        self.solved = solved
         g = skeleton_graph(motion.skeleton, solved.original)
         self.motion, self.chunk, self.bones = motion, solved.chunk, g.bones
         self.size = (width, height)
@@ -205,7 +225,7 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
     if frame is not None and not 0 <= frame < motion.num_frames:
         raise MotionlapError(f"--frame: frame {frame} is out of range: the clip has frames "
                              f"0..{motion.num_frames - 1}")
-    picture = _ChunkPicture(motion, edits, width, height, ghost_every, verbose)
+    picture = ChunkPicture(motion, edits, width, height, ghost_every, verbose)
     if os.path.splitext(output)[1].lower() == ".png":
         picture.write_png(output, frame)
     else:

@@ -281,11 +281,15 @@ def planted_mask(joints: np.ndarray, planted, first: int, last: int) -> np.ndarr
 
 
 def contact_markers(vertices: np.ndarray, mask: np.ndarray, columns: np.ndarray,
-                    held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    held: np.ndarray | None = None, controls: np.ndarray | None = None,
+                    clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The contact frames of the foot joints, as points on their trajectories.
 
     Foot joints merged into one graph vertex (zero-length bones) give one
-    marker, held when any of them is.
+    marker, held when any of them is. A held foot stays in one place for
+    many frames, so its markers pile up on one spot: where that spot is a
+    control point's (a foot the user moved), they would hide it, and are
+    left out within ``clearance`` of every control point.
 
     Parameters
     ----------
@@ -297,6 +301,10 @@ def contact_markers(vertices: np.ndarray, mask: np.ndarray, columns: np.ndarray,
         The graph vertex (within a frame) of each foot joint.
     held : (K, k) bool, optional
         Contact frames the edit holds (:func:`planted_mask`); none by default.
+    controls : (c, 3) float, optional
+        Control points drawn over the paths.
+    clearance : float
+        No marker closer than this to a control point.
 
     Returns
     -------
@@ -312,7 +320,11 @@ def contact_markers(vertices: np.ndarray, mask: np.ndarray, columns: np.ndarray,
         on[:, v] |= mask[:, i]
         kept[:, v] |= mask[:, i] & held[:, i]
     f, v = np.nonzero(on)
-    return vertices[f, v], kept[f, v]
+    points, kept = vertices[f, v], kept[f, v]
+    if controls is not None and len(controls) and len(points):
+        near = np.linalg.norm(points[:, None] - np.asarray(controls)[None], axis=2).min(1)
+        points, kept = points[near >= clearance], kept[near >= clearance]
+    return points, kept
 
 
 def box_lines(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -332,8 +344,9 @@ def sphere_lines(center: np.ndarray, radius: float, meridians: int = 6, parallel
     center : (3,) float
     radius : float
     meridians, parallels : int
-        Circles through the poles (half great circles each side), circles of
-        constant height (the equator among them when ``parallels`` is odd).
+        Great circles through the poles, evenly turned about the up axis;
+        circles of constant height (the equator among them when ``parallels``
+        is odd).
     segments : int
         Chords per circle.
 
@@ -437,9 +450,12 @@ MIN_SIZE, MAX_SIZE = 16, 8192
 
 
 #: Window sizes: what a GPU draws fluidly, and what a software rasteriser (llvmpipe,
-#: lavapipe) presents at 30 frames/s or more on two cores (``motionlap bench --viewer``).
+#: lavapipe) presents at 30 frames/s or more on two cores. Measured (frames presented,
+#: counted by Mesa; the bench's 1,000-frame chunk, every ghost and path; runs where
+#: other processes took under 2% of the machine): 560x350 34.6 and 36.4, 640x400
+#: 28.2-33.4 (median 31.9, two of seven runs under 30), 800x500 22-25, 1280x800 12-14.
 GPU_WINDOW = (1280, 800)
-SOFTWARE_WINDOW = (640, 400)
+SOFTWARE_WINDOW = (560, 350)
 
 
 def window_size(software: bool, width: int | None = None, height: int | None = None
@@ -468,6 +484,43 @@ def window_size(software: bool, width: int | None = None, height: int | None = N
     if width is None:
         return max(MIN_SIZE, round(height * w0 / h0)), height
     return width, height
+
+
+def renderer_text(name: str | None, software: bool, size: tuple[int, int], asked: bool) -> str:
+    """The panel's line about the renderer and the window size it chose.
+
+    ``"software renderer (llvmpipe): 560x350 for >= 30 frames/s"``; with a
+    size asked for on a software renderer, that size and the fluid one.
+    """
+    short = (name or "unknown").split(" (")[0][:40]
+    w, h = size
+    if not software:
+        return f"renderer {short}: {w}x{h}"
+    sw, sh = SOFTWARE_WINDOW
+    if asked and (w, h) != (sw, sh):
+        return f"software renderer ({short}): {w}x{h} as asked;\n{sw}x{sh} plays at >= 30 frames/s"
+    return f"software renderer ({short}):\n{w}x{h} for >= 30 frames/s"
+
+
+def kept_text(outcome) -> str:
+    """The panel's lines about what an edit kept (an :class:`toolkit.edits.EditOutcome`)."""
+    if outcome.contact_mode == "keep":
+        line = f"contacts kept: {len(outcome.planted)} runs held"
+        if outcome.released:
+            line += f", {len(outcome.released)} released"
+    else:
+        line = "contacts off"
+    line += "\n" + ("no ground" if outcome.ground is None else f"ground at {outcome.ground:.3g}")
+    kept = outcome.kept
+    if kept is not None and not kept.converged:
+        # the active set stopped at its most rounds: say what is left unmet, if anything
+        name, worst = max(kept.worst.items(), key=lambda kv: kv[1], default=("", 0.0))
+        line += f"\n{kept.rounds} rounds (max)"
+        if worst > 0:
+            line += f", {name} off {worst:.2g}"
+    elif kept is not None and kept.rounds > 1:
+        line += f", {kept.rounds} rounds"
+    return line
 
 
 def check_size(width: int, height: int, what: str = "the picture") -> None:

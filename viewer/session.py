@@ -26,6 +26,8 @@ from toolkit.skeleton import Motion
 from toolkit.solver import SolverSettings
 
 # the settings a session starts with (the solver's defaults); "tolerance" only when given
+#: Rounds of the active set while a vertex is dragged (the release solves fully).
+PREVIEW_ROUNDS = 1
 DEFAULT_SETTINGS = {k: v for k, v in SolverSettings().edits_json().items() if k != "tolerance"}
 # what an edit keeps besides its constraints, with EDITS.json's defaults (toolkit.edits)
 DEFAULT_WORLD = {"contacts": "keep", "ground": True, "objects": [], "avoid": []}
@@ -117,13 +119,14 @@ class ViewerSession:
 
     def load_document(self, doc: dict) -> None:
         """Take the constraints, distances, world and settings of an EDITS.json document
-        (an autosave offered back), undoably, and re-solve. The chunk stays."""
+        (an autosave offered back) and re-solve. The chunk stays. Undo gives back the
+        constraints, distances and world (settings are never undone)."""
         self.checkpoint()
         self.constraints = list(copy.deepcopy(doc.get("constraints", [])))
         self.distances = list(copy.deepcopy(doc.get("distances", [])))
         self.world = _world_of(doc)
         self.settings = _settings_of(doc)
-        self.solve()
+        self.solve(fresh=True)
         self.autosave()
 
     @property
@@ -135,17 +138,48 @@ class ViewerSession:
     def keeps_contacts(self) -> bool:
         return self.world["contacts"] == "keep"
 
-    def solve(self):
-        """Re-solve with the current constraints; returns the EditOutcome."""
+    def solve(self, fresh: bool = False, preview: bool = False):
+        """Re-solve with the current constraints; returns the EditOutcome.
+
+        The live :class:`~toolkit.edits.EditSession` starts each solve where the
+        last one ended (the bone-length dual, the active set, the target
+        correction), which makes a drag fast, and may end a little elsewhere
+        than a solve from the beginning (0.16 CMU units were seen after turning
+        the contacts off and on). ``fresh`` solves from the beginning, as
+        ``motionlap edit`` does: the discrete changes (undo, redo, the contacts
+        toggle, a restored document, a save) do, so what they show is what the
+        document replays.
+        """
         t0 = time.perf_counter()
         spec = parse_edits(self.document(), self.motion.skeleton, self.motion.num_frames)
+        if fresh:
+            self.session = None
+        if self.session is not None:
+            self._keep_objects(spec)
         if self.session is None:
             self.session = EditSession(self.motion, spec, self.positions)
         else:
             self.session.update(spec)
-        self.outcome = self.session.solve()
+        # a drag's preview: one round, refined by the next mouse move, solved fresh on release
+        self.outcome = self.session.solve(max_rounds=PREVIEW_ROUNDS if preview else None)
         self.last_solve_s = time.perf_counter() - t0
         return self.outcome
+
+    def _keep_objects(self, spec) -> None:
+        """Give ``spec`` the live session's object instances where they are unchanged.
+
+        ``EditSession.update`` tells whether the world changed by comparing
+        ``tuple(spec.objects.items())``; objects hold numpy arrays, whose ``==``
+        has no truth value, so equal objects parsed afresh raise there, while the
+        same instances compare equal by identity. Unchanged objects are the
+        same instances from one solve to the next, so the active set of the
+        ground and the objects carries over a drag, as the session intends.
+        """
+        previous = self.session.spec.objects
+        for name, shape in list(spec.objects.items()):
+            old = previous.get(name)
+            if old is not None and old.to_json() == shape.to_json():
+                spec.objects[name] = old
 
     # --------------------------------------------------------- constraints
     @property
@@ -196,7 +230,7 @@ class ViewerSession:
             self.constraints.append(entry)
         else:
             self.constraints[i] = entry
-        self.solve()
+        self.solve(fresh=commit, preview=not commit)
         if commit:
             self.autosave()
 
@@ -228,7 +262,7 @@ class ViewerSession:
             return False
         target.append(self._snapshot())
         self._restore(source.pop())
-        self.solve()
+        self.solve(fresh=True)
         self.autosave()
         return True
 
@@ -246,7 +280,7 @@ class ViewerSession:
             return
         self.checkpoint()
         self.world["contacts"] = mode
-        self.solve()
+        self.solve(fresh=True)
         self.autosave()
 
     def set_setting(self, path: tuple[str, ...], value) -> None:
@@ -276,9 +310,16 @@ class ViewerSession:
         write_text_atomic(self.paths["autosave"], dumps(self.document()))
 
     def save(self, view: dict | None = None) -> dict[str, Path]:
-        """Save EDITS.json and the edited BVH (and the camera), atomically."""
+        """Save EDITS.json and the edited BVH (and the camera), atomically.
+
+        The BVH is the edit solved afresh (:meth:`solve`), as ``motionlap edit``
+        solves the saved EDITS.json: after a drag the live session can end a
+        little elsewhere (a quarter of a CMU unit was seen). The session goes
+        on from the fresh solve, so the window shows what was saved.
+        """
         from toolkit.fitting import motion_from_positions
 
+        self.solve(fresh=True)
         out = self.outcome
         changed = np.flatnonzero(np.any(out.positions != out.original, axis=(1, 2)))
         written = motion_from_positions(self.motion, out.positions, changed)

@@ -31,6 +31,14 @@ def free_display(first: int = 150) -> int:
     raise RuntimeError("no free X display number")
 
 
+def lock_owner(n: int) -> int | None:
+    """The process id in display ``n``'s lock file (its server), or None."""
+    try:
+        return int((X11_LOCKS / f".X{n}-lock").read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
 def wait_for_display(n: int, timeout: float = 5.0) -> None:
     """Until the X server of display ``n`` has made its socket."""
     end = time.time() + timeout
@@ -61,13 +69,25 @@ def virtual_display(first: int = 150, screen: str = "1280x800x24") -> Iterator[s
     """``":n"`` of an Xvfb of its own (``screen``: WIDTHxHEIGHTxDEPTH), stopped after the block.
 
     The display number is the first free one from ``first``; the server is up
-    (its socket made) when the block starts.
+    (its socket made) when the block starts. Another process starting a server
+    on the same number at the same moment makes ours exit ("server already
+    active"): the next free number is tried, so the block never runs on a
+    server that someone else will stop.
     """
-    n = free_display(first)
-    xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", screen, "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
+    xvfb, n = None, first
+    for _ in range(10):
+        n = free_display(n)
+        xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", screen, "-nolisten", "tcp"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wait_for_display(n)
+        if xvfb.poll() is None and lock_owner(n) == xvfb.pid:
+            break
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+        n += 1
+    else:
+        raise RuntimeError(f"no Xvfb would start (last tried :{n})")
+    try:
         yield f":{n}"
     finally:
         xvfb.terminate()

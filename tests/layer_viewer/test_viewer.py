@@ -1,4 +1,5 @@
 """The viewer for real: an Open3D window under Xvfb (Mesa lavapipe), driven by xdotool."""
+import gc
 import json
 import os
 import shutil
@@ -67,12 +68,13 @@ def pixels(path):
 class Viewer:
     """`motionlap view` in a subprocess, on the virtual display."""
 
-    def __init__(self, display, clip, out, *extra):
+    def __init__(self, display, clip, out, *extra, size=(W, H)):
         self.display = display
         env = {**os.environ, "DISPLAY": display}
+        flags = [] if size is None else ["--width", str(size[0]), "--height", str(size[1])]
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "toolkit.cli", "view", str(clip), "--out", str(out),
-             "--width", str(W), "--height", str(H), *extra],
+             *flags, *extra],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.wid = None
         end = time.time() + 90   # a loaded machine starts Open3D slowly: a bound, not a timing
@@ -111,6 +113,33 @@ class Viewer:
             settle(self.display, shot)
         x(self.display, "mouseup", 1)
         time.sleep(0.5)
+
+    def size(self):
+        geo = x(self.display, "getwindowgeometry", "--shell", self.wid)
+        vals = dict(line.split("=") for line in geo.splitlines() if "=" in line)
+        return int(vals["WIDTH"]), int(vals["HEIGHT"])
+
+    def click(self, wx, wy):
+        """A left click at window pixel (wx, wy): press and release a moment apart (the
+        GUI sees a press and its release within one frame as no click)."""
+        x(self.display, "mousemove", "--window", self.wid, wx, wy)
+        time.sleep(0.3)
+        x(self.display, "mousedown", 1)
+        time.sleep(0.3)
+        x(self.display, "mouseup", 1)
+        time.sleep(1.5)
+
+    def save(self, folder, stem):
+        """Ctrl+S, and wait until the files are written (the save solves afresh)."""
+        for f in folder.glob(f"{stem}.*.json"):
+            if f.name.endswith((".edits.json", ".view.json")):
+                f.unlink()
+        x(self.display, "key", "--window", self.wid, "ctrl+s")
+        end = time.time() + 60
+        while time.time() < end and not (folder / f"{stem}.view.json").exists():
+            time.sleep(0.2)
+        time.sleep(0.8)     # the window redraws the saved solve
+        return json.loads((folder / f"{stem}.edits.json").read_text())
 
     def key(self, *keys):
         x(self.display, "key", "--window", self.wid, *keys)
@@ -172,16 +201,80 @@ def test_autosave_is_offered_back(display, cmu_clip, tmp_path):
     args = ("--focus", f"RightFoot@{FOCUS_FRAME}", "--frames", f"{CHUNK[0]}:{CHUNK[1]}")
     v = Viewer(display, clip, tmp_path, *args, "--restore", "no")
     v.drag(0, -50)
+    v.key("k")  # the contacts off too
     v.close()  # quit without saving: the autosave holds the drag
     stem = Path(CLIP).stem
     assert (tmp_path / f"{stem}.autosave.json").exists()
     assert not (tmp_path / f"{stem}.edits.json").exists()
     v = Viewer(display, clip, tmp_path, *args, "--restore", "yes")
-    v.key("ctrl+s")
+    edits = v.save(tmp_path, stem)
     v.close()
-    edits = json.loads((tmp_path / f"{stem}.edits.json").read_text())
     (c,) = [c for c in edits["constraints"] if "offset" in c]
     assert c["joint"] == "RightFoot" and np.linalg.norm(c["offset"]) > 0.05
+    assert edits["contacts"] == "off"
+
+
+def window_pixels(display, path, v):
+    """The window's part of a screenshot of the screen: (height, width, 3) int."""
+    ox, oy = v.origin()
+    w, h = v.size()
+    return pixels(settle(display, path))[oy:oy + h, ox:ox + w]
+
+
+@needs_x
+def test_window_size_keep_contacts_toggle_and_the_world_on_screen(display, cmu_clip, tmp_path,
+                                                                  monkeypatch):
+    """No size given: the renderer's (560x350 on llvmpipe); a click on "keep contacts"
+    re-solves without them (no held contact drawn), K brings them back; each is saved."""
+    from viewer import scene as sc
+    from viewer._open3d import detect_renderer
+
+    clip = cmu_clip(CLIP)
+    edits = tmp_path / "world.json"
+    edits.write_text(json.dumps({
+        "frames": list(CHUNK),
+        "objects": [{"name": "crate", "box": {"min": [2.0, 0.0, -14.0], "max": [5.0, 4.0, -10.0]}}],
+        "constraints": [{"frames": [CHUNK[0], CHUNK[0]], "fixed": True},
+                        {"joint": "RightFoot", "frame": FOCUS_FRAME, "offset": [0.0, 3.0, 0.0]}]}))
+    monkeypatch.setenv("DISPLAY", display)
+    renderer, software = detect_renderer("opengl")
+    v = Viewer(display, clip, tmp_path, "--edits", str(edits), "--restore", "no", size=None)
+    assert v.size() == sc.window_size(software)
+    stem = Path(CLIP).stem
+    assert v.save(tmp_path, stem)["contacts"] == "keep"
+    before = window_pixels(display, tmp_path / "keep.png", v)
+    view = json.loads((tmp_path / f"{stem}.view.json").read_text())
+    assert view["renderer"] == renderer and view["software_renderer"] is software
+    assert view["window"] == list(sc.window_size(software))
+    teal = (before[..., 0] < 40) & (before[..., 1] > 60) & \
+        (np.abs(before[..., 2] - 1.09 * before[..., 1]) < 20)
+    assert colour(before, sc.GROUND).sum() > 200 and teal.sum() > 30
+    assert colour(before, sc.KEPT).sum() > 30
+    bx, by, bw, bh = view["widgets"]["keep_contacts"]
+    v.click(bx + 10, by + bh // 2)
+    after = window_pixels(display, tmp_path / "off.png", v)
+    assert colour(after, sc.KEPT).sum() == 0 and colour(after, sc.CONTACT).sum() > 30
+    assert v.save(tmp_path, stem)["contacts"] == "off"
+    v.key("k")
+    saved = v.save(tmp_path, stem)
+    log = v.close()
+    assert saved["contacts"] == "keep", log
+
+
+@needs_x
+def test_virtual_display_never_runs_on_a_server_started_by_someone_else(display, monkeypatch):
+    """Two test sessions picking the same free number at once: the loser moves on."""
+    import viewer.xdisplay as xd
+
+    taken = int(display[1:])           # served by the module's Xvfb, as if it had just won
+    real = xd.free_display
+    monkeypatch.setattr(xd, "free_display", lambda first=150: taken if first <= taken
+                        else real(first))
+    with xd.virtual_display(taken) as mine:
+        n = int(mine[1:])
+        assert n != taken and xd.lock_owner(n) not in (None, xd.lock_owner(taken))
+        assert xd.display_answers(mine)
+    assert xd.display_answers(display)   # the other server is left alone
 
 
 def test_no_display_is_a_clear_error(cmu_clip):
@@ -233,7 +326,10 @@ def test_render_png_shows_both_motions_and_mp4_plays(cmu_clip, tmp_path):
         {"frames": [1, 1], "fixed": True},
         {"joint": "RightFoot", "frame": 80, "offset": [0, 4.0, 0]}]}))
     png = tmp_path / "r.png"
-    assert main(["render", str(clip), "--edits", str(edits), "-o", str(png)]) == 0
+    # frame 30 drawn strong: at the middle (80) the foot's strong skeleton and its held
+    # stance (the contacts are kept) cover the moving control point
+    assert main(["render", str(clip), "--edits", str(edits), "-o", str(png),
+                 "--frame", "30"]) == 0
     img = pixels(png)
     grey = (np.abs(img - 140).max(axis=2) < 25)                       # original, strong
     green = (img[..., 1] > 130) & (img[..., 0] < 80) & (img[..., 2] < 110)  # edited
@@ -246,3 +342,69 @@ def test_render_png_shows_both_motions_and_mp4_plays(cmu_clip, tmp_path):
     import imageio_ffmpeg
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(mp4))
     assert frames == len(range(1, 161, 4))
+
+
+WORLD_EDIT = {
+    "frames": [20, 200],
+    "objects": [{"name": "crate", "box": {"min": [2.0, 9.0, -16.0], "max": [5.5, 14.0, -11.0]}},
+                {"name": "cup", "point": [14.0, 14.0, -5.0]}],
+    "avoid": [{"object": "crate", "joints": ["RightHand"], "margin": 0.2}],
+    "constraints": [{"frames": [20, 20], "fixed": True}, {"frames": [200, 200], "fixed": True},
+                    {"joint": "RightHand", "frame": 100, "offset": [-3.0, -2.0, 0.0]}]}
+
+
+def colour(img, rgb, tol=6):
+    """Pixels of one colour (everything is drawn unlit and without antialiasing: exact)."""
+    return np.abs(img - 255 * np.asarray(rgb)).max(axis=2) < tol
+
+
+def drawn_at(picture, mask):
+    """World points (n, 3) drawn on the pixels of ``mask``, from the depth buffer."""
+    from viewer import scene as sc
+
+    depth = picture.drawer.depth()
+    view, proj = picture.drawer.camera_matrices()
+    h, w = depth.shape
+    ys, xs = np.nonzero(mask & (depth < 1))
+    return np.array([sc.unproject((x + 0.5, y + 0.5), 2 * depth[y, x] - 1, view, proj, w, h)
+                     for y, x in zip(ys, xs)]).reshape(-1, 3)
+
+
+def test_render_draws_the_ground_the_kept_contacts_and_the_objects(cmu_clip):
+    """Every ground, object and held-contact pixel is where that thing is in the world."""
+    from viewer import scene as sc
+    from viewer.render import ChunkPicture
+
+    motion = read_bvh(cmu_clip(CLIP))
+    height = motion.skeleton.height()
+    pic = ChunkPicture(motion, WORLD_EDIT, 960, 540, 15)
+    pic.show_frame(110)
+    img = pic.drawer.image()[..., :3].astype(int)
+    solved = pic.solved
+    # the ground grid, at the height the edit keeps (the clip's floor by default)
+    ground = drawn_at(pic, colour(img, sc.GROUND))
+    assert len(ground) > 1000 and solved.ground == pytest.approx(motion.positions()[..., 1].min())
+    assert np.mean(np.abs(ground[:, 1] - solved.ground) < 0.005 * height) > 0.95
+    # the objects (teal, the point's sphere shaded): on the box's edges or at the cup
+    teal = (img[..., 0] < 40) & (img[..., 1] > 60) & (np.abs(img[..., 2] - 1.09 * img[..., 1]) < 20)
+    at = drawn_at(pic, teal)
+    box, cup = solved.objects["crate"], solved.objects["cup"]
+    to_box = np.linalg.norm(at - np.clip(at, box.low, box.high), axis=1)
+    to_cup = np.linalg.norm(at - cup.point, axis=1)
+    on_box, on_cup = to_box < 0.01 * height, to_cup < 0.03 * height   # the cup's sphere: 0.015
+    assert on_box.sum() > 200 and on_cup.sum() > 20
+    assert np.mean(on_box | on_cup) > 0.95
+    # held contact frames (magenta) on the feet's edited paths, where the edit holds them
+    held = np.concatenate([solved.edited[r.held, r.joint] for r in solved.planted])
+    kept = drawn_at(pic, colour(img, sc.KEPT))
+    assert len(kept) > 50
+    assert np.mean(np.linalg.norm(kept[:, None] - held[None], axis=2).min(1) < 0.02 * height) > 0.9
+    # no ground, no contacts kept: neither is drawn; the contact frames still are (orange).
+    # (Filament aborts when two offscreen renderers live at once: the first goes first)
+    del pic
+    gc.collect()
+    bare = ChunkPicture(motion, dict(WORLD_EDIT, ground=False, contacts="off"), 960, 540, 15)
+    bare.show_frame(110)
+    img = bare.drawer.image()[..., :3].astype(int)
+    assert colour(img, sc.GROUND).sum() == 0 and colour(img, sc.KEPT).sum() == 0
+    assert colour(img, sc.CONTACT).sum() > 50
