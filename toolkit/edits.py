@@ -879,7 +879,7 @@ class EditSession:
         return world
 
     def solve(self, track_energy: bool = False, fresh: bool = False,
-              max_rounds: int | None = None) -> EditOutcome:
+              max_rounds: int | None = None, iterations: int | None = None) -> EditOutcome:
         """Solve with the current constraints; the whole clip comes back.
 
         A session solved before starts from its last solve (a drag moves the
@@ -888,8 +888,9 @@ class EditSession:
         objects. ``fresh`` forgets them, so the result is the one ``motionlap
         edit`` gives the saved EDITS.json (to rounding: the cached factor may
         carry low-rank updates); the viewer solves fresh when a drag ends.
-        ``max_rounds`` caps the active set's rounds (a drag's preview: each
-        mouse move refines where the last left off).
+        ``max_rounds`` caps the active set's rounds and ``iterations`` the bone
+        iterations of each (a drag's preview: each mouse move refines where the
+        last left off).
         """
         if fresh:
             self._solved = False
@@ -907,7 +908,7 @@ class EditSession:
                           self._floating + self._world,
                           self.spec.settings.contact_weight,
                           self.correction, track_energy, warm=self._solved,
-                          max_rounds=max_rounds)
+                          max_rounds=max_rounds, iterations=iterations)
         self._solved = True
         result = kept.result
         if result.rde_history[-1] > MAX_KEPT_RDE:

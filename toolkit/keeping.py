@@ -234,7 +234,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                weights: np.ndarray, keys: dict, world: list[WorldRows], weight: float,
                correction: TargetCorrection | None = None,
                track_energy: bool = False, warm: bool = False,
-               max_rounds: int | None = None) -> KeptSolve:
+               max_rounds: int | None = None, iterations: int | None = None) -> KeptSolve:
     """Solve with the base rows, then the active set of the world's rows.
 
     Parameters
@@ -257,6 +257,8 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
         same graph, targets moved a little).
     max_rounds : int, optional
         At most this many rounds (default :data:`MAX_ROUNDS`).
+    iterations : int, optional
+        Bone-length iterations per round (default: the settings').
 
     Returns
     -------
@@ -276,8 +278,8 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                                np.concatenate([weights, np.full(len(extra_v), weight)]),
                                key_rotations=keys, kabsch_keys=False)
         # a loose bone (see below) asks for the iterations the mean RDE would skip
-        result = editor.solve(track_energy=track_energy, warm_start=warm or rounds > 0,
-                              tolerance=0.0 if loose else None)
+        result = editor.solve(iterations, track_energy=track_energy,
+                              warm_start=warm or rounds > 0, tolerance=0.0 if loose else None)
         rounds += 1
         V = result.vertices.reshape(-1, 3)
         changed = [w.step(V, tol) for w in world]
