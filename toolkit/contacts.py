@@ -1,9 +1,10 @@
 """Foot contacts: which joints are feet, when they are planted, how far they slide.
 
-One module for every command that needs contacts (edit reports, the demo,
-retargeting, the evaluation): detection by height and speed thresholds
-relative to the body, the ground under the feet, runs of consecutive contact
-frames, and the horizontal travel of a foot over its contacts (foot skate).
+One module for every command that needs contacts (edits, the viewer, the
+demo, retargeting, the metrics, the evaluation): detection per foot joint by
+height and speed thresholds in leg lengths, the ground under the feet and the
+clip's floor, runs of consecutive contact frames and the stances they make,
+and the horizontal travel of each foot joint over its contacts (foot skate).
 
 An up direction is an axis name (``"+Y"``) or a unit vector.
 """
@@ -273,32 +274,6 @@ def detect_contacts(positions: np.ndarray, skeleton: Skeleton, frame_time: float
     mask = _drop_short(low & slow, min_frames)
     return Contacts(joints, sides, mask, planted, leg, feet_ground(positions, skeleton, u),
                     settings)
-
-
-def horizontal_travel(positions: np.ndarray, joints: np.ndarray, contact: np.ndarray,
-                      up_axis: str | np.ndarray = "+Y") -> float:
-    """Horizontal distance a foot travels between consecutive contact frames (skating).
-
-    Parameters
-    ----------
-    positions : (F, J, 3) float
-    joints : (k,) int
-    contact : (F,) bool
-    up_axis : str or (3,) float
-        An axis name or the up vector.
-
-    Returns
-    -------
-    float
-        Sum over pairs of consecutive contact frames of the horizontal
-        displacement of the foot's mean point.
-    """
-    up = _up(up_axis)
-    p = positions[:, joints].mean(axis=1)
-    p = p - np.outer(p @ up, up)
-    both = contact[1:] & contact[:-1]
-    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    return float(step[both].sum())
 
 
 def joint_slides(positions: np.ndarray, contacts: Contacts, up: str | np.ndarray = "+Y"

@@ -244,6 +244,14 @@ class _Reader:
             self.fail(obj, where, f"unknown joint {value[:60]!r} (the skeleton has {names}, ...; "
                       "`motionlap info` lists them)")
 
+    def object_name(self, obj, where, value, objects: dict, within=None) -> str:
+        """The name of one of ``objects`` (EDITS.json ``objects``)."""
+        if not isinstance(value, str) or value not in objects:
+            known = ", ".join(sorted(objects)) or "none are defined"
+            self.fail(obj, where, f"unknown object {_show(value)} (the objects: {known})",
+                      within)
+        return value
+
     def keys(self, obj, where, allowed, within=None):
         if not isinstance(obj, dict):
             self.fail(obj, where, f"expected an object, found {_show(obj)[:40]}", within)
@@ -367,12 +375,7 @@ def _read_end(r: _Reader, d: dict, where: str, v, frames: tuple[int, int], objec
     """One end of a distance: ``(joint, frame)`` or ``("object", name)``."""
     if isinstance(v, dict):
         r.keys(v, where, {"object"}, d)
-        name = v.get("object")
-        if not isinstance(name, str) or name not in objects:
-            known = ", ".join(sorted(objects)) or "none are defined"
-            r.fail(v, where + ".object",
-                   f"unknown object {_show(name)} (the objects: {known})", d)
-        return "object", name
+        return "object", r.object_name(v, where + ".object", v.get("object"), objects, d)
     if not isinstance(v, list) or len(v) != 2:
         r.fail(d, where, f"expected [joint, frame] or {{\"object\": name}}, found {_show(v)}")
     j = r.joint(d, where, v[0])
@@ -459,10 +462,7 @@ def _read_avoid(r: _Reader, i: int, a: dict, frames: tuple[int, int], objects: d
     """``avoid[i]``: an object, frames (default the chunk), joints (default all), a margin."""
     where = f"avoid[{i}]"
     r.keys(a, where, {"object", "frames", "joints", "margin"}, within)
-    name = a.get("object")
-    if not isinstance(name, str) or name not in objects:
-        known = ", ".join(sorted(objects)) or "none are defined"
-        r.fail(a, where + ".object", f"unknown object {_show(name)} (the objects: {known})")
+    name = r.object_name(a, where + ".object", a.get("object"), objects)
     fr = r.frame_range(a, where + ".frames", a["frames"]) if "frames" in a else frames
     if fr[0] < frames[0] or fr[1] > frames[1]:
         r.fail(a, where, f"frames {list(fr)} lie outside the edited chunk {list(frames)}")
@@ -741,6 +741,7 @@ class EditSession:
         self._floating: list[WorldRows] = []
         self._floating_key = None
         self._solved = False
+        self.correction: TargetCorrection | None = None
         self.update(spec)
 
     def update(self, spec: EditSpec) -> None:
@@ -796,7 +797,7 @@ class EditSession:
         requested = np.concatenate([self.requested[moving], np.zeros((len(held), 3))])
         limit = np.concatenate([3.0 * np.linalg.norm(self.requested[moving], axis=1),
                                 np.full(len(held), CORRECTION_CAP * editor.height)])
-        previous = getattr(self, "correction", None)
+        previous = self.correction
         self.correction = TargetCorrection(rows, self.rows[0][rows], self.rows[1][rows],
                                            requested, limit) if len(rows) else None
         if previous is not None and self.correction is not None:

@@ -72,6 +72,7 @@ class WorldRows:
     cap: float = np.inf             # the largest correction of a row (units)
     correction: np.ndarray = field(init=False)
     active: np.ndarray = field(init=False)
+    shift: np.ndarray = field(init=False)   # a planted run's displacement
 
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, dtype=np.int64)

@@ -65,7 +65,7 @@ def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: st
     ``contacts.drift_max``: the farthest a kept contact frame of the written
     clip is from where it was held (its original place, moved with the body
     or by the user); ``ground.below_max``: the deepest a joint of the written
-    chunk goes below the ground (past where the original already was).
+    chunk goes below the ground.
     """
     a, b = outcome.chunk
     out: dict = {"contacts": {"mode": outcome.contact_mode}}
@@ -89,11 +89,9 @@ def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: st
                              "rows": kept.rows, "worst": kept.worst}
     if outcome.ground is not None:
         up = up_vector(up_axis)
-        h_new = written[a:b + 1] @ up
-        h_orig = outcome.original[a:b + 1] @ up
-        floor = np.minimum(outcome.ground, h_orig)
+        below = outcome.ground - written[a:b + 1] @ up
         out["ground"] = {"height": float(outcome.ground),
-                         "below_max": float(np.maximum(floor - h_new, 0.0).max(initial=0.0))}
+                         "below_max": float(np.maximum(below, 0.0).max(initial=0.0))}
     else:
         out["ground"] = None
     return out

@@ -156,8 +156,6 @@ class ViewerSession:
         spec = parse_edits(self.document(), self.motion.skeleton, self.motion.num_frames)
         if fresh:
             self.session = None
-        if self.session is not None:
-            self._keep_objects(spec)
         if self.session is None:
             self.session = EditSession(self.motion, spec, self.positions)
         else:
@@ -167,22 +165,6 @@ class ViewerSession:
                                           iterations=PREVIEW_ITERATIONS if preview else None)
         self.last_solve_s = time.perf_counter() - t0
         return self.outcome
-
-    def _keep_objects(self, spec) -> None:
-        """Give ``spec`` the live session's object instances where they are unchanged.
-
-        ``EditSession.update`` tells whether the world changed by comparing
-        ``tuple(spec.objects.items())``; objects hold numpy arrays, whose ``==``
-        has no truth value, so equal objects parsed afresh raise there, while the
-        same instances compare equal by identity. Unchanged objects are the
-        same instances from one solve to the next, so the active set of the
-        ground and the objects carries over a drag, as the session intends.
-        """
-        previous = self.session.spec.objects
-        for name, shape in list(spec.objects.items()):
-            old = previous.get(name)
-            if old is not None and old.to_json() == shape.to_json():
-                spec.objects[name] = old
 
     # --------------------------------------------------------- constraints
     @property

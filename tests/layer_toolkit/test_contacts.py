@@ -5,7 +5,7 @@ import pytest
 
 from toolkit.bvh import read_bvh
 from toolkit.contacts import (contact_runs, detect_contacts, foot_joints, ground_height,
-                              horizontal_travel, joint_slides, leg_length, lowest_height)
+                              joint_slides, leg_length, lowest_height)
 from toolkit.metrics import foot_skate
 from toolkit.rotations import axis_angle_to_matrix
 
@@ -102,10 +102,11 @@ def test_ground_and_travel_along_any_up_axis(bundled_walk):
     assert detect_contacts(Q, m.skeleton, m.frame_time, "+Z").foot("right").tolist() == c.tolist()
     # with the wrong up axis nothing looks planted the same way
     assert detect_contacts(Q, m.skeleton, m.frame_time, "+Y").foot("right").tolist() != c.tolist()
-    travel = horizontal_travel(P, feet["right"], c)
+    contacts = detect_contacts(P, m.skeleton, m.frame_time)
+    travel = joint_slides(P, contacts).sum()
     assert travel > 0
-    assert horizontal_travel(Q, feet["right"], c, "+Z") == pytest.approx(travel, rel=1e-9)
-    assert horizontal_travel(Q, feet["right"], c, np.array([0.0, 0.0, 1.0])) == \
-        horizontal_travel(Q, feet["right"], c, "+Z")
+    assert joint_slides(Q, contacts, "+Z").sum() == pytest.approx(travel, rel=1e-9)
+    assert np.array_equal(joint_slides(Q, contacts, np.array([0.0, 0.0, 1.0])),
+                          joint_slides(Q, contacts, "+Z"))
     # with the wrong up axis the vertical motion counts as travel
-    assert horizontal_travel(Q, feet["right"], c, "+Y") > travel
+    assert joint_slides(Q, contacts, "+Y").sum() > travel
