@@ -126,7 +126,7 @@ def compare(motion: Motion, spec: EditSpec, out_dir: str, up_axis: str = "+Y",
 
 
 def compare_clip(clip: str | os.PathLike, edits: str | os.PathLike, out_dir: str,
-                 up_axis: str = "+Y") -> dict:
+                 up_axis: str = "+Y", **options) -> dict:
     """:func:`compare` on a motion file and an EDITS.json file.
 
     Parameters
@@ -137,13 +137,15 @@ def compare_clip(clip: str | os.PathLike, edits: str | os.PathLike, out_dir: str
         EDITS.json (errors name the file and line).
     out_dir : str
     up_axis : str
+    **options
+        Clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
 
     Returns
     -------
     dict
         As :func:`compare`.
     """
-    motion = load_motion(clip)
+    motion = load_motion(clip, **options)
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
     progress(f"compare {clip} with {edits}")
     return compare(motion, spec, out_dir, up_axis, os.path.basename(os.fspath(clip)))

@@ -20,7 +20,8 @@ import numpy as np
 
 from toolkit.bvh import bvh_text, read_bvh
 from toolkit.errors import MotionlapError
-from toolkit.io import check_output_folder, check_outputs, load_motion, write_outputs
+from toolkit.io import (add_clip_options, check_output_folder, check_outputs, load_motion,
+                        write_outputs)
 from toolkit.jsonio import dumps
 from toolkit.skeleton import Motion, Skeleton
 from toolkit.skeleton_json import read_skeleton_json
@@ -181,21 +182,42 @@ def read_joint_map(path: str) -> dict:
     return mapping
 
 
-def _retarget_outputs(clips: list[str], outputs: list[str], meshes: list[str],
-                      report: str | None, inputs: list[str]) -> tuple[list[str], list[str]]:
-    """The ``-o`` files split into BVHs (one per clip) and GLBs (one per --mesh), checked."""
+def is_rig(path: str) -> bool:
+    """A rigged character file (glTF/GLB/VRM) rather than a skeleton (JSON, BVH)."""
+    from .rig import RIG_EXTENSIONS
+
+    return os.path.splitext(path)[1].lower() in RIG_EXTENSIONS
+
+
+def _retarget_outputs(clips: list[str], targets: list[str], outputs: list[str],
+                      meshes: list[str], report: str | None, inputs: list[str]):
+    """The ``-o`` files: BVHs (one per clip, or one per skeleton target) and GLBs, checked.
+
+    Returns ``(bvh per clip or None, glb per rig target, glb per --mesh)``.
+    """
     check_outputs([(o, "-o") for o in outputs] + [(report, "--report")], inputs)
     bvh_out = [o for o in outputs if o.lower().endswith(".bvh")]
     glb_out = [o for o in outputs if o.lower().endswith(".glb")]
     other = [o for o in outputs if o not in bvh_out + glb_out]
     if other:
-        raise MotionlapError("-o: expected .bvh (one per clip) or .glb (one per --mesh) files",
-                             other[0])
-    if len(bvh_out) != len(clips):
-        raise MotionlapError(f"give one -o OUT.bvh per clip ({len(clips)})")
-    if len(glb_out) != len(meshes):
-        raise MotionlapError("give one -o OUT.glb per --mesh")
-    return bvh_out, glb_out
+        raise MotionlapError("-o: expected .bvh (one per clip) or .glb (one per character "
+                             "or --mesh) files", other[0])
+    rigs = [is_rig(t) for t in targets]
+    skeleton_clips = [i for i, r in enumerate(rigs) if not r]
+    if len(bvh_out) == len(clips):
+        per_clip = list(bvh_out)
+    elif len(bvh_out) == len(skeleton_clips):
+        per_clip = [None] * len(clips)
+        for i, o in zip(skeleton_clips, bvh_out):
+            per_clip[i] = o
+    else:
+        raise MotionlapError(f"give one -o OUT.bvh per clip ({len(clips)})"
+                             + (f" or per skeleton target ({len(skeleton_clips)})"
+                                if any(rigs) else ""))
+    if len(glb_out) != sum(rigs) + len(meshes):
+        raise MotionlapError(f"give one -o OUT.glb per character target ({sum(rigs)}) and per "
+                             f"--mesh ({len(meshes)})")
+    return per_clip, glb_out[:sum(rigs)], glb_out[sum(rigs):]
 
 
 def _print_retarget_summary(clips: list[str], r: dict) -> None:
@@ -215,20 +237,38 @@ def _print_retarget_summary(clips: list[str], r: dict) -> None:
               f"max {i['error_max']:.3f} (naive copy {i['naive_error_max']:.3f})")
 
 
+def _check_heights(source: Motion, clip: str, scale: float, to_height: float, to: str) -> Motion:
+    """The clip, after checking that its height (x ``scale``) is the target's, roughly."""
+    if not to_height > 0:
+        raise MotionlapError("the target has no height (its rest pose is flat along the "
+                             "up axis): expected a standing skeleton", to)
+    ratio = source.skeleton.height() * scale / to_height
+    if not 1 / 2.5 < ratio < 2.5:
+        raise MotionlapError(
+            f"the source is {ratio:.3g} times the target's height after --scale "
+            f"{scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
+            clip)
+    return source
+
+
 def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
                    meshes: list[str] = (), method: str = "bbw", mapping: str | None = None,
                    scale: float = 1.0, up: str = "+Y", report: str | None = None,
-                   quiet: bool = False) -> dict:
+                   quiet: bool = False, decompress: bool = False,
+                   clip_options: dict | None = None) -> dict:
     """``motionlap retarget`` as a function: read, retarget, write, skin; returns the report.
 
     Parameters
     ----------
     clips, targets : list of str
-        One target (SKELETON.json or BVH) per clip; several clips are one take.
+        One target per clip (SKELETON.json, a BVH, or a rigged glTF/GLB/VRM
+        character); several clips are one take.
     outputs : list of str
-        One ``.bvh`` per clip, and one ``.glb`` per mesh.
+        ``.bvh`` files (one per clip, or one per skeleton target) and ``.glb``
+        files: one per character target (its file with the new animation), then
+        one per mesh.
     meshes : list of str
-        Meshes of the first targets, skinned with ``method`` (paired in order).
+        Meshes of the first skeleton targets, skinned with ``method`` (paired in order).
     mapping : str, optional
         A joint map JSON ``{target: source}``.
     scale : float
@@ -238,57 +278,142 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
         Also write the measurements (JSON) here.
     quiet : bool
         No skinning progress on stderr.
+    decompress : bool
+        Write a character's meshopt-compressed buffers decoded.
+    clip_options : dict, optional
+        ``asf=``, ``animation=`` for reading the clips (:data:`toolkit.io.CLIP_OPTIONS`).
     """
     from toolkit.retarget import Character, retarget
 
     meshes = list(meshes or [])
+    options = dict(clip_options or {})
     if len(targets) != len(clips):
         raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(targets)} --to")
-    bvh_out, glb_out = _retarget_outputs(clips, outputs, meshes, report,
-                                         list(clips) + list(targets) + meshes + [mapping])
+    bvh_out, rig_glbs, mesh_glbs = _retarget_outputs(
+        clips, targets, outputs, meshes, report,
+        list(clips) + list(targets) + meshes + [mapping])
     joint_map = read_joint_map(mapping) if mapping else None
-    chars = []
+    chars, rigs = [], []
     for clip, to in zip(clips, targets):
-        source = load_motion(clip)
-        target = load_target_skeleton(to)
-        if not target.height() > 0:
-            raise MotionlapError("the target has no height (its rest pose is flat along the "
-                                 "up axis): expected a standing skeleton", to)
-        ratio = source.skeleton.height() * scale / target.height()
-        if not 1 / 2.5 < ratio < 2.5:
-            raise MotionlapError(
-                f"the source is {ratio:.3g} times the target's height after --scale "
-                f"{scale:g}: its units differ; pass --scale (CMU units to metres: 0.056444)",
-                clip)
-        if chars and source.num_frames != chars[0].source.num_frames:
-            raise MotionlapError(f"{source.num_frames} frames where {clips[0]} has "
-                                 f"{chars[0].source.num_frames}: the clips of one take must "
-                                 "have the same frames", clip)
         try:
-            chars.append(Character(source, target, scale, joint_map))
+            if is_rig(to):
+                from .rig import load_rig
+                from .rig_retarget import solve_skeleton
+
+                rig = load_rig(to)
+                source = load_motion(clip, **options)
+                solve = solve_skeleton(rig, source.skeleton, joint_map, up)
+                _check_heights(source, clip, scale, solve.skeleton.height(up), to)
+                target, pairs = solve.skeleton, solve.mapping
+                rigs.append((rig, solve))
+            else:
+                target = load_target_skeleton(to)
+                source = _check_heights(load_motion(clip, **options), clip, scale,
+                                        target.height(), to)
+                pairs = joint_map
+                rigs.append(None)
+            if chars and source.num_frames != chars[0].source.num_frames:
+                raise MotionlapError(f"{source.num_frames} frames where {clips[0]} has "
+                                     f"{chars[0].source.num_frames}: the clips of one take must "
+                                     "have the same frames", clip)
+            chars.append(Character(source, target, scale, pairs))
         except MotionlapError as e:   # name the file to fix: the map, else the target
             if e.path is not None:
                 raise
             culprit = mapping if mapping and e.message.startswith("joint map") else to
             raise MotionlapError(e.message, culprit) from None
     result = retarget(chars, up_axis=up)
-    texts = [bvh_text(m) for m in result.motions]
-    written = list(zip(bvh_out, texts))
-    if report:
-        written.append((report, dumps(result.report)))
-    for mesh, glb, to, bvh, text in zip(meshes, glb_out, targets, bvh_out, texts):
+    written = []
+    glbs = iter(rig_glbs)
+    for i, (clip, rigged) in enumerate(zip(clips, rigs)):
+        motion = result.motions[i]
+        if rigged is not None:
+            written += _rig_outputs(clip, rigged, motion, next(glbs), up, decompress,
+                                    result.report["characters"][i])
+            motion = _on_rig_names(motion, rigged)
+        if bvh_out[i]:
+            written.append((bvh_out[i], bvh_text(motion)))
+    skeleton_targets = [(to, bvh_out[i], result.motions[i]) for i, to in enumerate(targets)
+                        if rigs[i] is None]
+    for mesh, glb, (to, bvh, motion) in zip(meshes, mesh_glbs, skeleton_targets):
         # the retargeted BVH is on the target skeleton: skin it like `motionlap skin` (the
         # clip as written, read back from its text), before anything is written
+        text = bvh_text(motion)
         payloads, _, _ = skin_payloads(mesh, to, read_bvh(bvh, text=text), bvh, glb,
                                        method=method, quiet=quiet)
         written += payloads
+    if report:
+        written.append((report, dumps(result.report)))
     write_outputs(written)
     return result.report
 
 
+def _rig_outputs(clip: str, rigged, motion: Motion, glb: str, up: str, decompress: bool,
+                 char_report: dict) -> list:
+    """The character's .glb with the clip's animation; its pairings into the report."""
+    from toolkit.io import split_fragment
+
+    from .rig_retarget import rig_world_transforms
+    from .rig_write import rig_glb_bytes
+
+    rig, solve = rigged
+    world = rig_world_transforms(rig, solve, motion, up)
+    path, fragment = split_fragment(clip)
+    name = fragment or Path(path).stem
+    char_report["character"] = character_summary(rig)
+    char_report["character"]["paired"] = {r: s for r, s, _ in solve.pairs}
+    return [(glb, rig_glb_bytes(rig, world, motion.frame_time, name, decompress))]
+
+
+def _on_rig_names(motion: Motion, rigged) -> Motion:
+    """A motion on the solve skeleton with the rig's joint names (spaces: underscores)."""
+    rig, solve = rigged
+    sk = motion.skeleton
+    names = [rig.names[j].replace(" ", "_") for j in solve.rig_joints]
+    seen = set()
+    for k, n in enumerate(names):
+        names[k] = n if n not in seen else f"{n}_{k}"
+        seen.add(names[k])
+    renamed = Skeleton(names, sk.parents, sk.offsets, list(sk.channels), sk.end_site)
+    return Motion(renamed, motion.rotations, motion.translations, motion.frame_time)
+
+
+def character_summary(rig) -> dict:
+    """What ``info`` and the retarget report say about a character."""
+    h = rig.humanoid
+    return {
+        "file": rig.path,
+        "joints": rig.num_joints,
+        "skins": len(rig.skins),
+        "primitives": len(rig.primitives),
+        "vertices": int(sum(len(p.positions) for p in rig.primitives)),
+        "height": rig.height(),
+        "up": [round(float(x), 4) for x in rig.up],
+        "facing": [round(float(x), 4) for x in rig.forward],
+        "facing_axis": nearest_axis(rig.forward),
+        "up_axis": nearest_axis(rig.up),
+        "rest_pose": rig.pose_kind,
+        "arm_angle_deg": round(float(rig.arm_angle), 1),
+        "rest_from": rig.rest_from,
+        "rest_from_bind_matrices": rig.ibm_joints,
+        "bones": {b: rig.names[j] for b, j in h.bones.items()},
+        "found_by": dict(h.how),
+        "unmatched": [n for j, n in enumerate(rig.names) if j not in set(h.bones.values())],
+    }
+
+
+def nearest_axis(v) -> str:
+    """The axis name (``+X``...) nearest a direction."""
+    i = int(np.argmax(np.abs(v)))
+    return ("+" if v[i] > 0 else "-") + "XYZ"[i]
+
+
 def cmd_retarget(args) -> int:
+    from toolkit.io import clip_options
+
     report = retarget_files(args.clips, args.to, args.output, args.mesh or [], args.method,
-                            args.map, args.scale, args.up, args.report)
+                            args.map, args.scale, args.up, args.report,
+                            decompress=args.decompress, clip_options=clip_options(args))
     _print_retarget_summary(args.clips, report)
     return 0
 
@@ -298,11 +423,17 @@ def register(sub) -> None:
     """Add ``skin`` and ``retarget`` to the root parser (entry point ``motionlap.commands``)."""
     q = sub.add_parser("retarget", help="retarget clips to other skeletons, contacts and "
                                         "interactions kept (one 3D+t graph for all)")
-    q.add_argument("clips", nargs="+", help="BVH clip(s): two for a two-person take")
+    q.add_argument("clips", nargs="+",
+                   help="clip(s) (BVH, AMC, CLIP.glb#NAME): two for a two-person take")
     q.add_argument("--to", action="append", required=True,
-                   help="target SKELETON.json or BVH, one per clip")
+                   help="target SKELETON.json, BVH or rigged character (.glb/.gltf/.vrm), "
+                        "one per clip")
     q.add_argument("-o", "--output", action="append", required=True,
-                   help="OUT.bvh per clip, and OUT.glb per --mesh")
+                   help="OUT.glb per character target and per --mesh; OUT.bvh per clip "
+                        "(optional for character targets)")
+    q.add_argument("--decompress", action="store_true",
+                   help="write a character's meshopt-compressed buffers decoded (for tools "
+                        "without EXT_meshopt_compression, e.g. Blender)")
     q.add_argument("--mesh", action="append", help="target mesh (with -o OUT.glb)")
     q.add_argument("--method", choices=SKIN_METHODS, default="bbw",
                    help="skinning of --mesh (default bbw: its .glb skin is exact)")
@@ -311,6 +442,7 @@ def register(sub) -> None:
                    help="source units to target units (CMU units to metres: 0.056444)")
     q.add_argument("--up", default="+Y")
     q.add_argument("--report", help="write the measurements (JSON) here")
+    add_clip_options(q)
     q.set_defaults(func=cmd_retarget)
 
     q = sub.add_parser("skin", help="bind a mesh to a skeleton and export it animated (.glb)")

@@ -6,8 +6,9 @@ missing, tests that need it are skipped, or fail when ``MOTIONLAP_REQUIRE_SHARED
 (as in CI). Tests that use these fixtures get the ``shared`` marker automatically,
 so ``pytest -m "not shared"`` runs the rest.
 
-Fixtures: ``shared_dir``, ``mocap_dir``, ``meshes_dir``, ``cmu_clip`` (a factory:
-``cmu_clip("cmu_02_01_walk.bvh") -> Path``) and ``bundled_walk`` (``data/walk.bvh``).
+Fixtures: ``shared_dir``, ``mocap_dir``, ``meshes_dir``, ``characters_dir``, ``cmu_clip``
+(a factory: ``cmu_clip("cmu_02_01_walk.bvh") -> Path``) and ``bundled_walk``
+(``data/walk.bvh``).
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ import pytest
 
 from toolkit.paths import BUNDLED_CLIP, REPO_ROOT, SHARED_ENV, shared_dir as shared_location
 
-SHARED_FIXTURES = {"shared_dir", "mocap_dir", "meshes_dir", "cmu_clip"}
+SHARED_FIXTURES = {"shared_dir", "mocap_dir", "meshes_dir", "cmu_clip", "characters_dir"}
 
 
 def _missing_shared(message: str) -> None:
@@ -51,6 +52,12 @@ def shared_dir() -> Path:
 def mocap_dir(shared_dir: Path) -> Path:
     """``shared/mocap``: BVH clips (CMU ...)."""
     return _require_dir(shared_dir / "mocap")
+
+
+@pytest.fixture(scope="session")
+def characters_dir(shared_dir: Path) -> Path:
+    """``shared/characters``: rigged glTF/GLB/VRM characters (see its README)."""
+    return _require_dir(shared_dir / "characters")
 
 
 @pytest.fixture(scope="session")

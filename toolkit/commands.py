@@ -13,7 +13,8 @@ import sys
 import numpy as np
 
 from .errors import MotionlapError
-from .io import check_outputs, load_motion, write_outputs
+from .io import add_clip_options, check_outputs, clip_options, load_motion, split_fragment, \
+    write_outputs
 from .jsonio import dumps
 
 
@@ -48,8 +49,33 @@ def clip_info(motion, path: str, up: str = "+Y") -> dict:
     }
 
 
+DESCRIBER_GROUP = "motionlap.describers"
+
+
+def describer(path: str):
+    """The layer function that describes a non-clip file (a rigged character), or None.
+
+    Found by extension in the ``motionlap.describers`` entry points; a
+    ``FILE#NAME`` or ``--animation`` reads the file as a clip instead.
+    """
+    from importlib.metadata import entry_points
+
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    for ep in entry_points(group=DESCRIBER_GROUP):
+        if ep.name.lower() == ext:
+            return ep.load()
+    return None
+
+
 def cmd_info(args) -> int:
-    m = load_motion(args.clip, args.scale)
+    options = clip_options(args)
+    path, fragment = split_fragment(args.clip)
+    describe = None if fragment or options.get("animation") else describer(path)
+    if describe is not None:
+        text = describe(path, as_json=args.json)
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        return 0
+    m = load_motion(args.clip, args.scale, **options)
     info = clip_info(m, args.clip, args.up)
     if args.json:
         sys.stdout.write(dumps(info))
@@ -72,7 +98,7 @@ def cmd_info(args) -> int:
 
 
 # ---------------------------------------------------------------------- edit
-def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
+def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0, **options):
     """Load, edit, fit rotations: returns (motion, spec, outcome, written, report).
 
     Parameters
@@ -84,12 +110,14 @@ def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
         Up axis of the clip: contacts, the ground, the foot metrics of the report.
     scale : float
         Lengths multiplied on reading (EDITS offsets are then in the new units).
+    **options
+        Clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
     """
     from .edits import apply_edits, parse_edits
     from .fitting import motion_from_positions
     from .report import edit_report
 
-    motion = load_motion(clip, scale)
+    motion = load_motion(clip, scale, **options)
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
     outcome = apply_edits(motion, spec, up=up)
     changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
@@ -100,7 +128,8 @@ def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0):
 
 
 def edit_files(clip: str, edits: str, output: str, report: str | None = None,
-               positions: str | None = None, up: str = "+Y", scale: float = 1.0) -> dict:
+               positions: str | None = None, up: str = "+Y", scale: float = 1.0,
+               **options) -> dict:
     """``motionlap edit`` as a function: read, edit, write every output; returns the report.
 
     Parameters
@@ -118,7 +147,7 @@ def edit_files(clip: str, edits: str, output: str, report: str | None = None,
                   [clip, edits])
     if not os.path.exists(edits):
         raise MotionlapError("no such file", edits)
-    motion, spec, outcome, written, result = run_edit(clip, edits, up, scale)
+    motion, spec, outcome, written, result = run_edit(clip, edits, up, scale, **options)
     outputs = [(output, written)]
     if report:
         outputs.append((report, dumps(result)))
@@ -133,7 +162,7 @@ def edit_files(clip: str, edits: str, output: str, report: str | None = None,
 
 def cmd_edit(args) -> int:
     report = edit_files(args.clip, args.edits, args.output, args.report, args.positions,
-                        args.up, args.scale)
+                        args.up, args.scale, **clip_options(args))
     if not args.quiet:
         t = report["timings"]
         print(f"{args.output}: frames {report['chunk'][0]}..{report['chunk'][1]}, "
@@ -186,6 +215,7 @@ def register(sub) -> None:
     q.add_argument("--up", default="+Y", help="up axis of the clip (default +Y)")
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
     q.add_argument("--json", action="store_true", help="print JSON")
+    add_clip_options(q)
     q.set_defaults(func=cmd_info)
 
     q = sub.add_parser("edit", help="apply an EDITS.json to a clip and write the edited BVH")
@@ -199,6 +229,7 @@ def register(sub) -> None:
     q.add_argument("--scale", type=float, default=1.0,
                    help=SCALE_HELP + "; EDITS offsets and the output are then in the new units")
     q.add_argument("-q", "--quiet", action="store_true")
+    add_clip_options(q)
     q.set_defaults(func=cmd_edit)
 
     q = sub.add_parser("bench", help="time build, factor, solve and update; JSON output")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import inspect
 import os
 
 import numpy as np
@@ -18,10 +19,47 @@ from .atomic import atomic_path
 from .errors import MotionlapError
 from .skeleton import Motion
 
-#: extension -> "module:function(path) -> Motion"
-READERS = {".bvh": "toolkit.bvh:read_bvh"}
+#: extension -> "module:function(path, **options) -> Motion"; the layers above add
+#: theirs through the ``motionlap.readers`` entry points (name: the extension without
+#: its dot), so a glTF clip is read by the skinning layer without the core naming it
+READERS = {".bvh": "toolkit.bvh:read_bvh", ".amc": "toolkit.asfamc:read_amc"}
+READER_GROUP = "motionlap.readers"
+#: what the readers accept beyond the path (``--asf``, ``--animation``), by option name
+CLIP_OPTIONS = {"asf": "the .asf skeleton of an .amc clip (default: the subject's .asf "
+                       "beside it, 11_01.amc -> 11.asf)",
+                "animation": "the animation to read from a glTF clip (or CLIP.glb#NAME)"}
 #: extension -> "module:function(motion) -> str" (the file's text)
 WRITERS = {".bvh": "toolkit.bvh:bvh_text"}
+
+
+def readers() -> dict:
+    """:data:`READERS` and every installed layer's readers (``motionlap.readers``)."""
+    from importlib.metadata import entry_points
+
+    table = dict(READERS)
+    for ep in entry_points(group=READER_GROUP):
+        table.setdefault("." + ep.name.lower(), ep.value)
+    return table
+
+
+def add_clip_options(parser) -> None:
+    """Add ``--asf`` and ``--animation`` (:data:`CLIP_OPTIONS`) to a command that reads clips."""
+    for name, text in CLIP_OPTIONS.items():
+        parser.add_argument(f"--{name}", help=text)
+
+
+def clip_options(args) -> dict:
+    """The clip options a command was given: ``{name: value}`` (those not given left out)."""
+    return {k: getattr(args, k) for k in CLIP_OPTIONS if getattr(args, k, None) is not None}
+
+
+def split_fragment(path: str) -> tuple[str, str | None]:
+    """``CLIP.glb#NAME`` -> ``("CLIP.glb", "NAME")`` (a file really named so is kept whole)."""
+    if "#" in path and not os.path.exists(path):
+        head, _, name = path.rpartition("#")
+        if os.path.splitext(head)[1].lower() in readers():
+            return head, name
+    return path, None
 
 
 def _resolve(table: dict, path: str, what: str):
@@ -33,15 +71,19 @@ def _resolve(table: dict, path: str, what: str):
     return getattr(importlib.import_module(module), name)
 
 
-def load_motion(path: str | os.PathLike, scale: float = 1.0) -> Motion:
+def load_motion(path: str | os.PathLike, scale: float = 1.0, **options) -> Motion:
     """Read a motion file, lengths multiplied by ``scale`` (an explicit unit change).
 
     Parameters
     ----------
     path : str or PathLike
-        A clip in a format of :data:`READERS` (BVH).
+        A clip in a format of :func:`readers` (BVH, ASF/AMC, glTF with the
+        skinning layer); ``CLIP.glb#NAME`` names a glTF animation.
     scale : float
         Multiplies every length (CMU units to metres: 0.056444).
+    **options
+        :data:`CLIP_OPTIONS` for the readers that take them (``asf=`` for an
+        ``.amc``, ``animation=`` for a glTF clip); None values are ignored.
 
     Returns
     -------
@@ -52,9 +94,18 @@ def load_motion(path: str | os.PathLike, scale: float = 1.0) -> Motion:
     if not (np.isfinite(scale) and 1 / MAX_ABS_VALUE <= scale <= MAX_ABS_VALUE):
         raise MotionlapError(f"--scale must be a number from {1 / MAX_ABS_VALUE:g} to "
                              f"{MAX_ABS_VALUE:g}, got {scale}")
-    path = os.fspath(path)
+    path, fragment = split_fragment(os.fspath(path))
+    options = {k: v for k, v in options.items() if v is not None}
+    if fragment is not None:
+        options.setdefault("animation", fragment)
     check_regular_file(path)  # first: a device or a FIFO is named as such, whatever its name
-    motion = _resolve(READERS, path, "read")(path)
+    reader = _resolve(readers(), path, "read")
+    accepted = inspect.signature(reader).parameters
+    for name in options:
+        if name not in accepted:
+            raise MotionlapError(f"--{name} does not apply to "
+                                 f"{os.path.splitext(path)[1] or 'these'} files", path)
+    motion = reader(path, **options)
     if scale == 1.0:
         return motion
     scaled = motion.scaled(scale)

@@ -16,7 +16,8 @@ import numpy as np
 from toolkit.commands import SCALE_HELP, run_edit
 from toolkit.contacts import detect_contacts
 from toolkit.errors import MotionlapError
-from toolkit.io import check_output_folder, check_outputs, load_motion, write_outputs
+from toolkit.io import (add_clip_options, check_output_folder, check_outputs, clip_options,
+                        load_motion, write_outputs)
 from toolkit.jsonio import dumps
 from toolkit.paths import BUNDLED_CLIP, DATA_DIR
 
@@ -92,6 +93,17 @@ def _mesh_for_view(args, motion):
     return LiveMesh(args.mesh, args.skeleton, motion.skeleton)
 
 
+def _character_for_view(args, motion):
+    """``--character``: the rigged glTF character the clip moves (:class:`LiveRig`), or None."""
+    if not args.character:
+        return None
+    from skinning.rig_live import LiveRig
+
+    from .drawing import decode_image
+
+    return LiveRig(args.character, motion.skeleton, motion, decode=decode_image)
+
+
 def check_view_outputs(clip: str, edits: str | None, out: str | None) -> None:
     """The output rule for ``view``: ``--out`` a folder (made when missing) and the session's
     files in it (:func:`viewer.session.output_paths`) neither the clip nor ``--edits``.
@@ -119,7 +131,7 @@ def run_view(args) -> int:
     from .app import EditorWindow
     from .session import ViewerSession, autosaved_document
 
-    motion = load_motion(args.clip, args.scale)
+    motion = load_motion(args.clip, args.scale, **clip_options(args))
     F = motion.num_frames
     focus = parse_focus(args.focus, motion.skeleton, F) if args.focus else None
     frames = parse_frames(args.frames, F)
@@ -133,6 +145,7 @@ def run_view(args) -> int:
         edits = auto
     elif auto is not None and args.restore == "ask":
         offer = auto
+    character = _character_for_view(args, motion)   # a clip not on it fails before the solve
     session = ViewerSession(args.clip, motion, edits, frames, out_dir)
     if focus and not session.frames[0] <= focus[0] <= session.frames[1]:
         raise MotionlapError(f"--focus: frame {focus[0]} is outside the edited frames "
@@ -140,22 +153,25 @@ def run_view(args) -> int:
     mesh = _mesh_for_view(args, motion)
     win = EditorWindow(session, focus=focus, ghost_every=args.ghosts, mesh=mesh,
                        width=width, height=height, offer_restore=offer,
-                       bench=args.bench_json, verbose=args.verbose)
+                       bench=args.bench_json, verbose=args.verbose, character=character)
     win.run()
     return 0
 
 
 def render_file(clip: str, output: str, edits: str | None = None, width: int = 1280,
                 height: int = 720, ghosts: int = 15, frame: int | None = None,
-                scale: float = 1.0, verbose: bool = False) -> None:
-    """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit."""
+                scale: float = 1.0, verbose: bool = False, **options) -> None:
+    """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit.
+
+    ``options``: the clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
+    """
     from .render import render_clip
 
     check_outputs([(output, "-o")], [clip, edits])
     ext = os.path.splitext(output)[1].lower()
     if ext not in (".png", ".mp4"):
         raise MotionlapError("expected an output ending in .png or .mp4", output)
-    motion = load_motion(clip, scale)
+    motion = load_motion(clip, scale, **options)
     document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
     render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
                 frame=frame, verbose=verbose)
@@ -163,7 +179,7 @@ def render_file(clip: str, output: str, edits: str | None = None, width: int = 1
 
 def run_render(args) -> int:
     render_file(args.clip, args.output, args.edits, args.width, args.height, args.ghosts,
-                args.frame, args.scale, args.verbose)
+                args.frame, args.scale, args.verbose, **clip_options(args))
     print(f"wrote {args.output}")
     return 0
 
@@ -274,7 +290,11 @@ def _add_view(sub) -> None:
     q.add_argument("--frames", help="edited chunk FIRST:LAST (default: --edits' or the clip)")
     q.add_argument("--focus", help="JOINT@FRAME: open there, camera centred on that vertex")
     q.add_argument("--out", help="save folder (default: beside the clip)")
-    q.add_argument("--mesh", help="a character mesh to deform with the edit (skinning extra)")
+    shown = q.add_mutually_exclusive_group()
+    shown.add_argument("--mesh", help="a character mesh to deform with the edit (skinning extra)")
+    shown.add_argument("--character", help="a rigged glTF/GLB/VRM character to show textured, "
+                                           "moved by the edit: the clip must be on its joints "
+                                           "(its own animation, or `motionlap retarget --to`)")
     q.add_argument("--skeleton", help="SKELETON.json of --mesh")
     q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
                    help="an autosaved session newer than the last save: ask, restore, ignore")
@@ -287,6 +307,7 @@ def _add_view(sub) -> None:
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
     q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
     q.add_argument("--bench-json", help=argparse.SUPPRESS)
+    add_clip_options(q)
     q.set_defaults(func=run_view)
 
 
@@ -301,6 +322,7 @@ def _add_render(sub) -> None:
     q.add_argument("--height", type=int, default=720)
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
     q.add_argument("--verbose", action="store_true", help="show Open3D's and Filament's log")
+    add_clip_options(q)
     q.set_defaults(func=run_render)
 
 

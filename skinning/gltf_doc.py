@@ -1,0 +1,430 @@
+"""A glTF 2.0 document as it is on disk: the JSON, its buffers, typed accessors, node transforms.
+
+Reads ``.gltf`` (external or ``data:`` buffers), ``.glb`` and ``.vrm`` (a GLB)
+into :class:`GltfDocument`. Accessors come back as numpy arrays with the
+spec's rules applied: ``byteStride``, normalized integers to floats, sparse
+substitutions, accessors without a buffer view (zeros). Buffer views under
+``EXT_meshopt_compression`` are decoded with meshoptimizer's decoder (the
+``meshopt`` package, imported when a file needs it); ``KHR_mesh_quantization``
+needs nothing more than the normalized-integer rule. Draco primitives
+(``KHR_draco_mesh_compression``) are decoded by :meth:`GltfDocument.draco_attributes`
+with ``DracoPy``.
+
+Every malformed file is a :class:`toolkit.errors.MotionlapError` naming the file
+and what is wrong (the JSON pointer of the bad element), never a traceback.
+Reference: the glTF 2.0 specification (Khronos), sections 3.6 (buffers,
+accessors) and 3.5 (nodes, transforms).
+"""
+from __future__ import annotations
+
+import base64
+import json
+import os
+import struct
+from pathlib import Path
+from urllib.parse import unquote
+
+import numpy as np
+
+from toolkit.errors import MotionlapError
+from toolkit.inputs import check_regular_file
+
+GLB_MAGIC = b"glTF"
+CHUNK_JSON = 0x4E4F534A
+CHUNK_BIN = 0x004E4942
+COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
+              5125: np.uint32, 5126: np.float32}
+#: components per element of an accessor type
+TYPE_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+#: the extensions this reader decodes (a file requiring another one is refused)
+DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
+                      "KHR_draco_mesh_compression", "KHR_materials_unlit",
+                      "KHR_texture_transform", "EXT_texture_webp", "KHR_texture_basisu",
+                      "KHR_materials_emissive_strength", "KHR_lights_punctual",
+                      "KHR_materials_pbrSpecularGlossiness", "KHR_materials_transmission",
+                      "KHR_materials_clearcoat", "KHR_materials_sheen",
+                      "KHR_materials_specular", "KHR_materials_ior", "KHR_materials_volume",
+                      "KHR_materials_variants", "KHR_materials_iridescence",
+                      "KHR_materials_anisotropy", "KHR_materials_dispersion",
+                      "EXT_mesh_gpu_instancing"}
+#: readers keep only what they understand; these extensions change geometry we read
+GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
+                       "KHR_mesh_quantization"}
+MAX_FILE_BYTES = 1 << 30
+
+
+def _unpack_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
+    if len(data) < 20:
+        raise MotionlapError("truncated GLB header: expected 12 bytes + a JSON chunk", path)
+    magic, version, length = struct.unpack_from("<4sII", data, 0)
+    if magic != GLB_MAGIC or version != 2:
+        raise MotionlapError(f"not a glTF 2.0 binary (magic {magic!r}, version {version})", path)
+    if length > len(data):
+        raise MotionlapError(f"truncated GLB: header says {length} bytes, file has {len(data)}",
+                             path)
+    offset, doc, binary = 12, None, None
+    while offset + 8 <= length:
+        size, kind = struct.unpack_from("<II", data, offset)
+        chunk = data[offset + 8:offset + 8 + size]
+        if len(chunk) != size:
+            raise MotionlapError(f"truncated GLB chunk at byte {offset}", path)
+        if kind == CHUNK_JSON and doc is None:
+            doc = _parse_json(chunk, path)
+        elif kind == CHUNK_BIN and binary is None:
+            binary = chunk
+        offset += 8 + size
+    if doc is None:
+        raise MotionlapError("GLB without a JSON chunk", path)
+    return doc, binary
+
+
+def _parse_json(raw: bytes, path: str) -> dict:
+    try:
+        doc = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        line = getattr(e, "lineno", None)
+        raise MotionlapError(f"invalid glTF JSON: {e}", path, line) from None
+    if not isinstance(doc, dict):
+        raise MotionlapError("expected a glTF JSON object", path)
+    return doc
+
+
+def _node_matrix(node: dict, where: str, path: str) -> np.ndarray:
+    """The local 4x4 transform of a node: its ``matrix`` or T * R * S."""
+    try:
+        if "matrix" in node:
+            M = np.asarray(node["matrix"], dtype=np.float64)
+            if M.shape != (16,):
+                raise ValueError("matrix needs 16 numbers")
+            M = M.reshape(4, 4).T          # column-major in the file
+        else:
+            M = np.eye(4)
+            t = np.asarray(node.get("translation", (0, 0, 0)), dtype=np.float64)
+            q = np.asarray(node.get("rotation", (0, 0, 0, 1)), dtype=np.float64)
+            s = np.asarray(node.get("scale", (1, 1, 1)), dtype=np.float64)
+            if t.shape != (3,) or q.shape != (4,) or s.shape != (3,):
+                raise ValueError("translation, rotation and scale need 3, 4 and 3 numbers")
+            M[:3, :3] = quat_xyzw_to_matrix(q) * s
+            M[:3, 3] = t
+    except (TypeError, ValueError) as e:
+        raise MotionlapError(f"{where}: {e}", path) from None
+    if not np.all(np.isfinite(M)):
+        raise MotionlapError(f"{where}: transform has non-finite numbers (NaN or inf)", path)
+    return M
+
+
+def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices of glTF quaternions (x, y, z, w), normalised: (..., 4) -> (..., 3, 3)."""
+    q = np.asarray(q, dtype=np.float64)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise ValueError("zero-length rotation quaternion")
+    x, y, z, w = np.moveaxis(q / n, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+class GltfDocument:
+    """A glTF file: ``json`` (the document), raw buffers, decoded views and accessors.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        ``.gltf``, ``.glb`` or ``.vrm``.
+
+    Attributes
+    ----------
+    path : str
+    json : dict
+        The document as read (never modified by readers).
+    glb_binary : bytes or None
+        The GLB's BIN chunk (buffer 0 when it has no ``uri``).
+    parents : (N,) int
+        Parent node of every node, -1 for roots.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = os.fspath(path)
+        check_regular_file(self.path)
+        size = os.path.getsize(self.path)
+        if size > MAX_FILE_BYTES:
+            raise MotionlapError(f"{size} bytes: expected a glTF file under "
+                                 f"{MAX_FILE_BYTES >> 20} MiB", self.path)
+        data = Path(self.path).read_bytes()
+        if data[:4] == GLB_MAGIC:
+            self.json, self.glb_binary = _unpack_glb(data, self.path)
+        else:
+            self.json, self.glb_binary = _parse_json(data, self.path), None
+        if str(self.json.get("asset", {}).get("version", "")).split(".")[0] != "2":
+            raise MotionlapError("expected a glTF 2.0 file (asset.version \"2.0\")", self.path)
+        self._buffers: dict[int, bytes] = {}
+        self._views: dict[int, bytes] = {}
+        self.check_required_extensions()
+        self.nodes = self._list("nodes")
+        self.parents = self._node_parents()
+        self._local = [None] * len(self.nodes)
+        self._world: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ structure
+    def _list(self, key: str) -> list:
+        value = self.json.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise MotionlapError(f"'{key}' must be a list of objects", self.path)
+        return value
+
+    def fail(self, message: str) -> MotionlapError:
+        """A :class:`MotionlapError` about this file (raise it)."""
+        return MotionlapError(message, self.path)
+
+    def check_required_extensions(self) -> None:
+        """Refuse a file that requires an extension this reader cannot decode."""
+        required = self.json.get("extensionsRequired", []) or []
+        missing = [e for e in required if e not in DECODED_EXTENSIONS]
+        if missing:
+            raise self.fail(f"requires the glTF extension {missing[0]}, which motionlap cannot "
+                            f"decode (it reads {', '.join(sorted(GEOMETRY_EXTENSIONS))})")
+
+    def _node_parents(self) -> np.ndarray:
+        parents = np.full(len(self.nodes), -1, dtype=np.int64)
+        for i, node in enumerate(self.nodes):
+            for c in node.get("children", []) or []:
+                if not isinstance(c, int) or not 0 <= c < len(self.nodes) or c == i:
+                    raise self.fail(f"nodes[{i}].children names node {c!r}: expected "
+                                    f"another node index below {len(self.nodes)}")
+                if parents[c] >= 0:
+                    raise self.fail(f"node {c} has two parents ({parents[c]} and {i}): "
+                                    "expected a tree")
+                parents[c] = i
+        # a loop has no root above it
+        for i in range(len(self.nodes)):
+            seen, j = 0, i
+            while j >= 0:
+                j = parents[j]
+                seen += 1
+                if seen > len(self.nodes):
+                    raise self.fail(f"node {i} is in a loop of children: expected a tree")
+        return parents
+
+    def node_name(self, i: int) -> str:
+        name = self.nodes[i].get("name")
+        return name if isinstance(name, str) and name else f"node{i}"
+
+    def local_matrix(self, i: int) -> np.ndarray:
+        """Local 4x4 transform of node ``i`` (``matrix`` or TRS)."""
+        if self._local[i] is None:
+            self._local[i] = _node_matrix(self.nodes[i], f"nodes[{i}]", self.path)
+        return self._local[i]
+
+    def world_matrices(self) -> np.ndarray:
+        """World 4x4 transforms of every node in the node pose: (N, 4, 4) float."""
+        if self._world is None:
+            N = len(self.nodes)
+            W = np.empty((N, 4, 4))
+            done = np.zeros(N, dtype=bool)
+            for i in range(N):
+                chain = []
+                j = i
+                while j >= 0 and not done[j]:
+                    chain.append(j)
+                    j = self.parents[j]
+                for k in reversed(chain):
+                    p = self.parents[k]
+                    W[k] = self.local_matrix(k) if p < 0 else W[p] @ self.local_matrix(k)
+                    done[k] = True
+            self._world = W
+        return self._world
+
+    def scene_nodes(self) -> set[int]:
+        """Every node of the default scene (all nodes' trees when there is no scene)."""
+        scenes = self._list("scenes")
+        if not scenes:
+            roots = [i for i in range(len(self.nodes)) if self.parents[i] < 0]
+        else:
+            s = self.json.get("scene", 0)
+            if not isinstance(s, int) or not 0 <= s < len(scenes):
+                raise self.fail(f"scene {s!r} is not one of the {len(scenes)} scenes")
+            roots = scenes[s].get("nodes", []) or []
+        out, stack = set(), list(roots)
+        while stack:
+            i = stack.pop()
+            if not isinstance(i, int) or not 0 <= i < len(self.nodes):
+                raise self.fail(f"a scene names node {i!r}: no such node")
+            out.add(i)
+            stack += self.nodes[i].get("children", []) or []
+        return out
+
+    # ------------------------------------------------------------------ data
+    def buffer(self, i: int) -> bytes:
+        """Bytes of buffer ``i`` (the GLB chunk, a ``data:`` URI or a file beside)."""
+        if i in self._buffers:
+            return self._buffers[i]
+        buffers = self._list("buffers")
+        if not 0 <= i < len(buffers):
+            raise self.fail(f"buffer {i} does not exist ({len(buffers)} buffers)")
+        b = buffers[i]
+        uri = b.get("uri")
+        if uri is None:
+            if (b.get("extensions") or {}).get("EXT_meshopt_compression", {}).get("fallback"):
+                raise self.fail(f"buffers[{i}] is a meshopt fallback with no data: its views "
+                                "must be decoded from their compressed source")
+            if i != 0 or self.glb_binary is None:
+                raise self.fail(f"buffers[{i}] has no uri and is not the GLB's binary chunk")
+            data = self.glb_binary
+        elif uri.startswith("data:"):
+            try:
+                data = base64.b64decode(uri.split(",", 1)[1], validate=False)
+            except (IndexError, ValueError):
+                raise self.fail(f"buffers[{i}]: undecodable data URI") from None
+        else:
+            file = Path(self.path).parent / unquote(uri)
+            try:
+                data = file.read_bytes()
+            except OSError as e:
+                raise self.fail(f"buffers[{i}]: cannot read {uri!r} beside the file "
+                                f"({e.strerror})") from None
+        need = int(b.get("byteLength", 0))
+        if len(data) < need:
+            raise self.fail(f"buffers[{i}] has {len(data)} bytes where byteLength says {need}")
+        self._buffers[i] = data
+        return data
+
+    def view(self, i: int) -> bytes:
+        """Bytes of buffer view ``i``, decoded when meshopt-compressed."""
+        if i in self._views:
+            return self._views[i]
+        views = self._list("bufferViews")
+        if not 0 <= i < len(views):
+            raise self.fail(f"bufferView {i} does not exist ({len(views)} views)")
+        v = views[i]
+        ext = (v.get("extensions") or {}).get("EXT_meshopt_compression")
+        if ext is not None:
+            data = self._meshopt_view(i, ext)
+        else:
+            buf = self.buffer(int(v.get("buffer", -1)))
+            start, length = int(v.get("byteOffset", 0)), int(v.get("byteLength", -1))
+            if start < 0 or length < 0 or start + length > len(buf):
+                raise self.fail(f"bufferViews[{i}] ({start}+{length} bytes) lies outside its "
+                                f"buffer of {len(buf)} bytes")
+            data = buf[start:start + length]
+        self._views[i] = data
+        return data
+
+    def _meshopt_view(self, i: int, ext: dict) -> bytes:
+        try:
+            import meshopt
+        except ImportError:
+            raise self.fail("uses EXT_meshopt_compression: install the decoder with "
+                            "pip install 'motionlap[gltf]' (meshopt)") from None
+        buf = self.buffer(int(ext.get("buffer", -1)))
+        start, length = int(ext.get("byteOffset", 0)), int(ext.get("byteLength", -1))
+        count, stride = int(ext.get("count", -1)), int(ext.get("byteStride", -1))
+        mode, filt = ext.get("mode"), ext.get("filter", "NONE")
+        if start < 0 or length < 0 or start + length > len(buf) or count < 0 or stride <= 0:
+            raise self.fail(f"bufferViews[{i}].extensions.EXT_meshopt_compression is out of "
+                            "range of its buffer")
+        try:
+            out = meshopt.decode_gltf_buffer(buf[start:start + length], count, stride, mode,
+                                             filt)
+        except Exception as e:   # the decoder raises its own types on corrupt data
+            raise self.fail(f"bufferViews[{i}]: meshopt data do not decode ({e})") from None
+        return np.ascontiguousarray(out).tobytes()
+
+    def accessor(self, i: int) -> np.ndarray:
+        """Accessor ``i`` as an array: (count,) or (count, k) (matrices (count, 4, 4)).
+
+        Normalized integers come back as floats in [0, 1] or [-1, 1]; other
+        integers keep their type; sparse values are substituted.
+        """
+        accessors = self._list("accessors")
+        if not isinstance(i, int) or not 0 <= i < len(accessors):
+            raise self.fail(f"accessor {i!r} does not exist ({len(accessors)} accessors)")
+        a = accessors[i]
+        where = f"accessors[{i}]"
+        try:
+            dtype = np.dtype(COMPONENTS[a["componentType"]]).newbyteorder("<")
+            k = TYPE_SIZES[a["type"]]
+            count = int(a["count"])
+        except (KeyError, TypeError, ValueError):
+            raise self.fail(f"{where}: expected componentType, type and count") from None
+        if count < 0:
+            raise self.fail(f"{where}: negative count")
+        if "bufferView" in a:
+            out = self._strided(a, dtype, k, count, where)
+        else:
+            out = np.zeros((count, k), dtype=dtype)
+        if "sparse" in a:
+            out = self._sparse(a["sparse"], out, dtype, k, where)
+        if a.get("normalized"):
+            if dtype.kind == "f":
+                raise self.fail(f"{where}: float components cannot be normalized")
+            info = np.iinfo(dtype)
+            out = out.astype(np.float64) / info.max
+            if info.min < 0:
+                out = np.maximum(out, -1.0)
+        if a["type"] == "MAT4":
+            return out.reshape(count, 4, 4).transpose(0, 2, 1)   # column-major
+        return out[:, 0] if k == 1 else out
+
+    def _strided(self, a: dict, dtype, k: int, count: int, where: str) -> np.ndarray:
+        view_index = a["bufferView"]
+        data = self.view(view_index)
+        stride = int(self._list("bufferViews")[view_index].get("byteStride", 0) or 0)
+        elem = dtype.itemsize * k
+        stride = stride or elem
+        offset = int(a.get("byteOffset", 0))
+        if count == 0:
+            return np.zeros((0, k), dtype=dtype)
+        end = offset + stride * (count - 1) + elem
+        if offset < 0 or end > len(data):
+            raise self.fail(f"{where}: {count} elements of {elem} bytes (stride {stride}) "
+                            f"from byte {offset} overrun its view of {len(data)} bytes")
+        raw = np.frombuffer(data, dtype=np.uint8, count=end - offset, offset=offset)
+        if stride == elem:
+            return raw.view(dtype).reshape(count, k).copy()
+        rows = np.lib.stride_tricks.as_strided(raw, shape=(count, elem), strides=(stride, 1))
+        return np.ascontiguousarray(rows).view(dtype).reshape(count, k)
+
+    def _sparse(self, sparse: dict, out: np.ndarray, dtype, k: int, where: str) -> np.ndarray:
+        try:
+            n = int(sparse["count"])
+            ind, val = sparse["indices"], sparse["values"]
+            idtype = np.dtype(COMPONENTS[ind["componentType"]]).newbyteorder("<")
+            idx = np.frombuffer(self.view(ind["bufferView"]), dtype=idtype, count=n,
+                                offset=int(ind.get("byteOffset", 0)))
+            values = np.frombuffer(self.view(val["bufferView"]), dtype=dtype, count=n * k,
+                                   offset=int(val.get("byteOffset", 0))).reshape(n, k)
+        except (KeyError, TypeError, ValueError):
+            raise self.fail(f"{where}.sparse: expected count, indices and values that fit "
+                            "their views") from None
+        if n and (idx.max() >= len(out)):
+            raise self.fail(f"{where}.sparse: index {int(idx.max())} beyond count {len(out)}")
+        out = out.copy()
+        out[idx.astype(np.int64)] = values
+        return out
+
+    def draco_attributes(self, primitive: dict, where: str) -> dict[str, np.ndarray]:
+        """Attributes and ``"indices"`` of a ``KHR_draco_mesh_compression`` primitive."""
+        ext = primitive["extensions"]["KHR_draco_mesh_compression"]
+        try:
+            import DracoPy
+        except ImportError:
+            raise self.fail(f"{where} uses KHR_draco_mesh_compression: install the decoder "
+                            "with pip install DracoPy") from None
+        try:
+            mesh = DracoPy.decode(self.view(ext["bufferView"]))
+        except Exception as e:   # DracoPy raises its own types on corrupt data
+            raise self.fail(f"{where}: Draco data do not decode ({e})") from None
+        out = {"indices": np.asarray(mesh.faces, dtype=np.uint32).reshape(-1)}
+        ids = ext.get("attributes", {})
+        for name, uid in ids.items():
+            if name == "POSITION":
+                out[name] = np.asarray(mesh.points, dtype=np.float32)
+            else:
+                attr = mesh.get_attribute_by_unique_id(uid)
+                if attr is None:
+                    raise self.fail(f"{where}: Draco attribute {name} (id {uid}) is missing")
+                out[name] = np.asarray(attr["data"])
+        return out

@@ -1,0 +1,47 @@
+"""``motionlap info CHARACTER.glb``: what the reader found in a rigged character."""
+from __future__ import annotations
+
+from toolkit.jsonio import dumps
+
+
+def describe(path: str, as_json: bool = False) -> str:
+    """The character's joints, height, facing, rest pose and bone mapping, as text or JSON.
+
+    Parameters
+    ----------
+    path : str
+        A ``.glb``, ``.gltf`` or ``.vrm`` with a skin.
+    as_json : bool
+        JSON (the same fields as the retarget report's ``character``) instead of text.
+    """
+    from .cli import character_summary
+    from .gltf_motion import animation_names
+    from .rig import load_rig
+
+    rig = load_rig(path)
+    info = character_summary(rig)
+    info["animations"] = animation_names(rig.doc)
+    info["extensions_required"] = list(rig.doc.json.get("extensionsRequired", []) or [])
+    if as_json:
+        return dumps(info)
+    lines = [
+        f"{path}: rigged character, {info['joints']} joints, {info['skins']} skin(s), "
+        f"{info['primitives']} primitives ({info['vertices']} vertices)",
+        f"  height {info['height']:.4g} (file units), up {info['up_axis']}, faces "
+        f"{info['facing_axis']} {info['facing']}",
+        f"  rest pose {info['rest_pose']}-pose (upper arms {info['arm_angle_deg']:.0f} degrees "
+        f"below horizontal), from the {info['rest_from']}"
+        + (f" ({len(info['rest_from_bind_matrices'])} joints)"
+           if info["rest_from_bind_matrices"] else ""),
+        f"  animations: {', '.join(info['animations']) or '-'}",
+        f"  required extensions: {', '.join(info['extensions_required']) or '-'}",
+        "  human bones:",
+    ]
+    for bone, joint in info["bones"].items():
+        lines.append(f"    {bone:<20} {joint!r}  ({info['found_by'].get(bone, '')})")
+    if info["unmatched"]:
+        shown = ", ".join(info["unmatched"][:30])
+        more = len(info["unmatched"]) - 30
+        lines.append(f"  unmatched (follow their parent): {shown}"
+                     + (f" and {more} more" if more > 0 else ""))
+    return "\n".join(lines) + "\n"

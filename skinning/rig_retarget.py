@@ -1,0 +1,306 @@
+"""Retargeting onto a rigged glTF/VRM character, and its animation back on the rig's nodes.
+
+The retargeting core (:mod:`toolkit.retarget`) works on a :class:`Skeleton`
+whose rest pose is its zero rotations, facing the source's way. A rig gives
+one through its human bones (:mod:`toolkit.humanoid`): the *solve skeleton*
+has a joint per human bone that both the clip and the rig have, in the
+human-bone hierarchy (hips, spine..., upper leg, lower leg, foot, toes; a
+foot that the rig keeps as an IK node outside the leg still hangs from its
+lower leg here), named as the core expects (``LeftFoot``...), at the rig's
+rest positions turned by ``C``, the rotation that takes the rig's body frame
+(up, facing, left) to the clip's. Toe tips and the head's end, where the rig
+has them, are End Sites.
+
+Back on the rig (:func:`rig_world_transforms`): a solved joint's world
+transform is the solved rotation applied to its rest transform turned by
+``C``, at the solved position; every other joint moves rigidly with the
+nearest solved joint above it (fingers with the hand, a spine joint the clip
+lacks with the one below), the joints between the rig's root and the hips
+with the hips, the root and what hangs from it alone stay at rest (turned by
+``C``). :func:`skinning.rig_write.rig_glb_bytes` writes those as the nodes'
+own local transforms.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toolkit.errors import MotionlapError
+from toolkit.humanoid import CORE_NAMES, body_frame, humanoid_map
+from toolkit.rotations import swing_rotation
+from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton, up_vector
+
+from .rig import Rig
+
+#: the human-bone hierarchy the solve skeleton follows (a missing bone: its parent's parent)
+BONE_PARENTS = {
+    "spine": "hips", "chest": "spine", "upperChest": "chest", "neck": "upperChest",
+    "head": "neck",
+    **{f"{s}{b}": p.format(s=s) for s in ("left", "right") for b, p in (
+        ("Shoulder", "upperChest"), ("UpperArm", "{s}Shoulder"), ("LowerArm", "{s}UpperArm"),
+        ("Hand", "{s}LowerArm"), ("UpperLeg", "hips"), ("LowerLeg", "{s}UpperLeg"),
+        ("Foot", "{s}LowerLeg"), ("Toes", "{s}Foot"))},
+}
+SOLVED_BONES = ("hips",) + tuple(BONE_PARENTS)
+#: bones whose first child in the rig is kept as an End Site (the toe tips carry the contacts)
+TIPPED_BONES = ("leftToes", "rightToes", "head")
+
+
+@dataclass
+class SolveSkeleton:
+    """The rig's human bones as a Skeleton for the retargeting core.
+
+    Attributes
+    ----------
+    skeleton : Skeleton
+        Names from :data:`toolkit.humanoid.CORE_NAMES` (End Sites ``<name>_End``).
+    rig_joints : (K,) int
+        The rig joint of every solve joint.
+    mapping : dict
+        ``{solve joint name: source joint name}`` for the core.
+    pairs : list of (rig joint name, source joint name, bone)
+        Every pairing made (for the report).
+    turn : (3, 3) float
+        ``C``: the rig's world frame to the clip's (facing and up aligned).
+    """
+
+    skeleton: Skeleton
+    rig_joints: np.ndarray
+    mapping: dict
+    pairs: list
+    turn: np.ndarray
+
+
+def source_humanoid(skeleton: Skeleton):
+    """The human bones of a clip's skeleton (names, else structure)."""
+    return humanoid_map(skeleton.names, skeleton.parents, positions=skeleton.rest_positions())
+
+
+#: a body's up within this of a world axis stands on that axis (hips-to-head leans a little)
+SNAP_UP_DEGREES = 25.0
+
+
+def upright_frame(up: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """Columns up, forward, left of a standing body: (3, 3) float, orthonormal.
+
+    The body's up (hips to head) is snapped to the nearest world axis when
+    within :data:`SNAP_UP_DEGREES` (a spine leans; the floor does not), the
+    facing made horizontal, and left = up x forward (a body facing +Z with Y
+    up has its left hand at +X).
+    """
+    up = np.asarray(up, dtype=np.float64)
+    axis = np.zeros(3)
+    i = int(np.argmax(np.abs(up)))
+    axis[i] = np.sign(up[i])
+    if np.degrees(np.arccos(np.clip(up @ axis / np.linalg.norm(up), -1, 1))) <= SNAP_UP_DEGREES:
+        up = axis
+    up = up / np.linalg.norm(up)
+    f = np.asarray(forward, dtype=np.float64)
+    f = f - (f @ up) * up
+    if np.linalg.norm(f) < 1e-6:
+        raise MotionlapError("the body's facing is along its up axis: cannot stand it up")
+    f /= np.linalg.norm(f)
+    return np.stack([up, f, np.cross(up, f)], axis=1)
+
+
+def _user_pairs(rig: Rig, source: Skeleton, src_bones: dict, mapping: dict | None,
+                bones: dict[str, int]) -> dict[str, str]:
+    """``--map {rig joint: source joint}`` applied: returns overrides bone -> source name."""
+    if not mapping:
+        return {}
+    by_source = {source.names[j]: b for b, j in src_bones.items()}
+    overrides = {}
+    for rig_name, src_name in mapping.items():
+        if rig_name not in rig.names:
+            raise MotionlapError(f"joint map: {rig_name!r} is not a joint of the character "
+                                 f"(joints: {', '.join(rig.names[:12])}...)")
+        try:
+            src = source.names[source.index(src_name)]
+        except KeyError:
+            raise MotionlapError(f"joint map: source joint {src_name!r} (for {rig_name!r}) "
+                                 "is not in the clip") from None
+        j = rig.names.index(rig_name)
+        bone = next((b for b, k in bones.items() if k == j), None) or by_source.get(src)
+        if bone is None:
+            raise MotionlapError(f"joint map: neither {rig_name!r} nor {src_name!r} is a human "
+                                 "bone the retargeting can place")
+        bones[bone] = j
+        overrides[bone] = src
+    return overrides
+
+
+def solve_skeleton(rig: Rig, source: Skeleton, mapping: dict | None = None,
+                   up_axis: str = "+Y") -> SolveSkeleton:
+    """The solve skeleton of ``rig`` for clips on ``source`` (see the module docstring).
+
+    Parameters
+    ----------
+    rig : Rig
+    source : Skeleton
+        The clip's skeleton (its rest pose gives the clip's body frame).
+    mapping : dict, optional
+        ``{rig joint name: source joint name}`` (``--map``), over the built-in maps.
+    up_axis : str
+        The clip's up axis.
+    """
+    src_map = source_humanoid(source)
+    src_bones = dict(src_map.bones)
+    bones = dict(rig.humanoid.bones)
+    overrides = _user_pairs(rig, source, src_bones, mapping, bones)
+    su, sf, sl = body_frame(source.rest_positions(), src_map)
+    if abs(float(su @ up_vector(up_axis))) < 0.9:
+        raise MotionlapError(f"the clip's body stands along {np.round(su, 2).tolist()}, not "
+                             f"its up axis {up_axis}: pass --up")
+    turn = upright_frame(su, sf) @ upright_frame(rig.up, rig.forward).T
+    used = [b for b in SOLVED_BONES if b in bones and (b in src_bones or b in overrides)]
+    if "hips" not in used:
+        raise MotionlapError("cannot pair the hips of the clip and the character: give a joint "
+                             "map (--map)", rig.path)
+    P = rig.rest_positions() @ turn.T
+    names, parents, joints, solve_map, pairs, end = [], [], [], {}, [], []
+    slot = {}
+    for b in used:
+        p = BONE_PARENTS.get(b)
+        while p is not None and p not in slot:
+            p = BONE_PARENTS.get(p)
+        slot[b] = len(names)
+        names.append(CORE_NAMES[b])
+        parents.append(slot[p] if p is not None else -1)
+        joints.append(bones[b])
+        end.append(False)
+        src = overrides.get(b) or source.names[src_bones[b]]
+        solve_map[CORE_NAMES[b]] = src
+        pairs.append((rig.names[bones[b]], src, b))
+    for b in TIPPED_BONES:
+        if b not in slot:
+            continue
+        kids = np.flatnonzero(rig.parents == bones[b])
+        src_kids = [k for k in source.children(source.index(solve_map[CORE_NAMES[b]]))
+                    if source.end_site[k]]
+        if len(kids) and src_kids:
+            names.append(CORE_NAMES[b] + "_End")
+            parents.append(slot[b])
+            joints.append(int(kids[0]))
+            end.append(True)
+            solve_map[names[-1]] = source.names[src_kids[0]]
+    parents = np.array(parents)
+    joints = np.array(joints)
+    offsets = P[joints] - np.where(parents[:, None] >= 0, P[joints[np.maximum(parents, 0)]], 0.0)
+    offsets[0] = P[joints[0]]
+    channels = [ROOT_CHANNELS] + [() if e else JOINT_CHANNELS for e in end[1:]]
+    sk = Skeleton(names, parents, offsets, channels, np.array(end))
+    return SolveSkeleton(sk, joints, solve_map, pairs, turn)
+
+
+def output_turn(up_axis: str) -> np.ndarray:
+    """The rotation from the clip's frame to glTF's (Y up): (3, 3) float."""
+    return swing_rotation(up_vector(up_axis), np.array([0.0, 1.0, 0.0]))
+
+
+def _leaders(rig: Rig, solved: set[int], hips: int) -> np.ndarray:
+    """The solved joint every rig joint moves with (-1: none, it stays at rest)."""
+    lead = np.full(rig.num_joints, -1, dtype=np.int64)
+    above_hips = set()
+    p = int(rig.parents[hips])
+    while p > 0:                 # between the rig's root (which stays) and the hips
+        above_hips.add(p)
+        p = int(rig.parents[p])
+    for j in range(rig.num_joints):
+        if j in solved:
+            lead[j] = j
+        elif j in above_hips:
+            lead[j] = hips
+        elif rig.parents[j] >= 0:
+            lead[j] = lead[rig.parents[j]]
+    return lead
+
+
+def rig_world_transforms(rig: Rig, solve: SolveSkeleton, motion: Motion,
+                         up_axis: str = "+Y") -> np.ndarray:
+    """World transforms of every rig joint for a motion on the solve skeleton.
+
+    Parameters
+    ----------
+    rig : Rig
+    solve : SolveSkeleton
+    motion : Motion
+        On ``solve.skeleton`` (the retargeting's result), in the clip's frame.
+    up_axis : str
+        The clip's up axis (the output is glTF's Y up).
+
+    Returns
+    -------
+    (F, J, 4, 4) float
+    """
+    R, P = motion.global_transforms()
+    U = output_turn(up_axis)
+    F = motion.num_frames
+    A = rig.rest_world
+    sk = solve.skeleton
+    real = ~sk.end_site
+    solved = {int(j) for j in solve.rig_joints[real]}
+    lead = _leaders(rig, solved, int(solve.rig_joints[0]))
+    W = np.zeros((F, rig.num_joints, 4, 4))
+    W[:, :, 3, 3] = 1.0
+    UC = U @ solve.turn
+    for k in np.flatnonzero(real):
+        j = solve.rig_joints[k]
+        W[:, j, :3, :3] = U @ R[:, k] @ solve.turn @ A[j, :3, :3]
+        W[:, j, :3, 3] = P[:, k] @ U.T
+    static = np.eye(4)
+    static[:3, :3] = UC
+    for j in range(rig.num_joints):
+        if j in solved:
+            continue
+        if lead[j] < 0:
+            W[:, j] = static @ A[j]
+        else:
+            W[:, j] = W[:, lead[j]] @ np.linalg.solve(A[lead[j]], A[j])
+    return W
+
+
+def attach_motion(rig: Rig, skeleton: Skeleton) -> SolveSkeleton:
+    """How a clip already on the rig's joints drives the rig (for the viewer, a re-edit).
+
+    The clip's joints are matched to the rig's by name (a BVH written by
+    ``retarget --to CHARACTER.glb`` has them, spaces as underscores); its rest
+    pose may be the rig's turned (``retarget`` faces it the source's way): the
+    turn is fitted on the matched rest positions (Kabsch) and must leave them
+    within 1% of the height.
+
+    Returns
+    -------
+    SolveSkeleton
+        ``skeleton`` itself, the rig joint of each of its joints, and the turn.
+
+    Raises
+    ------
+    MotionlapError
+        Fewer than 3 joints match, or the rest poses differ beyond a turn.
+    """
+    from toolkit.rotations import kabsch
+
+    lookup = {n.replace(" ", "_"): j for j, n in enumerate(rig.names)}
+    lookup.update({n: j for j, n in enumerate(rig.names)})
+    matched = [(k, lookup[n]) for k, n in enumerate(skeleton.names) if n in lookup]
+    if len(matched) < 3:
+        raise MotionlapError(f"the clip's joints are not the character's ({len(matched)} of "
+                             f"{skeleton.num_joints} names match): retarget it onto the "
+                             "character first (motionlap retarget CLIP --to CHARACTER)", rig.path)
+    ks, js = (np.array(x) for x in zip(*matched))
+    rest_m = skeleton.rest_positions()[ks]
+    rest_r = rig.rest_positions()[js]
+    cm, cr = rest_m.mean(axis=0), rest_r.mean(axis=0)
+    turn = kabsch(rest_r - cr, rest_m - cm, center=False)
+    err = np.linalg.norm((rest_r - cr) @ turn.T - (rest_m - cm), axis=1).max()
+    if err > 0.01 * max(rig.height(), 1e-12):
+        raise MotionlapError(f"the clip's rest pose is not the character's (off by {err:.3g} "
+                             "after the best turn): expected a clip on this character", rig.path)
+    joints = np.full(skeleton.num_joints, -1, dtype=np.int64)
+    joints[ks] = js
+    if np.any(joints < 0):
+        missing = [skeleton.names[k] for k in np.flatnonzero(joints < 0)]
+        raise MotionlapError(f"the clip's joints {missing[:5]} are not in the character",
+                             rig.path)
+    return SolveSkeleton(skeleton, joints, {}, [], turn)
