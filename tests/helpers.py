@@ -67,3 +67,25 @@ def check_contacts(report_char: dict, slack: float) -> None:
         assert m["contact_frames"] > 20, joint
         assert ours["travel"] <= src["travel"] + slack, (joint, m)
         assert ours["rise"] <= src["rise"] + slack, (joint, m)
+
+
+def validator_or_skip():
+    """:mod:`skinning.validator`, installed; skip without node/npm, fail so in CI."""
+    import os
+
+    import pytest
+
+    from skinning import validator
+    reason = validator.tools_available()
+    required = os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1" or os.environ.get("CI")
+    if reason:
+        if required:
+            pytest.fail(f"glTF validator needed in CI: {reason}", pytrace=False)
+        pytest.skip(reason)
+    try:
+        validator.install()
+    except Exception as e:  # no network, npm failure
+        if required:
+            raise
+        pytest.skip(f"could not install gltf-validator with npm: {e}")
+    return validator

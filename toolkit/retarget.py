@@ -179,7 +179,9 @@ def _follow_segments(source: Skeleton, segs: list, tvecs: np.ndarray, rest_s: np
         # remaining swing so the bone follows the source direction exactly
         now = np.einsum("fab,b->fa", R, tvecs[0])
         return swing_rotation(now, svec[:, 0]) @ R
-    align = kabsch(tvecs, svec_rest, center=False)
+    # the children as a configuration (centred): a hip joint below its leg roots (KayKit)
+    # or above them (CMU) aligns by the spine and the left-right spread, not the offsets
+    align = kabsch(tvecs, svec_rest, center=True)
     motion_rot = kabsch(np.broadcast_to(svec_rest, svec.shape), svec, center=False)
     return motion_rot @ align
 
