@@ -1,0 +1,147 @@
+"""Bad characters: one line naming what is missing, exit 2, nothing written.
+
+Each case is the KayKit mannequin (``.gltf`` + ``.bin`` + PNG, copied to a
+temporary folder) with one thing broken, or a small rig without legs.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from toolkit.paths import REPO_ROOT
+
+MANNY = "kaykit_manny"
+
+
+@pytest.fixture
+def manny(characters_dir, tmp_path):
+    for f in (characters_dir / MANNY).iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    path = tmp_path / "manny_med_mod.gltf"
+    return path, json.loads(path.read_text())
+
+
+def _no_skin(doc, folder):
+    del doc["skins"]
+    for n in doc["nodes"]:
+        n.pop("skin", None)
+
+
+def _orphan_joint(doc, folder):
+    # the left hand's node leaves the tree: a skin joint no scene reaches
+    for n in doc["nodes"]:
+        if 0 in n.get("children", []):
+            n["children"].remove(0)
+
+
+def _nan_bind_matrices(doc, folder):
+    acc = doc["accessors"][doc["skins"][0]["inverseBindMatrices"]]
+    view = doc["bufferViews"][acc["bufferView"]]
+    binary = bytearray((folder / "manny_med_mod.bin").read_bytes())
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    binary[start:start + 4] = struct.pack("<f", float("nan"))
+    (folder / "manny_med_mod.bin").write_bytes(bytes(binary))
+
+
+def _unknown_required_extension(doc, folder):
+    doc["extensionsUsed"] = doc["extensionsRequired"] = ["KHR_mesh_made_up"]
+
+
+def _corrupt_meshopt(doc, folder):
+    # a view claims meshopt compression over bytes that are not meshopt data
+    view = doc["bufferViews"][doc["accessors"][0]["bufferView"]]
+    doc["buffers"].append({"byteLength": view["byteLength"],
+                           "extensions": {"EXT_meshopt_compression": {"fallback": True}}})
+    view["extensions"] = {"EXT_meshopt_compression": {
+        "buffer": 0, "byteOffset": view.get("byteOffset", 0), "byteLength": 64,
+        "byteStride": 4, "count": view["byteLength"] // 4, "mode": "ATTRIBUTES"}}
+    view["buffer"] = len(doc["buffers"]) - 1
+    doc["extensionsUsed"] = doc["extensionsRequired"] = ["EXT_meshopt_compression"]
+
+
+CASES = {
+    "no skin": (_no_skin, "no skin"),
+    "joint without a parent chain": (_orphan_joint, "no parent chain"),
+    "NaN inverse bind matrices": (_nan_bind_matrices, "non-finite"),
+    "required extension it cannot decode": (_unknown_required_extension, "KHR_mesh_made_up"),
+    "undecodable meshopt data": (_corrupt_meshopt, "meshopt"),
+}
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "toolkit.cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_broken_character_is_one_line_and_nothing_is_written(manny, cmu_clip, case):
+    path, doc = manny
+    pytest.importorskip("meshopt")
+    breaks, expected = CASES[case]
+    breaks(doc, path.parent)
+    path.write_text(json.dumps(doc))
+    out = path.parent / "out.glb"
+    r = _run("retarget", cmu_clip("cmu_02_01_walk.bvh"), "--to", path, "-o", out,
+             "--scale", "0.056444")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and str(path) in lines[0], r.stderr
+    assert not out.exists()
+    r = _run("info", path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def _snake_gltf(path):
+    """A skinned strip of 4 joints in a row: a rig with no legs (nor arms, nor head)."""
+    V = np.array([[x, y, 0] for x in (0, 1, 2, 3) for y in (0, 0.1)], dtype="<f4")
+    tri = np.array([[2 * i, 2 * i + 1, 2 * i + 2] for i in range(3)], dtype="<u2").reshape(-1)
+    joints = np.repeat(np.arange(4, dtype="<u1"), 2)[:, None] * np.array([[1, 0, 0, 0]],
+                                                                         dtype="<u1")
+    weights = np.tile(np.array([[1, 0, 0, 0]], dtype="<f4"), (8, 1))
+    ibm = np.stack([np.eye(4)] * 4).astype("<f4")
+    for k in range(4):
+        ibm[k][3, 0] = -k            # column-major: translation in the last row here
+    blobs = [V.tobytes(), tri.tobytes() + b"\0\0", joints.astype("<u1").tobytes(),
+             weights.tobytes(), ibm.tobytes()]
+    views, offset = [], 0
+    for b in blobs:
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(b)})
+        offset += len(b)
+    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 4]}],
+           "nodes": [{"name": "a", "children": [1]},
+                     {"name": "b", "translation": [1, 0, 0], "children": [2]},
+                     {"name": "c", "translation": [1, 0, 0], "children": [3]},
+                     {"name": "d", "translation": [1, 0, 0]},
+                     {"name": "strip", "mesh": 0, "skin": 0}],
+           "skins": [{"joints": [0, 1, 2, 3], "inverseBindMatrices": 4}],
+           "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 2,
+                                                      "WEIGHTS_0": 3}, "indices": 1}]}],
+           "accessors": [
+               {"bufferView": 0, "componentType": 5126, "type": "VEC3", "count": 8,
+                "min": V.min(0).tolist(), "max": V.max(0).tolist()},
+               {"bufferView": 1, "componentType": 5123, "type": "SCALAR", "count": 9},
+               {"bufferView": 2, "componentType": 5121, "type": "VEC4", "count": 8},
+               {"bufferView": 3, "componentType": 5126, "type": "VEC4", "count": 8},
+               {"bufferView": 4, "componentType": 5126, "type": "MAT4", "count": 4}],
+           "bufferViews": views,
+           "buffers": [{"byteLength": offset, "uri": "strip.bin"}]}
+    (path.parent / "strip.bin").write_bytes(b"".join(blobs))
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_rig_without_legs_is_refused(tmp_path, cmu_clip):
+    path = _snake_gltf(tmp_path / "strip.gltf")
+    out = tmp_path / "out.glb"
+    r = _run("retarget", cmu_clip("cmu_02_01_walk.bvh"), "--to", path, "-o", out,
+             "--scale", "0.056444")
+    assert r.returncode == 2, r.stderr
+    line = r.stderr.strip()
+    assert "\n" not in line and "legs" in line and str(path) in line, line
+    assert not out.exists()
