@@ -28,7 +28,7 @@ demo: venv
 
 bench: venv
 	@mkdir -p out
-	$(VENV)/bin/motionlap bench --viewer --skin --peers --batch --json out/bench.json
+	$(VENV)/bin/motionlap bench --viewer --skin --peers --batch --characters --json out/bench.json
 
 clean:
 	rm -rf $(VENV) out build .pytest_cache *.egg-info
