@@ -362,6 +362,10 @@ def _rig_outputs(clip: str, rigged, motion: Motion, glb: str, up: str, decompres
     name = fragment or Path(path).stem
     char_report["character"] = character_summary(rig)
     char_report["character"]["paired"] = {r: s for r, s, _ in solve.pairs}
+    # the contacts are measured on the human bones: which rig joint each one is
+    char_report["character"]["contact_joints"] = {
+        solve.skeleton.names[k]: rig.names[j] for k, j in enumerate(solve.rig_joints)
+        if solve.skeleton.names[k] in char_report.get("contacts", {})}
     return [(glb, rig_glb_bytes(rig, world, motion.frame_time, name, decompress))]
 
 

@@ -186,13 +186,18 @@ def _between(rig, j: int) -> np.ndarray:
 
 def _motion_from_world(rig, world: np.ndarray, dt: float) -> Motion:
     """World joint transforms (F, J, 4, 4) as a Motion relative to the rig's rest."""
-    def rotation(M):
-        L = M[..., :3, :3] / np.linalg.norm(M[..., :3, :3], axis=-2, keepdims=True)
+    def rotation(M, fallback):
+        L = M[..., :3, :3]
+        norms = np.linalg.norm(L, axis=-2, keepdims=True)
+        # a joint scaled to nothing (a spawn animation's first key) has no rotation of
+        # its own: it keeps the rest one
+        flat = (norms < 1e-12).any(axis=(-2, -1))
+        L = np.where(flat[..., None, None], fallback, L / np.where(norms < 1e-12, 1, norms))
         u, _, vt = np.linalg.svd(L)
         return u @ vt
 
-    rest_R = rotation(rig.rest_world)
-    G = rotation(world) @ np.swapaxes(rest_R, -1, -2)[None]
+    rest_R = rotation(rig.rest_world, np.eye(3))
+    G = rotation(world, rest_R) @ np.swapaxes(rest_R, -1, -2)[None]
     P = world[..., :3, 3]
     rest = rig.rest_positions()
     parents = rig.parents

@@ -42,6 +42,9 @@ BONE_PARENTS = {
         ("Hand", "{s}LowerArm"), ("UpperLeg", "hips"), ("LowerLeg", "{s}UpperLeg"),
         ("Foot", "{s}LowerLeg"), ("Toes", "{s}Foot"))},
 }
+# the index and thumb bases turn the hand about its forearm (and carry what hands touch)
+BONE_PARENTS.update({f"{s}{f}Proximal": f"{s}Hand" for s in ("left", "right")
+                     for f in ("Index", "Thumb")})
 SOLVED_BONES = ("hips",) + tuple(BONE_PARENTS)
 #: bones whose first child in the rig is kept as an End Site (the toe tips carry the contacts)
 TIPPED_BONES = ("leftToes", "rightToes", "head")

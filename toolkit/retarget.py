@@ -469,6 +469,19 @@ def _target_of(ch: Character, source_joint: int):
     return int(hits[0]) if len(hits) else None
 
 
+def _nearest_target_of(ch: Character, source_joint: int):
+    """The target joint of a source joint, else of its nearest mapped ancestor (a finger
+    the target does not have touches through its hand)."""
+    parents = ch.source.skeleton.parents
+    j = source_joint
+    while j >= 0:
+        t = _target_of(ch, j)
+        if t is not None:
+            return t
+        j = int(parents[j])
+    return None
+
+
 def _interaction_pairs(a: Character, b: Character, base_a: int, base_b: int, threshold: float):
     """(frame, joint of a, joint of b, distance in target units) where a and b touched."""
     Pa = a.source.positions() * a.scale
@@ -479,13 +492,13 @@ def _interaction_pairs(a: Character, b: Character, base_a: int, base_b: int, thr
     for ja in hands_a:
         d = np.linalg.norm(Pb - Pa[:, ja:ja + 1], axis=2)  # (F, Jb)
         for f, jb in zip(*np.nonzero(d < threshold)):
-            ta, tb = _target_of(a, ja), _target_of(b, int(jb))
+            ta, tb = _nearest_target_of(a, ja), _nearest_target_of(b, int(jb))
             if ta is not None and tb is not None:
                 out.append((int(f), base_a + ta, base_b + tb, float(d[f, jb])))
     for jb in hands_b:
         d = np.linalg.norm(Pa - Pb[:, jb:jb + 1], axis=2)
         for f, ja in zip(*np.nonzero(d < threshold)):
-            ta, tb = _target_of(a, int(ja)), _target_of(b, jb)
+            ta, tb = _nearest_target_of(a, int(ja)), _nearest_target_of(b, jb)
             if ta is not None and tb is not None:
                 out.append((int(f), base_a + ta, base_b + tb, float(d[f, ja])))
     # keep the closest pair per (frame, joint of a) to avoid over-constraining

@@ -164,3 +164,46 @@ def test_a_gltf_clip_onto_another_character(characters_dir, tmp_path):
     assert len(world) == source.num_frames
     head, hips = rig.humanoid.bones["head"], rig.humanoid.bones["hips"]
     assert (world[:, head, 1, 3] > world[:, hips, 1, 3]).all()
+
+
+def test_an_amc_clip_and_a_two_person_take_onto_characters(characters_dir, mocap_dir, tmp_path):
+    """CMU's ASF/AMC (its .asf found beside) onto the VRM, written as .glb and .bvh; the
+    link-arms take onto two different characters in one graph, the touching pairs kept."""
+    vrm = characters_dir / "vrm0_cryptovoxels" / "cryptovoxels.vrm"
+    report = retarget_files([str(mocap_dir / "asfamc" / "11_01.amc")], [str(vrm)],
+                            [str(tmp_path / "amc.glb"), str(tmp_path / "amc.bvh")],
+                            scale=CMU_TO_METRES, quiet=True)
+    assert report["rde"] < 1e-4 and report["frames"] == 597
+    assert load_motion(tmp_path / "amc.bvh").num_frames == 597
+    assert {"LeftFoot", "RightFoot", "LeftToeBase"} <= set(report["characters"][0]["contacts"])
+    takes = [str(mocap_dir / n) for n in ("cmu_20_03_link_arms_walk_subjA.bvh",
+                                           "cmu_21_03_link_arms_walk_subjB.bvh")]
+    to = [str(characters_dir / "cesium_man" / "CesiumMan.glb"),
+          str(characters_dir / "valid_avatars" / "Black_M_1_Casual.glb")]
+    report = retarget_files(takes, to, [str(tmp_path / "a.glb"), str(tmp_path / "b.glb")],
+                            scale=CMU_TO_METRES, quiet=True)
+    inter = report["interactions"]
+    assert inter["pairs"] > 0 and inter["error_max"] < 0.01 < inter["naive_error_max"], inter
+
+
+def test_a_joint_map_and_decompressed_buffers(characters_dir, cmu_clip, tmp_path):
+    """--map re-pairs a rig joint; --decompress writes the meshopt views plain (Blender)."""
+    avatar = characters_dir / "valid_avatars" / "Black_M_1_Casual.glb"
+    walk = cmu_clip(WALK)
+    mapping = tmp_path / "map.json"
+    mapping.write_text(json.dumps({"Spine2": "Spine1", "Spine1": "Spine"}))
+    out = tmp_path / "plain.glb"
+    report = retarget_files([str(walk)], [str(avatar)], [str(out)], scale=CMU_TO_METRES,
+                            mapping=str(mapping), decompress=True, quiet=True)
+    paired = report["characters"][0]["character"]["paired"]
+    assert paired["Spine2"] == "Spine1" and paired["Spine1"] == "Spine"
+    doc = gltf_json(out)
+    assert "EXT_meshopt_compression" not in json.dumps(doc)
+    assert "KHR_mesh_quantization" in doc["extensionsRequired"]
+    a = load_rig(avatar)
+    b = load_rig(out)
+    for p, q in zip(a.primitives, b.primitives):
+        np.testing.assert_array_equal(p.positions, q.positions)
+        np.testing.assert_array_equal(p.triangles, q.triangles)
+    validator = validator_or_skip()
+    assert validator.validate(out)["issues"]["numErrors"] == 0
