@@ -176,8 +176,8 @@ def test_an_amc_clip_and_a_two_person_take_onto_characters(characters_dir, mocap
     assert report["rde"] < 1e-4 and report["frames"] == 597
     assert load_motion(tmp_path / "amc.bvh").num_frames == 597
     assert {"LeftFoot", "RightFoot", "LeftToeBase"} <= set(report["characters"][0]["contacts"])
-    takes = [str(mocap_dir / n) for n in ("cmu_20_03_link_arms_walk_subjA.bvh",
-                                           "cmu_21_03_link_arms_walk_subjB.bvh")]
+    takes = [str(mocap_dir / n)
+             for n in ("cmu_20_03_link_arms_walk_subjA.bvh", "cmu_21_03_link_arms_walk_subjB.bvh")]
     to = [str(characters_dir / "cesium_man" / "CesiumMan.glb"),
           str(characters_dir / "valid_avatars" / "Black_M_1_Casual.glb")]
     report = retarget_files(takes, to, [str(tmp_path / "a.glb"), str(tmp_path / "b.glb")],
