@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import MotionlapError
 from .skeleton import Skeleton, up_vector
 
 _FOOT_PATTERNS = {
@@ -27,6 +28,11 @@ _FOOT_PATTERNS = {
 
 def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
     """The joints of each foot (ankle, toe and the toe's End Site), found by name.
+
+    CMU's names first (:data:`_FOOT_PATTERNS`); a skeleton named otherwise
+    (Mixamo, KayKit's ``foot.l``, a glTF rig...) through its human bones
+    (:func:`toolkit.humanoid.humanoid_map`: the foot, the toes, and the toes'
+    End Site or leaf child).
 
     Returns
     -------
@@ -43,6 +49,26 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
                 if skeleton.end_site[j] and skeleton.parents[j] in found]
         if found:
             out[side] = np.array(sorted(found + ends), dtype=np.int64)
+    return out or _human_feet(skeleton)
+
+
+def _human_feet(skeleton: Skeleton) -> dict[str, np.ndarray]:
+    from .humanoid import humanoid_map
+
+    try:
+        bones = humanoid_map(skeleton.names, skeleton.parents,
+                             positions=skeleton.rest_positions()).bones
+    except MotionlapError:
+        return {}
+    kids = skeleton.child_lists()
+    out = {}
+    for side in ("left", "right"):
+        joints = [bones[b] for b in (side + "Foot", side + "Toes") if b in bones]
+        if not joints:
+            continue
+        last = joints[-1]
+        joints += [k for k in kids[last] if not kids[k]]     # the toe's tip (a leaf)
+        out[side] = np.array(sorted(joints), dtype=np.int64)
     return out
 
 

@@ -158,6 +158,11 @@ def test_a_gltf_clip_onto_another_character(characters_dir, tmp_path):
     report = retarget_files([f"{clip}#Rig_Medium|Idle_A"],
                             [str(characters_dir / "cesium_man" / "CesiumMan.glb")], [str(out)])
     assert report["rde"] < 1e-4
+    # KayKit's feet (foot.l, toes.l) found through their human bones: held as they were
+    contacts = report["characters"][0]["contacts"]
+    assert {"LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"} <= set(contacts)
+    for m in contacts.values():
+        assert m["retargeted"]["travel"] <= m["source_scaled"]["travel"] + 0.002, m
     rig = load_rig(out)
     world, _ = animation_world(rig, "Rig_Medium|Idle_A")
     source = load_motion(f"{clip}#Rig_Medium|Idle_A")
