@@ -39,6 +39,19 @@ def describe(path: str, as_json: bool = False) -> str:
     ]
     for bone, joint in info["bones"].items():
         lines.append(f"    {bone:<20} {joint!r}  ({info['found_by'].get(bone, '')})")
+    lines.append("  joints:")
+    bone_of = {j: b for b, j in info["bones"].items()}
+    kids = [[] for _ in range(rig.num_joints)]
+    for j, p in enumerate(rig.parents):
+        if p >= 0:
+            kids[p].append(j)
+    stack = [(0, 0)]
+    while stack:                      # depth first: the tree as it is nested
+        j, depth = stack.pop()
+        name = rig.names[j]
+        lines.append(f"    {'  ' * depth}{name}"
+                     + (f"  = {bone_of[name]}" if name in bone_of else ""))
+        stack += [(k, depth + 1) for k in reversed(kids[j])]
     if info["unmatched"]:
         shown = ", ".join(info["unmatched"][:30])
         more = len(info["unmatched"]) - 30
