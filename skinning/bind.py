@@ -11,8 +11,11 @@ Three methods, all driven by (F, J, 3) joint positions (the solver's output):
     when one is given).
 ``biharmonic``
     Biharmonic coordinates (Wang et al. 2015, "Linear subspace design for
-    real-time shape deformation") with the joints and samples along every
-    bone as point handles: ``V' = W C'``, positions alone, no rotations.
+    real-time shape deformation"): ``V' = W C'`` with point handles at the
+    joints, along every bone (they follow the joint positions linearly) and
+    off each bone's axis (they follow the bone's frame: the rotations
+    :func:`joint_transforms` fits to the positions, twist from the twist
+    source when there is one).
 ``laplacian``
     Skeleton-driven Laplacian deformation (after Belyaev, Yoshizawa, Seidel
     2006, "Skeleton-driven Laplacian mesh deformations"): every vertex is a
@@ -36,18 +39,29 @@ import numpy as np
 import scipy.sparse as sp
 
 from toolkit.errors import MissingDependency, MotionlapError
-from toolkit.factor import SparseLU
+from toolkit.factor import SparseLU, single_thread_blas
 from toolkit.fitting import global_rotations, zero_offsets
 from toolkit.paths import cache_dir as motionlap_cache_dir
 from toolkit.skeleton import Motion, Skeleton
 
 METHODS = ("bbw", "biharmonic", "laplacian")
 CACHE_VERSION = 3
+# The parameters are part of the cache key (binding_key): the biharmonic
+# off-axis handles came with three new ones, so biharmonic bindings cached
+# before them (handle_matrix on the joint positions alone) have another key;
+# Binding.load also refuses a file without its method's arrays.
 DEFAULT_PARAMS = {
     "bbw": {"tetgen_flags": "pq2YQ", "samples_per_bone": 10, "max_iter": 3},
-    "biharmonic": {"tetgen_flags": "pq2YQ", "handles_per_bone": 4},
+    "biharmonic": {"tetgen_flags": "pq2YQ", "handles_per_bone": 4, "off_axis_rings": 3,
+                   "off_axis_per_ring": 4, "off_axis_depth": 0.7},
     "laplacian": {"anchor_weight": 1.0e4, "joint_falloff": 1.0},
 }
+#: Arrays a binding of each method holds (``Binding.data``); a cache file
+#: without them is of an older layout and is rebuilt, not misread.
+DATA_KEYS = {"bbw": ("lbs_matrix", "bone_weights"),
+             "biharmonic": ("handle_matrix", "frame_joints"),
+             "laplacian": ("laplacian", "normal_matrix", "detail", "anchor_weights",
+                           "vertex_joint")}
 
 
 def _igl():
@@ -130,8 +144,8 @@ class Binding:
         Non-negative, rows summing to 1: LBS weights per joint (exact for
         ``bbw``; the glTF skin's approximation for the other methods).
     data : dict of str -> ndarray
-        Method-specific arrays (``handle_matrix`` for biharmonic; anchors,
-        bone of vertex, Laplacian for laplacian).
+        Method-specific arrays (``handle_matrix`` and ``frame_joints`` for
+        biharmonic; anchors, bone of vertex, Laplacian for laplacian).
     timings : dict
         Seconds of each binding stage; ``cached`` True when loaded.
     """
@@ -144,6 +158,7 @@ class Binding:
     data: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     _solver: SparseLU | None = field(default=None, repr=False)
+    _handle_matrix32: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------ deformation
     def deform(self, positions: np.ndarray, skeleton: Skeleton | None = None,
@@ -155,7 +170,8 @@ class Binding:
         positions : (F, J, 3) or (J, 3) float
             Global joint positions (End Sites included), skeleton order.
         skeleton : Skeleton
-            Needed by ``bbw`` and ``laplacian`` (bone rotations from positions).
+            Needed for the bone rotations from positions (every method but a
+            ``biharmonic`` binding made with ``off_axis_rings=0``).
         twist_source : Motion, optional
             A motion on that skeleton with ``F`` frames whose local rotations
             give the twist positions cannot tell; default the rest pose.
@@ -172,7 +188,7 @@ class Binding:
             raise MotionlapError(f"expected joint positions (F, {len(self.rest_joints)}, 3), "
                                  f"got {P.shape}")
         if self.method == "biharmonic":
-            out = np.einsum("vj,fjc->fvc", self.data["handle_matrix"], P, optimize=True)
+            out = self._biharmonic(P, skeleton, twist_source)
         else:
             if skeleton is None:
                 raise ValueError(f"method {self.method!r} needs the skeleton")
@@ -180,6 +196,39 @@ class Binding:
             out = lbs(self.data["lbs_matrix"], R, T) if self.method == "bbw" \
                 else self._laplacian(R, T)
         return out[0] if single else out
+
+    def _biharmonic(self, P: np.ndarray, skeleton: Skeleton | None,
+                    twist_source: Motion | None) -> np.ndarray:
+        """``V' = W C'`` folded onto the joints: (F, J, 3) positions -> (F, n, 3).
+
+        ``handle_matrix`` (n, J + 3 k) acts on the joint positions stacked
+        over the rotation columns of the k ``frame_joints``: an off-axis
+        handle at ``R_j o + P_j`` splits into its joint's position (first J
+        columns) and ``R_j o``, whose weighted rest offsets are the columns
+        ``J + 3 i + b`` (``frame_joints[i] = j``, rest axis b), so that
+        ``X[J + 3 i + b, a] = R_j[a, b]``.
+        """
+        M, fj = self.data["handle_matrix"], self.data["frame_joints"]
+        X = P
+        if len(fj):
+            if skeleton is None:
+                raise ValueError("method 'biharmonic' needs the skeleton (off-axis handles "
+                                 "follow the bone rotations)")
+            R, _ = joint_transforms(skeleton, P, twist_source)
+            X = np.concatenate([P, np.swapaxes(R[:, fj], 2, 3).reshape(len(P), -1, 3)],
+                               axis=1)
+        if len(P) == 1:
+            # one frame (the viewer's drag): a float32 copy of the dense (n, J + 3k)
+            # matrix read once, on one BLAS thread: 1 ms where the threaded float64
+            # product took 8-24 ms on two busy cores (positions to 1e-7 relative)
+            if self._handle_matrix32 is None:
+                self._handle_matrix32 = np.ascontiguousarray(M, dtype=np.float32)
+            with single_thread_blas():
+                out = self._handle_matrix32 @ X[0].astype(np.float32)
+            return out.astype(np.float64)[None]
+        # many frames: one GEMM (n, J + 3k) @ (J + 3k, 3F)
+        out = M @ np.moveaxis(X, 0, 1).reshape(X.shape[1], -1)
+        return np.moveaxis(out.reshape(len(M), len(P), 3), 1, 0)
 
     def _laplacian(self, R: np.ndarray, T: np.ndarray) -> np.ndarray:
         """One sparse solve per frame (all frames in one multi-column solve)."""
@@ -217,6 +266,14 @@ class Binding:
 
     @classmethod
     def load(cls, path: str) -> "Binding":
+        """Read a binding written by :meth:`save`.
+
+        Raises
+        ------
+        ValueError
+            The file is of another cache version or lacks its method's
+            arrays (:data:`DATA_KEYS`): an older layout, to be rebuilt.
+        """
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             if meta.get("version") != CACHE_VERSION:
@@ -230,6 +287,9 @@ class Binding:
                     data[name] = sp.csr_matrix(
                         (z[k], z[f"sp_{name}_indices"], z[f"sp_{name}_indptr"]),
                         shape=tuple(z[f"sp_{name}_shape"]))
+            missing = [k for k in DATA_KEYS.get(meta["method"], ()) if k not in data]
+            if missing:
+                raise ValueError(f"cached {meta['method']} binding without {missing}")
             b = cls(meta["method"], z["V"], z["F"], z["rest_joints"], z["joint_weights"], data,
                     dict(meta["timings"]))
         return b
@@ -397,42 +457,181 @@ def _handle_samples(bones: Bones, per_bone: int) -> tuple[np.ndarray, np.ndarray
     return S @ bones.points, S
 
 
+#: Points per ray where :func:`_off_axis_handles` looks for the first one
+#: nearer to another bone: 3 mm steps on a 20 cm ray, so a handle (70 % of
+#: the way out) moves by at most 2 mm; 200 steps give the same errors within
+#: the tet mesh's noise (0.02 cm) and take 0.6 s longer.
+_REACH_SAMPLES = 64
+
+
+def _off_axis_handles(V: np.ndarray, F: np.ndarray, bones: Bones, rings: int, count: int,
+                      depth: float) -> tuple[np.ndarray, np.ndarray]:
+    """Point handles off every bone's axis, in rings around it.
+
+    Handles on a bone's line cannot fix the rotation of the flesh about that
+    line; ``count`` handles spread evenly around it (4: two perpendicular
+    pairs) can. The ``rings`` rings are evenly spaced along the bone (3: at
+    1/4, 1/2 and 3/4). Each handle goes out from the bone ``depth`` of the
+    way to where its ray leaves the bone's own flesh: the surface, or the
+    first point nearer to another bone than to its own, whichever comes
+    first. The second limit lets the handles of the spine reach across the
+    belly (it follows the spine) but keeps the pelvis's handles out of the
+    thighs. Mean error on the bench's combined random poses
+    (``skinning/bench.py``, MakeHuman adult): no off-axis handles 2.83 cm;
+    one ring of 2 handles 2.12 cm, of 4 handles 1.36 cm; three rings of 4
+    1.35 cm, but 2.20 cm (80 cm at worst) out to the surface alone and
+    1.52 cm out to the surface but at most twice the depth of the bone.
+    Three rings instead of one hold the flesh near the joints: the 60-degree
+    leg bend goes from 1.6 to 1.0 mm mean error, the arms forward from 1.4
+    to 1.1 mm.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+        The closed surface.
+    bones : Bones
+    rings : int
+        Rings per bone (0: no off-axis handles).
+    count : int
+        Handles per ring.
+    depth : float
+        Fraction of the way out, in (0, 1).
+
+    Returns
+    -------
+    points : (H, 3) float
+        Rest positions, inside the surface.
+    joint : (H,) int
+        The joint whose global transform moves each handle (its bone's joint).
+    """
+    igl = _igl()
+    if rings <= 0 or count <= 0 or not len(bones.edges):
+        return np.zeros((0, 3)), np.zeros(0, np.int64)
+    A, B = bones.points[bones.edges[:, 0]], bones.points[bones.edges[:, 1]]
+    axis = (B - A) / np.linalg.norm(B - A, axis=1, keepdims=True)
+    # a perpendicular frame (u, v) per bone, from the world axis least aligned
+    # with the bone (any frame works: the handles only need to surround the axis)
+    u = np.cross(axis, np.eye(3)[np.argmin(np.abs(axis), axis=1)])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(axis, u)
+    angle = 2 * np.pi * np.arange(count) / count
+    ring = np.cos(angle)[None, :, None] * u[:, None, :] \
+        + np.sin(angle)[None, :, None] * v[:, None, :]                       # (B, count, 3)
+    t = np.arange(1, rings + 1) / (rings + 1)
+    # handle order: bone, ring, direction
+    dirs = np.repeat(ring[:, None], rings, axis=1).reshape(-1, 3)            # (H, 3)
+    bone = np.repeat(np.arange(len(bones.edges)), rings * count)
+    origin = (A[:, None] + t[None, :, None] * (B - A)[:, None])               # (B, rings, 3)
+    origin = np.repeat(origin, count, axis=1).reshape(-1, 3)
+    # first surface hit of every ray at once (AABB tree: 0.05 s for 420 rays,
+    # against 0.6 s for one igl.ray_mesh_intersect call per ray)
+    tree = igl.AABB()
+    tree.init(V, F)
+    hit, reach, _ = tree.intersect_ray_first(V, F, origin, dirs)
+    reach = np.where(hit >= 0, reach, 0.0)
+    # along each ray, the first sample nearer to another bone than to its own
+    s = reach[:, None] * (np.arange(1, _REACH_SAMPLES + 1) / _REACH_SAMPLES)[None]   # (H, S)
+    Q = origin[:, None, :] + s[..., None] * dirs[:, None, :]
+    dist, _ = _segment_distance(Q.reshape(-1, 3), A, B)
+    dist = dist.reshape(len(dirs), _REACH_SAMPLES, -1)
+    own = np.take_along_axis(dist, bone[:, None, None], axis=2)[..., 0]
+    dist[np.arange(len(dirs)), :, bone] = np.inf
+    crossed = own > dist.min(axis=2)
+    first = np.argmax(crossed, axis=1)
+    reach = np.where(crossed.any(axis=1), s[np.arange(len(dirs)), first], reach)
+    offset = depth * reach
+    points = origin + offset[:, None] * dirs
+    # a handle within a millimetre-scale of its bone adds nothing but slivers to
+    # the tet mesh (toe and finger tips); one outside the surface (from a bone
+    # point that is not inside) would not be a tet vertex at all
+    keep = offset > 1e-3 * np.linalg.norm(np.ptp(V, axis=0))
+    keep &= igl.fast_winding_number(V, F, np.ascontiguousarray(points)) > 0.5
+    return points[keep], bones.joint[bone][keep]
+
+
 def _bind_biharmonic(V, F, bones, skeleton, params, quiet, path, timings):
     igl = _igl()
-    handles, S = _handle_samples(bones, int(params["handles_per_bone"]))
+    J = skeleton.num_joints
+    t = time.perf_counter()
+    along, S = _handle_samples(bones, int(params["handles_per_bone"]))
+    off, off_joint = _off_axis_handles(V, F, bones, int(params["off_axis_rings"]),
+                                       int(params["off_axis_per_ring"]),
+                                       float(params["off_axis_depth"]))
+    handles = np.concatenate([along, off])
+    timings["handles_s"] = time.perf_counter() - t
     t = time.perf_counter()
     TV, TT = _tet_mesh(V, F, handles, np.arange(len(handles)), np.zeros((0, 2), np.int64), 0,
                        params["tetgen_flags"], path)
     timings["tetgen_s"] = time.perf_counter() - t
-    _progress(f"tet mesh {len(TV)} vertices, {len(TT)} tets ({timings['tetgen_s']:.1f} s); "
-              f"biharmonic coordinates for {len(handles)} point handles...", quiet)
     from scipy.spatial import cKDTree
     dist, idx = cKDTree(TV).query(handles)
     if dist.max() > 1e-9 * np.ptp(V):
         raise MotionlapError("TetGen did not keep the skeleton handles as vertices; is the "
                              "skeleton inside the mesh?", path)
+    # The handles along the bones are point handles. The off-axis handles of one
+    # joint all move by its rigid transform x -> R_j x + T_j, so they form one
+    # region handle (Wang et al. 2015; libigl's S lists of 4 or more vertices):
+    # the same constraint as point handles at those places, in 4 weight columns
+    # instead of one per handle (300 columns instead of 593 on the adult, the
+    # weights in 1.5 s instead of 4.1 s, the same deformation to 2e-13 m). A
+    # region needs 4 points; a joint with fewer keeps point handles.
+    frame_joints = np.unique(off_joint)
+    groups = [np.flatnonzero(off_joint == j) for j in frame_joints]
+    selection = [[int(i)] for i in idx[:len(along)]]
+    for g in groups:
+        members = [int(i) for i in idx[len(along) + g]]
+        selection.extend([members] if len(g) >= 4 else [[i] for i in members])
+    _progress(f"tet mesh {len(TV)} vertices, {len(TT)} tets ({timings['tetgen_s']:.1f} s); "
+              f"biharmonic coordinates for {len(along)} point handles and {len(off)} off the "
+              f"bones' axes ({len(selection)} handles)...", quiet)
     t = time.perf_counter()
-    W = igl.biharmonic_coordinates(TV, TT, [[int(i)] for i in idx], 2)[:len(V)]
+    W = igl.biharmonic_coordinates(TV, TT, selection, 2)[:len(V)]
     timings["weights_s"] = time.perf_counter() - t
-    # V' = W C' with C' = S K' and K' the distinct points of the posed joints:
-    # fold everything into one (n, J) matrix acting on the joint positions
+    # V' = W C'. The handles along the bones are C' = S K', K' the distinct
+    # points of the posed joints; an off-axis handle h of joint j (rest
+    # position r_j) is at R_j (h - r_j) + P_j. Fold both into one matrix on the
+    # joint positions stacked over the rotation columns (Binding._biharmonic),
+    # so a frame is one product however many handles there are.
     K = len(bones.points)
-    pick = np.zeros((K, skeleton.num_joints))
+    pick = np.zeros((K, J))
     first = {}
     for j, k in enumerate(bones.point_of_joint):
         first.setdefault(int(k), j)
     pick[list(first.keys()), list(first.values())] = 1.0
-    handle_matrix = W @ S @ pick
-    # glTF skin: handle weights, clamped, summed onto the joints moving each bone
-    Wh = np.clip(W, 0, None)
-    owner = np.concatenate([[int(np.flatnonzero(bones.point_of_joint == k)[0])
-                             for k in range(K)],
-                            np.repeat(bones.joint, int(params["handles_per_bone"]))])
-    # a joint point's handle moves with the bones that start there; attribute it
-    # to the joint itself
-    jw = _per_joint(Wh, owner, skeleton.num_joints)
+    on_position = W[:, :len(along)] @ S @ pick
+    rest = skeleton.rest_positions()
+    on_rotation = np.zeros((len(V), 3 * len(frame_joints)))
+    # glTF skin: each handle's weight (a region's: its translation column),
+    # clamped, summed onto the joint moving it; a joint point's handle moves
+    # with the bones that start there, attribute it to the joint itself
+    skin = [W[:, :len(along)]]
+    owner = [[int(np.flatnonzero(bones.point_of_joint == k)[0]) for k in range(K)],
+             np.repeat(bones.joint, int(params["handles_per_bone"]))]
+    col = len(along)
+    for i, (j, g) in enumerate(zip(frame_joints, groups)):
+        if len(g) >= 4:
+            # region columns: the images of the rest axes x, y, z and of the
+            # origin under the affine map; with T_j = P_j - R_j r_j that is
+            # sum_b (w_b - w_1 r_j[b]) R_j[:, b] + w_1 P_j
+            Wr = W[:, col:col + 4]
+            col += 4
+            on_position[:, j] += Wr[:, 3]
+            on_rotation[:, 3 * i:3 * i + 3] = Wr[:, :3] - Wr[:, 3:4] * rest[j]
+            skin.append(Wr[:, 3:4])
+            owner.append([j])
+        else:
+            Wp = W[:, col:col + len(g)]
+            col += len(g)
+            on_position[:, j] += Wp.sum(axis=1)
+            on_rotation[:, 3 * i:3 * i + 3] = Wp @ (off[g] - rest[j])
+            skin.append(Wp)
+            owner.append(np.full(len(g), j))
+    handle_matrix = np.concatenate([on_position, on_rotation], axis=1)
+    jw = _per_joint(np.clip(np.concatenate(skin, axis=1), 0, None),
+                    np.concatenate(owner).astype(np.int64), J)
     jw /= np.maximum(jw.sum(axis=1, keepdims=True), 1e-12)
-    return jw, {"handle_matrix": handle_matrix}
+    return jw, {"handle_matrix": handle_matrix, "frame_joints": frame_joints.astype(np.int64)}
 
 
 def _segment_distance(V, A, B):

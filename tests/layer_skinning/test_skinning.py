@@ -17,7 +17,9 @@ import pytest
 igl = pytest.importorskip("igl", reason="the skinning extra (libigl) is not installed")
 pytest.importorskip("trimesh", reason="the skinning extra (trimesh) is not installed")
 
-from skinning.bind import METHODS, bind  # noqa: E402
+from skinning.bench import (COMBINED_SETS, artist_reference,  # noqa: E402
+                            combined_random_poses)
+from skinning.bind import DEFAULT_PARAMS, METHODS, Binding, bind, binding_key  # noqa: E402
 from skinning.gltf import top4_weights  # noqa: E402
 from skinning.mesh_io import load_mesh, save_mesh  # noqa: E402
 from skinning.poses import (artist_lbs, load_artist_weights, posed_motion,  # noqa: E402
@@ -84,6 +86,54 @@ def test_pose_matches_artist_lbs(adult, bindings, method, pose):
     assert d.mean() <= 0.015, f"{method} {pose}: mean {d.mean() * 100:.2f} cm"
 
 
+@pytest.fixture(scope="session")
+def combined_poses(adult):
+    """The combined random poses of ``make bench`` and their artist-LBS reference.
+
+    Every shoulder (collarbone and upper arm), elbow, hip, knee and spine joint
+    rotated at once, 60 degrees about a random axis: 20 poses, seed 0.
+    """
+    V, _, skeleton, W = adult
+    motion = combined_random_poses(skeleton, **COMBINED_SETS["combined60"])
+    return motion, artist_reference(V, W, motion)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_combined_random_poses_match_artist_lbs(adult, bindings, combined_poses, method):
+    """All the big joints at once, twist included: within 1.5 cm mean from positions alone."""
+    V, _, skeleton, _ = adult
+    motion, reference = combined_poses
+    assert np.linalg.norm(reference - V, axis=2).mean() > 0.05, "the poses must move the body"
+    P = motion.positions()
+    d = np.linalg.norm(bindings[method].deform(P, skeleton) - reference, axis=2)
+    assert d.mean() <= 0.015, f"{method} combined poses: mean {d.mean() * 100:.2f} cm"
+    # the twist positions cannot show, from the poses' own rotations, brings every
+    # method closer (biharmonic: through the frames of its off-axis handles)
+    known = np.linalg.norm(bindings[method].deform(P, skeleton, twist_source=motion)
+                           - reference, axis=2)
+    assert known.mean() < 0.8 * d.mean()
+
+
+def test_biharmonic_cache_of_the_old_layout_is_not_read(adult, bindings, tmp_path):
+    """Before the off-axis handles a biharmonic binding was one (n, J) matrix."""
+    V, F, skeleton, _ = adult
+    b = bindings["biharmonic"]
+    J = skeleton.num_joints
+    old = Binding("biharmonic", b.V, b.F, b.rest_joints, b.joint_weights,
+                  {"handle_matrix": b.data["handle_matrix"][:, :J]}, {})
+    old.save(str(tmp_path / "old.npz"))
+    with pytest.raises(ValueError, match="frame_joints"):
+        Binding.load(str(tmp_path / "old.npz"))
+    # and it was cached under another name: the old parameters hash differently
+    assert binding_key(V, F, skeleton, "biharmonic",
+                       {"tetgen_flags": "pq2YQ", "handles_per_bone": 4}) \
+        != binding_key(V, F, skeleton, "biharmonic", DEFAULT_PARAMS["biharmonic"])
+    # its off-axis handles follow bone rotations: the skeleton is needed
+    with pytest.raises(ValueError, match="skeleton"):
+        b.deform(skeleton.rest_positions())
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_rest_pose_reproduced(adult, bindings, method):
     V, _, skeleton, _ = adult
@@ -92,13 +142,16 @@ def test_rest_pose_reproduced(adult, bindings, method):
 
 
 def test_deform_vectorised_matches_per_frame(adult, bindings):
+    """One frame alone (the viewer's path) gives what the batch gives; biharmonic's
+    single frame runs in float32 (within a micrometre)."""
     V, _, skeleton, _ = adult
     poses = standard_poses(skeleton)
     P = np.concatenate([posed_motion(skeleton, poses[k]).positions() for k in poses])
     for method, b in bindings.items():
         together = b.deform(P, skeleton)
         for f in range(len(P)):
-            np.testing.assert_allclose(together[f], b.deform(P[f], skeleton), atol=1e-9,
+            np.testing.assert_allclose(together[f], b.deform(P[f], skeleton), rtol=0,
+                                       atol=1e-6 if method == "biharmonic" else 1e-9,
                                        err_msg=method)
 
 
