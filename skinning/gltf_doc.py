@@ -36,7 +36,8 @@ COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
               5125: np.uint32, 5126: np.float32}
 #: components per element of an accessor type
 TYPE_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
-#: the extensions this reader decodes (a file requiring another one is refused)
+#: the extensions a file may require: the geometry ones are decoded, the others (materials,
+#: texture formats, lights) change nothing this reader reads and are kept as they are
 DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
                       "KHR_draco_mesh_compression", "KHR_materials_unlit",
                       "KHR_texture_transform", "EXT_texture_webp", "KHR_texture_basisu",

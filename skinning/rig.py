@@ -102,6 +102,9 @@ class Rig:
         The body's frame in the world frame at rest.
     pose_kind : str
         ``"T"``, ``"A"`` or ``"other"``; ``arm_angle``: degrees below horizontal.
+    node_rest_world : (J, 4, 4) float
+        The joints' world transforms in the node pose (what rigid parts were
+        placed against).
     """
 
     doc: GltfDocument
@@ -121,6 +124,7 @@ class Rig:
     left: np.ndarray | None = None
     pose_kind: str = "other"
     arm_angle: float = float("nan")
+    node_rest_world: np.ndarray | None = None
 
     @property
     def path(self) -> str:
@@ -185,8 +189,6 @@ class Rig:
             return node_world
         # the node moves with its joint: world(t) inverse(rest world) node's rest world
         return world[joint] @ np.linalg.inv(self.node_rest_world[joint]) @ node_world
-
-    node_rest_world: np.ndarray | None = None   # joints' node-pose world (for rigid parts)
 
 
 def _unique_names(doc: GltfDocument, nodes: list[int]) -> list[str]:
