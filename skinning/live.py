@@ -4,7 +4,8 @@ The viewer (the layer above) shows the skinned character while the clip is
 edited: ``LiveMesh(mesh_path, skeleton_path, clip_skeleton).deform(P)`` with
 ``P`` the (J, 3) joint positions in the *clip's* joint order. Binding uses
 biharmonic coordinates by default (handles along and around the bones, moved
-by the rotations fitted to the positions) and the on-disk bind cache, so reopening a mesh is immediate.
+by the rotations fitted to the positions) and the on-disk bind cache, so
+reopening a mesh is immediate.
 """
 from __future__ import annotations
 
