@@ -117,9 +117,10 @@ def register(sub) -> None:
     q = sub.add_parser("batch", help="a whole library at once (retarget, edit, or a JOBS.json) "
                                      "on a Dask cluster, local by default")
     q.add_argument("mode", metavar="retarget|edit|JOBS.json")
-    q.add_argument("clips", nargs="*", help="BVH clips")
-    q.add_argument("--to", action="append", help="retarget: a target (SKELETON.json or BVH); "
-                                                 "repeat for several")
+    q.add_argument("clips", nargs="*", help="clips (BVH, AMC, CLIP.glb#NAME)")
+    q.add_argument("--to", action="append",
+                   help="retarget: a target (SKELETON.json, BVH, or a rigged .glb/.gltf/.vrm "
+                        "character: its .glb with the clip is written too); repeat for several")
     q.add_argument("--mesh", action="append", help="retarget: the mesh of each --to, in order "
                                                    "(writes .glb beside the .bvh)")
     q.add_argument("--method", choices=["bbw", "biharmonic", "laplacian"], default="bbw",

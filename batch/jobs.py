@@ -40,11 +40,19 @@ def edit_job(clip: str, edits: str, out_dir: str, scale: float = 1.0, up: str = 
 
 def retarget_job(clip: str, target: str, out_dir: str, scale: float = 1.0,
                  mesh: str | None = None, method: str = "bbw", up: str = "+Y") -> dict:
-    """``motionlap retarget CLIP --to TARGET -o OUT/<target>/<clip>.bvh [--mesh M -o ....glb]``."""
+    """``motionlap retarget CLIP --to TARGET -o OUT/<target>/<clip>.bvh [--mesh M -o ....glb]``.
+
+    A rigged character target (``.glb``, ``.gltf``, ``.vrm``) also writes
+    ``OUT/<target>/<clip>.glb``: the character with the clip's animation.
+    """
+    from skinning.rig import RIG_EXTENSIONS
+
     base = os.path.join(out_dir, _stem(target), _stem(clip))
     inputs, outputs = {"clip": clip, "target": target}, {"bvh": base + ".bvh"}
     params = {"scale": scale, "up": up}
-    if mesh:
+    if os.path.splitext(target)[1].lower() in RIG_EXTENSIONS:
+        outputs["glb"] = base + ".glb"
+    elif mesh:
         inputs["mesh"], outputs["glb"], params["method"] = mesh, base + ".glb", method
     return {"id": f"retarget:{_stem(target)}/{_stem(clip)}", "kind": "retarget",
             "inputs": inputs, "params": params, "outputs": outputs}

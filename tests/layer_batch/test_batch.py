@@ -261,3 +261,13 @@ def test_mixed_jobs_with_shipped_inputs(bundled_walk, tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     # the worker's private copies are not named anywhere in the records
     assert str(tmp_path) in json.dumps(records) and "motionlap-job-" not in json.dumps(records)
+
+
+def test_a_character_target_writes_its_glb_beside_the_bvh(tmp_path):
+    from batch.jobs import retarget_job
+
+    job = retarget_job("clips/walk.bvh", "chars/Robot.glb", str(tmp_path))
+    assert job["outputs"] == {"bvh": str(tmp_path / "Robot" / "walk.bvh"),
+                              "glb": str(tmp_path / "Robot" / "walk.glb")}
+    job = retarget_job("clips/walk.bvh", "skel/child.json", str(tmp_path))
+    assert set(job["outputs"]) == {"bvh"}
