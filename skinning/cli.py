@@ -225,6 +225,12 @@ def _print_retarget_summary(clips: list[str], r: dict) -> None:
           f"RDE {r['rde']:.2e} after {r['iterations']} iterations, "
           f"solve {1e3 * r['timings']['solve_s']:.0f} ms")
     for clip, c in zip(clips, r["characters"]):
+        if "character" in c:      # every pairing made, and what follows its parent
+            ch = c["character"]
+            pairs = ", ".join(f"{rig} <- {src}" for rig, src in ch["paired"].items())
+            print(f"  {Path(ch['file']).name} (faces {ch['facing_axis']}, {ch['rest_pose']}-pose):"
+                  f" {len(ch['paired'])} joints paired: {pairs}; the other "
+                  f"{ch['joints'] - len(ch['paired'])} follow their parent")
         for joint, m in c["contacts"].items():
             print(f"  {Path(clip).name} {joint} ({m['contact_frames']} contact frames): "
                   f"travel {m['retargeted']['travel']:.3f} (source scaled "
