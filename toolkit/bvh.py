@@ -472,11 +472,13 @@ def bvh_text(motion: Motion, precision: int = 6) -> str:
     # depth first with an explicit stack (a deep chain must not hit the recursion limit):
     # (joint, depth) opens a joint, (~depth, None) closes one
     stack: list[tuple[int, int | None]] = [(0, 0)]
+    order = []        # the joints as the hierarchy lists them: the channel columns follow it
     while stack:
         j, depth = stack.pop()
         if depth is None:
             out.write("\t" * ~j + "}\n")
             continue
+        order.append(j)
         ind = "\t" * depth
         if sk.end_site[j]:
             out.write(f"{ind}End Site\n")
@@ -493,6 +495,12 @@ def bvh_text(motion: Motion, precision: int = 6) -> str:
         stack.extend((c, depth + 1) for c in reversed(children[j]))
 
     values = motion_to_channels(motion)
+    # motion_to_channels gives the joints' columns in joint order; a skeleton whose joints
+    # are not in depth-first order (a glTF rig's, by depth) is written as listed above
+    start = np.concatenate([[0], np.cumsum([len(c) for c in sk.channels])])
+    columns = np.concatenate([np.arange(start[j], start[j + 1]) for j in order]
+                             + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+    values = values[:, columns]
     out.write("MOTION\n")
     out.write(f"Frames: {motion.num_frames}\n")
     out.write(f"Frame Time: {motion.frame_time:.7g}\n")

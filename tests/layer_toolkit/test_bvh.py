@@ -178,3 +178,23 @@ def test_exponents_tabs_and_glued_braces(tmp_path):
     assert np.allclose(P[0, 1], [10 + 1, -2.5, 0])
     # frame 1: Leg turns 90 degrees about z, so its End Site points +x
     assert np.allclose(P[1, 2], [11 + 1, -2.5, 0])
+
+
+def test_a_skeleton_not_in_depth_first_order_is_written_as_listed():
+    """A glTF rig's joints come by depth (0, 1, 2 children of 0 and 1, then 3 under 1): the
+    channel columns must follow the hierarchy as written, not the joint order."""
+    from toolkit.rotations import euler_to_matrix
+    from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
+
+    sk = Skeleton(["root", "a", "b", "a2"], np.array([-1, 0, 0, 1]),
+                  np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0]], dtype=float),
+                  [ROOT_CHANNELS, JOINT_CHANNELS, JOINT_CHANNELS, JOINT_CHANNELS],
+                  np.zeros(4, dtype=bool))
+    rng = np.random.default_rng(0)
+    R = euler_to_matrix(rng.uniform(-60, 60, (5, 4, 3)), "ZYX")
+    T = np.broadcast_to(sk.offsets, (5, 4, 3)).copy()
+    T[:, 0] = rng.normal(size=(5, 3))
+    m = Motion(sk, R, T, 1 / 30)
+    back = read_bvh("x.bvh", text=bvh_text(m))
+    idx = [back.skeleton.names.index(n) for n in sk.names]
+    np.testing.assert_allclose(back.positions()[:, idx], m.positions(), atol=1e-5)
