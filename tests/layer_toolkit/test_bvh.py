@@ -181,18 +181,18 @@ def test_exponents_tabs_and_glued_braces(tmp_path):
 
 
 def test_a_skeleton_not_in_depth_first_order_is_written_as_listed():
-    """A glTF rig's joints come by depth (0, 1, 2 children of 0 and 1, then 3 under 1): the
-    channel columns must follow the hierarchy as written, not the joint order."""
+    """A glTF rig's joints come by depth (1, 2 under 0, then 3 under 1, 4 under 2, 5 under 3):
+    the channel columns must follow the hierarchy as written, not the joint order."""
     from toolkit.rotations import euler_to_matrix
     from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
 
-    sk = Skeleton(["root", "a", "b", "a2"], np.array([-1, 0, 0, 1]),
-                  np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0]], dtype=float),
-                  [ROOT_CHANNELS, JOINT_CHANNELS, JOINT_CHANNELS, JOINT_CHANNELS],
-                  np.zeros(4, dtype=bool))
+    sk = Skeleton(["root", "a", "b", "a2", "b2", "a3"], np.array([-1, 0, 0, 1, 2, 3]),
+                  np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 1, 0],
+                            [0, 0, 1]], dtype=float),
+                  [ROOT_CHANNELS] + [JOINT_CHANNELS] * 5, np.zeros(6, dtype=bool))
     rng = np.random.default_rng(0)
-    R = euler_to_matrix(rng.uniform(-60, 60, (5, 4, 3)), "ZYX")
-    T = np.broadcast_to(sk.offsets, (5, 4, 3)).copy()
+    R = euler_to_matrix(rng.uniform(-60, 60, (5, 6, 3)), "ZYX")
+    T = np.broadcast_to(sk.offsets, (5, 6, 3)).copy()
     T[:, 0] = rng.normal(size=(5, 3))
     m = Motion(sk, R, T, 1 / 30)
     back = read_bvh("x.bvh", text=bvh_text(m))
