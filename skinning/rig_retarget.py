@@ -201,7 +201,7 @@ def output_turn(up_axis: str) -> np.ndarray:
     return swing_rotation(up_vector(up_axis), np.array([0.0, 1.0, 0.0]))
 
 
-def _leaders(rig: Rig, solved: set[int], hips: int) -> np.ndarray:
+def leaders(rig: Rig, solved: set[int], hips: int) -> np.ndarray:
     """The solved joint every rig joint moves with (-1: none, it stays at rest)."""
     lead = np.full(rig.num_joints, -1, dtype=np.int64)
     above_hips = set()
@@ -243,7 +243,7 @@ def rig_world_transforms(rig: Rig, solve: SolveSkeleton, motion: Motion,
     sk = solve.skeleton
     real = ~sk.end_site
     solved = {int(j) for j in solve.rig_joints[real]}
-    lead = _leaders(rig, solved, int(solve.rig_joints[0]))
+    lead = leaders(rig, solved, int(solve.rig_joints[0]))
     W = np.zeros((F, rig.num_joints, 4, 4))
     W[:, :, 3, 3] = 1.0
     UC = U @ solve.turn

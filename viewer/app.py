@@ -15,6 +15,7 @@ Delete, Backspace  remove the constraint on the selected vertex
 Ctrl+Z / Ctrl+Y    undo / redo
 Ctrl+S             save EDITS.json and the edited BVH
 G, T               ghosts, trajectories on / off
+M                  the mesh or character on / off (to see the joints inside it)
 Ctrl+Q, Escape     quit (the session is autosaved)
 =================  =========================================
 """
@@ -108,6 +109,9 @@ class EditorWindow:
     mesh : object, optional
         Something with ``deform(positions (J,3)) -> (V,3)`` and ``faces``
         (the skinning layer), drawn at the current frame.
+    character : skinning.rig_live.LiveRig, optional
+        A rigged glTF character on the clip's joints, drawn textured at the
+        current frame (:meth:`_draw_character`).
     width, height : int, optional
         Window size in pixels; by default the renderer's
         (:func:`viewer.scene.window_size`: 560x350 on a software renderer,
@@ -123,7 +127,7 @@ class EditorWindow:
 
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
                  width: int | None = None, height: int | None = None, offer_restore=None,
-                 bench=None, verbose: bool = False):
+                 bench=None, verbose: bool = False, character=None):
         # what was asked is checked before any display or driver is looked at
         sc.check_size(*sc.window_size(False, width, height), "the window")
         sc.check_ghosts(ghost_every)
@@ -136,6 +140,9 @@ class EditorWindow:
         self.gui = o3d.visualization.gui
         self.rendering = o3d.visualization.rendering
         self._init_state(session, focus, ghost_every, mesh, bench)
+        self.character = character
+        self._character_drawn = None   # [(name, part indices, tint)] once made
+        self._character_uploads: list = []   # (time, update) alive until uploaded
         self.native_log = NativeLog(o3d, verbose)
         self.native_log.hide()   # shown again at the first tick (_on_tick)
         try:
@@ -156,6 +163,7 @@ class EditorWindow:
         self.bench_path = bench
         self.show_ghosts = True
         self.show_trajectories = True
+        self.show_mesh = True
         self.frame = int(focus[0]) if focus else int(session.frames[0])
         self.playing = False
         self.play_clock = None
@@ -195,7 +203,7 @@ class EditorWindow:
         self._refresh_solution()
         self._refresh_frame()
         self._setup_camera(focus)
-        if self.mesh is not None:
+        if self.mesh is not None or self.character is not None:
             self._refresh_frame()   # shade the mesh from the camera just set
 
     def _configure_view(self):
@@ -548,6 +556,8 @@ class EditorWindow:
         self._draw_selected()
         if self.mesh is not None:
             self._draw_mesh(s.outcome.positions[f])
+        if self.character is not None:
+            self._draw_character(s.outcome.positions[f], f)
         self.frame_label.text = f"frame {f:5d}"
         if self.slider.int_value != f:
             self.slider.int_value = f
@@ -575,7 +585,55 @@ class EditorWindow:
         view, _ = self.camera_matrices()
         m.vertex_colors = o3d.utility.Vector3dVector(
             sc.headlight_colors(np.asarray(m.vertex_normals), view))
-        self._put("mesh", m, "mesh")
+        self._put("mesh", m, "mesh", self.show_mesh)
+
+    def _draw_character(self, positions, frame):
+        """The rigged character posed by ``positions`` (J, 3) of clip frame ``frame``.
+
+        Drawn unlit like everything else (no light passes for a software
+        renderer to pay), shaded from the camera in its vertex colours
+        (:func:`viewer.drawing.character_geometries`). The geometries are made
+        once; a frame rewrites only their vertex positions and colours
+        (``update_geometry``): a geometry added afresh would upload its
+        triangles, texture coordinates and texture again every frame.
+        """
+        verts, normals = self.character.deform(positions, frame=frame, normals=True)
+        view, _ = self.camera_matrices()
+        scene = self.widget.scene
+        if self._character_drawn is None:
+            made = drawing.character_geometries(self.o3d, self.rendering, self.character.parts(),
+                                                verts, normals, view)
+            for name, geometry, material, _, _ in made:
+                scene.add_geometry(name, geometry, material)
+                # the vertices move past the bounds the geometry was added with (a walk)
+                scene.scene.set_geometry_culling(name, False)
+                scene.show_geometry(name, self.show_mesh)
+            self._character_drawn = [(name, group, tint) for name, _, _, group, tint in made]
+            return
+        flags = self.rendering.Scene.UPDATE_POINTS_FLAG | self.rendering.Scene.UPDATE_COLORS_FLAG
+        now = time.perf_counter()
+        for name, update in drawing.character_updates(self.o3d, self._character_drawn, verts,
+                                                      normals, view):
+            scene.scene.update_geometry(name, update, flags)
+            self._character_uploads.append((now, update))
+        self._keep_uploads(now)
+
+    #: how long the arrays of a vertex update are kept alive (seconds; and at least the
+    #: last UPLOADS_KEPT of them), see :meth:`_keep_uploads`
+    UPLOADS_SECONDS, UPLOADS_KEPT = 2.0, 16
+
+    def _keep_uploads(self, now):
+        """Let go of vertex updates old enough to be on the GPU.
+
+        ``Scene.update_geometry`` hands Filament a pointer to the point cloud's
+        own memory, without a copy, and Filament reads it when its render thread
+        gets to the command, frames later: freed before that, the mesh gets
+        whatever the memory holds by then (triangles shooting across the
+        screen). So every update lives on here a while.
+        """
+        kept = self._character_uploads
+        while len(kept) > self.UPLOADS_KEPT and now - kept[0][0] > self.UPLOADS_SECONDS:
+            kept.pop(0)
 
     # --------------------------------------------------------------- camera
     def _setup_camera(self, focus):
@@ -585,20 +643,64 @@ class EditorWindow:
         V = chunk.reshape(-1, 3)
         lo, hi = V.min(0), V.max(0)
         height = s.motion.skeleton.height()
+        body = None
+        if self.character is not None:
+            # the character's surface reaches past its joints (a head above the head joint)
+            verts = np.concatenate(self.character.deform(s.outcome.positions[self.frame],
+                                                         frame=self.frame))
+            body = verts.min(0), verts.max(0)
+            lo, hi = np.minimum(lo, body[0]), np.maximum(hi, body[1])
         if focus:
             center = self.edited_vertices[focus[0], s.local_vertex(focus[1])]
             dist = 3.2 * height
+        elif body is not None:
+            center = 0.5 * (body[0] + body[1])
+            dist = 1.2 * max(np.linalg.norm(hi - lo), 1.5 * height)
         else:
             center = self.edited_vertices[self.frame].mean(0)
             dist = 1.2 * max(np.linalg.norm(hi - lo), 1.5 * height)
         # from the side of the walk, a little above
         heading, side = sc.side_view(chunk)
+        if self.character is not None and np.linalg.norm(heading) < 0.5 * height:
+            # a character in place: from its front, three-quarters (its texture is there)
+            side, heading = self._character_view(side), np.zeros(3)
         eye = center + dist * (0.93 * side + 0.3 * sc.UP +
                                0.2 * heading / max(np.linalg.norm(heading), 1e-12))
+        if body is not None and not focus:
+            center, eye = self._beside_panel(center, eye)
         bbox = self.o3d.geometry.AxisAlignedBoundingBox(lo - height, hi + height)
         self.widget.setup_camera(50.0, bbox, center)
         self.widget.look_at(center, eye, [0.0, 1.0, 0.0])
         self.camera_center = center
+
+    def _beside_panel(self, center, eye):
+        """The camera moved sideways so that ``center`` shows in the middle of what the panel
+        leaves of the window (the panel covers its right side: a third of a small window,
+        half a character). ``--focus`` keeps its vertex at the window's centre instead."""
+        width, height = self.window.size.width, self.window.size.height
+        dist = np.linalg.norm(center - eye)
+        forward = (center - eye) / max(dist, 1e-12)
+        right = np.cross(forward, sc.UP)
+        if np.linalg.norm(right) < 1e-9 or height <= 0:
+            return center, eye
+        right /= np.linalg.norm(right)
+        # world units per pixel at the centre's depth (vertical field of view 50 degrees)
+        per_pixel = 2.0 * dist * np.tan(np.radians(25.0)) / height
+        shift = 0.5 * self._panel_width(width) * per_pixel * right
+        return center + shift, eye + shift
+
+    def _character_view(self, side):
+        """A horizontal direction to look at the character from: its front turned 30 degrees
+        (``side`` when it has no front: no human bones found)."""
+        f = self.character.forward
+        if f is None:
+            return side
+        f = f - (f @ sc.UP) * sc.UP
+        if np.linalg.norm(f) < 1e-9:
+            return side
+        f = f / np.linalg.norm(f)
+        d = f + 0.58 * np.cross(sc.UP, f)
+        return d / np.linalg.norm(d)
 
     def camera_matrices(self):
         cam = self.widget.scene.camera
@@ -715,6 +817,7 @@ class EditorWindow:
                       K.G: lambda: self._toggle_ghosts(not self.show_ghosts),
                       K.K: lambda: self._set_contacts(not self.session.keeps_contacts),
                       K.T: lambda: self._toggle_trajectories(not self.show_trajectories),
+                      K.M: self._toggle_mesh,
                       K.ESCAPE: self._quit,
                       K.LEFT: lambda: self._step(-10 if self.shift else -1),
                       K.RIGHT: lambda: self._step(10 if self.shift else 1)}.get(e.key)
@@ -739,6 +842,16 @@ class EditorWindow:
     def _toggle_ghosts(self, on):
         self.show_ghosts = on
         self._show(("orig_ghosts", "edit_ghosts"), on, self.ghost_box)
+
+    def _toggle_mesh(self):
+        """Hide or show the mesh (``--mesh``) or the character (``--character``): the
+        skeleton, and so the joints to pick, are inside it."""
+        self.show_mesh = not self.show_mesh
+        names = ["mesh"] + [name for name, _, _ in self._character_drawn or []]
+        for name in names:
+            if self.widget.scene.has_geometry(name):
+                self.widget.scene.show_geometry(name, self.show_mesh)
+        self._redraw()
 
     def _toggle_trajectories(self, on):
         self.show_trajectories = on

@@ -160,26 +160,35 @@ def run_view(args) -> int:
 
 def render_file(clip: str, output: str, edits: str | None = None, width: int = 1280,
                 height: int = 720, ghosts: int = 15, frame: int | None = None,
-                scale: float = 1.0, verbose: bool = False, **options) -> None:
+                scale: float = 1.0, verbose: bool = False, character: str | None = None,
+                **options) -> None:
     """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit.
 
+    ``character``: a rigged glTF character on the clip's joints, drawn textured.
     ``options``: the clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
     """
     from .render import render_clip
 
-    check_outputs([(output, "-o")], [clip, edits])
+    check_outputs([(output, "-o")], [clip, edits, character])
     ext = os.path.splitext(output)[1].lower()
     if ext not in (".png", ".mp4"):
         raise MotionlapError("expected an output ending in .png or .mp4", output)
     motion = load_motion(clip, scale, **options)
     document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
+    live = None
+    if character:
+        from skinning.rig_live import LiveRig
+
+        from .drawing import decode_image
+
+        live = LiveRig(character, motion.skeleton, motion, decode=decode_image)
     render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
-                frame=frame, verbose=verbose)
+                frame=frame, verbose=verbose, character=live)
 
 
 def run_render(args) -> int:
     render_file(args.clip, args.output, args.edits, args.width, args.height, args.ghosts,
-                args.frame, args.scale, args.verbose, **clip_options(args))
+                args.frame, args.scale, args.verbose, args.character, **clip_options(args))
     print(f"wrote {args.output}")
     return 0
 
@@ -318,6 +327,8 @@ def _add_render(sub) -> None:
     q.add_argument("-o", "--output", required=True, help="OUT.png or OUT.mp4")
     q.add_argument("--frame", type=int, help="PNG: the highlighted frame (default: mid-chunk)")
     q.add_argument("--ghosts", type=int, default=15, help="a ghost skeleton every N frames")
+    q.add_argument("--character", help="a rigged glTF/GLB/VRM character on the clip's joints, "
+                                       "drawn textured at the frames shown")
     q.add_argument("--width", type=int, default=1280)
     q.add_argument("--height", type=int, default=720)
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)

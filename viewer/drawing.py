@@ -151,3 +151,168 @@ def world_objects(o3d, objects: dict, body_height: float) -> list[tuple[str, obj
         for part, geometry, kind in object_geometries(o3d, shape, POINT_RADIUS * body_height):
             out.append((f"object/{name}/{part}", geometry, kind))
     return out
+
+
+# ------------------------------------------------------------- a rigged character
+def character_groups(parts) -> list[list[int]]:
+    """Parts of a character (:class:`skinning.rig_live.RigPart`) drawn as one geometry each
+    group: those of one material (the same texture and colour).
+
+    Fewer geometries are fewer uploads a frame (a VALID avatar's 8 primitives
+    have 2 materials).
+
+    Returns
+    -------
+    list of list of int
+        Indices into ``parts``, groups in the order of their first part.
+    """
+    groups: dict = {}
+    for k, p in enumerate(parts):
+        # a part whose texture could not be shown is drawn apart, in its colour only
+        key = ("material", p.material, p.image_index) if p.material is not None \
+            else ("none", k)
+        groups.setdefault(key, []).append(k)
+    return list(groups.values())
+
+
+def open3d_uv(uv: np.ndarray) -> np.ndarray:
+    """glTF texture coordinates (origin at the image's top-left, v down) as Open3D samples
+    them (v up from the image's bottom row): (n, 2) float32."""
+    out = np.array(uv, dtype=np.float32)
+    out[:, 1] = 1.0 - out[:, 1]
+    return out
+
+
+def srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear colour values (glTF's ``baseColorFactor``) to sRGB ones (vertex colours)."""
+    c = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def textured_mesh(o3d, vertices, triangles, colors, uv=None):
+    """A tensor TriangleMesh (float32) whose vertex buffers :meth:`update_vertices` rewrites.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+    colors : (n, 3) float
+        Multiply the texture (shading, :func:`viewer.scene.headlight_colors`).
+    uv : (n, 2) float, optional
+        Open3D's convention (:func:`open3d_uv`).
+    """
+    core = o3d.core
+    m = o3d.t.geometry.TriangleMesh()
+    m.vertex.positions = core.Tensor(np.ascontiguousarray(vertices, dtype=np.float32))
+    m.vertex.colors = core.Tensor(np.ascontiguousarray(colors, dtype=np.float32))
+    if uv is not None:
+        m.vertex.texture_uvs = core.Tensor(np.ascontiguousarray(uv, dtype=np.float32))
+    m.triangle.indices = core.Tensor(np.ascontiguousarray(triangles, dtype=np.int32))
+    return m
+
+
+def vertex_update(o3d, vertices, colors):
+    """What :meth:`rendering.Scene.update_geometry` takes to move a mesh's vertices and
+    recolour them (its vertex count unchanged): a tensor PointCloud, float32."""
+    core = o3d.core
+    pc = o3d.t.geometry.PointCloud(core.Tensor(np.ascontiguousarray(vertices, dtype=np.float32)))
+    pc.point.colors = core.Tensor(np.ascontiguousarray(colors, dtype=np.float32))
+    return pc
+
+
+def texture_material(o3d, rendering, image=None):
+    """Unlit, in the vertex colours times the texture ``image`` ((H, W, 3 or 4) uint8, rows
+    from the top; its alpha is not used: Filament's transparent materials crash the offscreen
+    renderer on lavapipe)."""
+    m = rendering.MaterialRecord()
+    m.shader = "defaultUnlit"
+    if image is not None:
+        m.albedo_img = o3d.geometry.Image(np.ascontiguousarray(image[..., :3], dtype=np.uint8))
+    return m
+
+
+def decode_image(data: bytes, mime: str):
+    """PNG or JPEG bytes as (H, W, C) uint8 through Open3D's own readers, or None.
+
+    The texture decoder of last resort (:class:`skinning.rig_live.LiveRig` tries
+    Pillow first): Open3D reads images from files only, so through a temporary one.
+    """
+    import os
+    import tempfile
+
+    suffix = {"image/png": ".png", "image/jpeg": ".jpg"}.get(mime)
+    if suffix is None:
+        return None
+    try:
+        import open3d as o3d
+    except ImportError:
+        return None
+    fd, path = tempfile.mkstemp(suffix=suffix)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        img = np.asarray(o3d.io.read_image(path))
+    finally:
+        os.unlink(path)
+    return img if img.ndim == 3 and img.size else None
+
+
+#: how dark a character's sides turned from the headlight get (its texture's colours stay
+#: readable there; a bare mesh's default, 0.3, is for one flat colour)
+CHARACTER_AMBIENT = 0.45
+
+
+def character_geometries(o3d, rendering, parts, verts, normals, view,
+                         ambient: float = CHARACTER_AMBIENT):
+    """The geometries of a rigged character posed by ``verts``, one per material.
+
+    Unlit (no light passes for a software renderer to pay): the shading from
+    the camera (:func:`viewer.scene.headlight_colors`) is in the vertex
+    colours, which the unlit material multiplies with the texture.
+
+    Parameters
+    ----------
+    parts : list of skinning.rig_live.RigPart
+    verts, normals : list of (n, 3) float
+        Per part (:meth:`skinning.rig_live.LiveRig.deform` with ``normals=True``).
+    view : (4, 4) float
+        The camera's view matrix.
+
+    Returns
+    -------
+    list of (name, TriangleMesh, MaterialRecord, group, tint)
+        ``group`` (part indices) and ``tint`` ((3,) float) are what
+        :func:`character_updates` needs to move them.
+    """
+    from . import scene as sc
+
+    made = []
+    for g, group in enumerate(character_groups(parts)):
+        first = parts[group[0]]
+        starts = np.cumsum([0] + [len(verts[k]) for k in group])
+        T = np.concatenate([parts[k].triangles + starts[i] for i, k in enumerate(group)])
+        V = np.concatenate([verts[k] for k in group])
+        N = np.concatenate([normals[k] for k in group])
+        textured = first.image is not None
+        # the texture's colours times the base colour factor; without one, the factor
+        tint = srgb(first.color[:3])
+        uv = open3d_uv(np.concatenate([parts[k].uv for k in group])) if textured else None
+        colors = sc.headlight_colors(N, view, tint, ambient)
+        made.append((f"character/{g}", textured_mesh(o3d, V, T, colors, uv),
+                     texture_material(o3d, rendering, first.image if textured else None),
+                     group, tint))
+    return made
+
+
+def character_updates(o3d, drawn, verts, normals, view, ambient: float = CHARACTER_AMBIENT):
+    """``[(name, PointCloud)]`` for ``Scene.update_geometry``: the geometries of
+    :func:`character_geometries` (``drawn``: their ``(name, group, tint)``) moved to
+    ``verts`` and shaded again."""
+    from . import scene as sc
+
+    out = []
+    for name, group, tint in drawn:
+        V = np.concatenate([verts[k] for k in group])
+        N = np.concatenate([normals[k] for k in group])
+        out.append((name, vertex_update(o3d, V, sc.headlight_colors(N, view, tint, ambient))))
+    return out

@@ -39,6 +39,8 @@ class _Drawer:
                      "points": unlit(R, 12.0), "joints": unlit(R, 7.0), "ground": line(R, 1.0),
                      "contacts": unlit(R, 5.0), "kept": unlit(R, 7.0), "edges": line(R, 2.5),
                      "solid": unlit(R, 1.0)}
+        self._character = None    # [(name, part indices, tint)] once made
+        self._updates = []        # the last vertex update, alive until it is drawn
 
     def _replace(self, name, geometry, mat):
         if self.scene.has_geometry(name):
@@ -66,9 +68,33 @@ class _Drawer:
         for name, geometry, kind in drawing.world_objects(o3d, solved.objects, height):
             self._replace(name, geometry, kind)
 
-    def camera(self, vertices, height, fov=40.0):
-        """Look at the chunk from its side, a little above."""
-        lo, hi = vertices.reshape(-1, 3).min(0), vertices.reshape(-1, 3).max(0)
+    def character(self, live, positions, frame):
+        """A rigged character (:class:`skinning.rig_live.LiveRig`) posed by ``positions``
+        (J, 3) of clip frame ``frame``: made once, then only its vertices rewritten (as the
+        window does, :meth:`viewer.app.EditorWindow._draw_character`)."""
+        o3d = self.o3d
+        R = o3d.visualization.rendering
+        verts, normals = live.deform(positions, frame=frame, normals=True)
+        view, _ = self.camera_matrices()
+        if self._character is None:
+            made = drawing.character_geometries(o3d, R, live.parts(), verts, normals, view)
+            for name, geometry, material, _, _ in made:
+                self.scene.add_geometry(name, geometry, material)
+                self.scene.scene.set_geometry_culling(name, False)
+            self._character = [(name, group, tint) for name, _, _, group, tint in made]
+            return
+        # Filament reads an update's arrays when it draws: they stay alive until the next one
+        self._updates = drawing.character_updates(o3d, self._character, verts, normals, view)
+        for name, update in self._updates:
+            self.scene.scene.update_geometry(name, update, R.Scene.UPDATE_POINTS_FLAG
+                                             | R.Scene.UPDATE_COLORS_FLAG)
+
+    def camera(self, vertices, height, fov=40.0, extra=None):
+        """Look at the chunk from its side, a little above (``extra``: (n, 3) points that
+        must be in view too, a character's surface)."""
+        points = vertices.reshape(-1, 3) if extra is None else \
+            np.concatenate([vertices.reshape(-1, 3), extra])
+        lo, hi = points.min(0), points.max(0)
         center = 0.5 * (lo + hi)
         _, side = sc.side_view(vertices)
         extent = max(np.linalg.norm(hi - lo), height)
@@ -135,11 +161,13 @@ class ChunkPicture:
     to find on it where a world point was drawn (:func:`viewer.scene.project`).
     """
 
-    def __init__(self, motion, edits, width, height, ghost_every, verbose=False):
+    def __init__(self, motion, edits, width, height, ghost_every, verbose=False,
+                 character=None):
         from toolkit.graph import skeleton_graph
 
         solved = _solve(motion, edits)
         self.solved = solved
+        self.character = character
         g = skeleton_graph(motion.skeleton, solved.original)
         self.motion, self.chunk, self.bones = motion, solved.chunk, g.bones
         self.size = (width, height)
@@ -158,13 +186,20 @@ class ChunkPicture:
         if controls:
             d.points("controls", np.array([p for p, _ in controls]),
                      np.array([sc.MOVING if m else sc.FIXED for _, m in controls]))
-        d.camera(np.concatenate([V0[a:b + 1], V1[a:b + 1]], axis=1), self.motion.skeleton.height())
+        body = None
+        if self.character is not None:   # its surface reaches past the joints (a head)
+            mid = (a + b) // 2
+            body = np.concatenate(self.character.deform(self.solved.edited[mid], frame=mid))
+        d.camera(np.concatenate([V0[a:b + 1], V1[a:b + 1]], axis=1), self.motion.skeleton.height(),
+                 extra=body)
 
     def show_frame(self, f):
         d, V0, V1, bones = self.drawer, self.V0, self.V1, self.bones
         d.lines("orig_current", *sc.skeleton_lines(V0[f:f + 1], bones), sc.ORIGINAL, "current")
         d.lines("edit_current", *sc.skeleton_lines(V1[f:f + 1], bones), sc.EDITED, "current")
         d.points("joints", V1[f], sc.EDITED, "joints")
+        if self.character is not None:
+            d.character(self.character, self.solved.edited[f], f)
 
     def write_png(self, output, frame=None):
         """The middle of the chunk (or ``frame``) drawn strong."""
@@ -203,7 +238,8 @@ class ChunkPicture:
 
 
 def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720,
-                ghost_every: int = 15, frame: int | None = None, verbose: bool = False) -> None:
+                ghost_every: int = 15, frame: int | None = None, verbose: bool = False,
+                character=None) -> None:
     """Render a before/after PNG, or an MP4 of the edited clip, atomically.
 
     Parameters
@@ -219,13 +255,15 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
         PNG: the frame drawn strong (default: the middle of the chunk).
     verbose : bool
         Let Open3D and Filament print their start-up log (:class:`viewer._open3d.NativeLog`).
+    character : skinning.rig_live.LiveRig, optional
+        A rigged character on the clip's joints, drawn textured at the frames shown.
     """
     sc.check_size(width, height)
     sc.check_ghosts(ghost_every)
     if frame is not None and not 0 <= frame < motion.num_frames:
         raise MotionlapError(f"--frame: frame {frame} is out of range: the clip has frames "
                              f"0..{motion.num_frames - 1}")
-    picture = ChunkPicture(motion, edits, width, height, ghost_every, verbose)
+    picture = ChunkPicture(motion, edits, width, height, ghost_every, verbose, character)
     if os.path.splitext(output)[1].lower() == ".png":
         picture.write_png(output, frame)
     else:

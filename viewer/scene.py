@@ -112,7 +112,8 @@ def simplify_paths(paths: np.ndarray, tolerance: float) -> np.ndarray:
         d = P[:, window] - P[:, window[:, :1]]        # (P, m, 2s+1, 3) from the chord start
         chord = d[:, :, -1:]
         t = np.einsum("pmwk,pmwk->pmw", d, np.broadcast_to(chord, d.shape))
-        t /= np.maximum(np.einsum("pmwk,pmwk->pmw", chord, chord), 1e-300)
+        # a floor float32 has (1e-300 is 0 there: a joint at rest gave 0/0)
+        t /= np.maximum(np.einsum("pmwk,pmwk->pmw", chord, chord), 1e-30)
         np.clip(t, 0.0, 1.0, out=t)
         r = d - t[..., None] * chord
         ok = np.einsum("pmwk,pmwk->pmw", r, r).max(-1) <= tolerance * tolerance
