@@ -130,3 +130,36 @@ def test_truncated_glb(tmp_path):
     p.write_bytes(p.read_bytes()[:30])
     with pytest.raises(MotionlapError, match="truncated"):
         GltfDocument(p)
+
+
+def test_draco_primitives_decode(tmp_path):
+    """A KHR_draco_mesh_compression primitive (positions and triangles) read by the rig."""
+    DracoPy = pytest.importorskip("DracoPy")
+    from skinning.rig import load_rig
+
+    rng = np.random.default_rng(1)
+    V = rng.random((30, 3)).astype(np.float32)
+    F = np.array([[i, i + 1, i + 2] for i in range(0, 27, 3)], dtype=np.uint32)
+    packed = DracoPy.encode(V, F, quantization_bits=16, preserve_order=True)
+    ibm = np.eye(4, dtype="<f4")[None]
+    binary = packed + b"\0" * (-len(packed) % 4)
+    ibm_offset = len(binary)
+    binary += ibm.tobytes()
+    doc = {"scenes": [{"nodes": [0, 1]}],
+           "nodes": [{"name": "bone"}, {"name": "rock", "mesh": 0}],
+           "skins": [{"joints": [0], "inverseBindMatrices": 1}],
+           "meshes": [{"primitives": [{
+               "attributes": {"POSITION": 0}, "indices": 2,
+               "extensions": {"KHR_draco_mesh_compression": {"bufferView": 0,
+                                                             "attributes": {"POSITION": 0}}}}]}],
+           "bufferViews": [{"buffer": 0, "byteLength": len(packed)},
+                           {"buffer": 0, "byteOffset": ibm_offset, "byteLength": 64}],
+           "accessors": [{"componentType": 5126, "type": "VEC3", "count": 30},
+                         {"bufferView": 1, "componentType": 5126, "type": "MAT4", "count": 1},
+                         {"componentType": 5125, "type": "SCALAR", "count": 27}],
+           "extensionsUsed": ["KHR_draco_mesh_compression"],
+           "extensionsRequired": ["KHR_draco_mesh_compression"]}
+    rig = load_rig(write(tmp_path, doc, binary), require_legs=False, humanoid=False)
+    (prim,) = rig.primitives
+    np.testing.assert_array_equal(prim.triangles, F)
+    np.testing.assert_allclose(prim.positions, V, atol=1e-4)    # 16-bit quantization
