@@ -279,13 +279,14 @@ def _add_animation(rig: Rig, out: dict, binary: _Binary, local: np.ndarray,
         T, q, S = _decompose(local[:, j])
         node_T = node.get("translation", (0, 0, 0))
         node_S = node.get("scale", (1, 1, 1))
-        if "matrix" in node:     # animated nodes must use TRS: the matrix goes, TRS from frame 0
+        if "matrix" in node:     # an animated node must use TRS: its matrix as TRS, same pose
             m = out["nodes"][int(n)]
             del m["matrix"]
-            m["translation"] = [float(x) for x in T[0]]
-            m["rotation"] = [float(x) for x in q[0]]
-            m["scale"] = [float(x) for x in S[0]]
-            node_T, node_S = T[0], S[0]
+            T0, q0, S0 = _decompose(rig.doc.local_matrix(int(n))[None])
+            m["translation"] = [float(x) for x in T0[0]]
+            m["rotation"] = [float(x) for x in q0[0]]
+            m["scale"] = [float(x) for x in S0[0]]
+            node_T, node_S = T0[0], S0[0]
         channel(int(n), "rotation", q, "VEC4")
         # translations are in the parent's units (a 0.01 scale node: centimetres)
         if j == 0 or _differs(T, node_T, 1e-6 * (np.abs(T).max() + 1e-12)):

@@ -212,3 +212,28 @@ def test_a_joint_map_and_decompressed_buffers(characters_dir, cmu_clip, tmp_path
         np.testing.assert_array_equal(p.triangles, q.triangles)
     validator = validator_or_skip()
     assert validator.validate(out)["issues"]["numErrors"] == 0
+
+
+def test_a_matrix_joint_becomes_the_same_trs(characters_dir, cmu_clip, tmp_path):
+    """A joint node given by ``matrix`` must be TRS once animated: the same static pose."""
+    import shutil
+
+    from skinning.gltf_doc import GltfDocument
+
+    for f in (characters_dir / "kaykit_manny").iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    path = tmp_path / "manny_med_mod.gltf"
+    doc = json.loads(path.read_text())
+    hips = next(i for i, n in enumerate(doc["nodes"]) if n.get("name") == "hips")
+    before = GltfDocument(path).local_matrix(hips)
+    node = doc["nodes"][hips]
+    for key in ("translation", "rotation", "scale"):
+        node.pop(key, None)
+    node["matrix"] = before.T.reshape(-1).tolist()
+    path.write_text(json.dumps(doc))
+    out = tmp_path / "out.glb"
+    retarget_files([str(cmu_clip(WALK))], [str(path)], [str(out)], scale=CMU_TO_METRES,
+                   quiet=True)
+    written = GltfDocument(out)
+    assert "matrix" not in written.nodes[hips]
+    np.testing.assert_allclose(written.local_matrix(hips), before, atol=1e-6)
