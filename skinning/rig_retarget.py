@@ -151,7 +151,7 @@ def solve_skeleton(rig: Rig, source: Skeleton, mapping: dict | None = None,
     src_bones = dict(src_map.bones)
     bones = dict(rig.humanoid.bones)
     overrides = _user_pairs(rig, source, src_bones, mapping, bones)
-    su, sf, sl = body_frame(source.rest_positions(), src_map)
+    su, sf, _ = body_frame(source.rest_positions(), src_map)
     if abs(float(su @ up_vector(up_axis))) < 0.9:
         raise MotionlapError(f"the clip's body stands along {np.round(su, 2).tolist()}, not "
                              f"its up axis {up_axis}: pass --up")
