@@ -273,18 +273,21 @@ def test_render_draws_the_character_textured(characters_dir, tmp_path):
 from test_viewer import MISSING, W, H, Viewer, needs_x, window_pixels  # noqa: E402
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def display():
-    """A virtual screen for this module's windows (as test_viewer.py's)."""
+    """A virtual screen of the window test's own (as test_viewer.py's), answering before the
+    window opens: a server that did not come up in the full suite once made the window fail
+    with "Failed to open display"."""
     from viewer.xdisplay import display_answers, virtual_display
 
     if MISSING:
         pytest.skip(f"missing {MISSING}")
     # not test_viewer.py's number: its server may still be going away when this one starts
     with virtual_display(120, f"{W + 100}x{H + 100}x24") as d:
-        end = time.time() + 10
+        end = time.time() + 60          # a bound on a loaded machine, not a timing
         while not display_answers(d) and time.time() < end:
-            time.sleep(0.1)
+            time.sleep(0.2)
+        assert display_answers(d), f"the virtual display {d} does not answer"
         yield d
 
 
