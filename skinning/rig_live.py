@@ -205,7 +205,7 @@ class LiveRig:
         told = [n for k, n in enumerate(clip_skeleton.names)
                 if self._rig_joint[k] < 0 and not clip_skeleton.end_site[k]]
         if told and not quiet:
-            print(f"motionlap: the character has no joints {', '.join(told[:6])}"
+            print(f"motionlap: note: the character has no joints {', '.join(told[:6])}"
                   f"{'...' if len(told) > 6 else ''} of the clip: they move nothing",
                   file=sys.stderr)
         self._source = None
