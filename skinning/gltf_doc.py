@@ -28,6 +28,7 @@ import numpy as np
 
 from toolkit.errors import MotionlapError
 from toolkit.inputs import check_regular_file
+from toolkit.jsonio import load_json_with_lines
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -81,13 +82,100 @@ def _unpack_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
 
 def _parse_json(raw: bytes, path: str) -> dict:
     try:
-        doc = json.loads(raw.decode("utf-8"))
+        doc = load_json_with_lines(raw.decode("utf-8-sig"))
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         line = getattr(e, "lineno", None)
         raise MotionlapError(f"invalid glTF JSON: {e}", path, line) from None
+    except MotionlapError as e:          # nesting too deep, a duplicate key
+        raise MotionlapError(f"invalid glTF JSON: {e.message}", path, e.line) from None
     if not isinstance(doc, dict):
         raise MotionlapError("expected a glTF JSON object", path)
+    _check_schema(doc, path)
     return doc
+
+
+_INDEX, _COUNT, _NUMBERS, _TEXT, _LIST, _DICT = "index", "count", "numbers", "text", "list", "dict"
+#: the fields this reader uses, by top-level list, and what each must be
+SCHEMA = {
+    "buffers": {"byteLength": _COUNT, "uri": _TEXT},
+    "bufferViews": {"buffer": _INDEX, "byteOffset": _COUNT, "byteLength": _COUNT,
+                    "byteStride": _COUNT},
+    "accessors": {"bufferView": _INDEX, "byteOffset": _COUNT, "componentType": _COUNT,
+                  "count": _COUNT, "type": _TEXT, "sparse": _DICT},
+    "nodes": {"children": _LIST, "mesh": _INDEX, "skin": _INDEX, "matrix": _NUMBERS,
+              "translation": _NUMBERS, "rotation": _NUMBERS, "scale": _NUMBERS},
+    "skins": {"joints": _LIST, "inverseBindMatrices": _INDEX},
+    "meshes": {"primitives": _LIST},
+    "animations": {"channels": _LIST, "samplers": _LIST},
+    "images": {"uri": _TEXT, "bufferView": _INDEX, "mimeType": _TEXT},
+    "scenes": {"nodes": _LIST},
+}
+#: ... and inside the lists of those
+INNER = {("meshes", "primitives"): {"attributes": _DICT, "indices": _INDEX, "mode": _COUNT,
+                                    "material": _INDEX, "extensions": _DICT,
+                                    "targets": _LIST},
+         ("animations", "channels"): {"sampler": _INDEX, "target": _DICT},
+         ("animations", "samplers"): {"input": _INDEX, "output": _INDEX,
+                                      "interpolation": _TEXT}}
+
+
+def _is(value, kind: str) -> bool:
+    integer = isinstance(value, int) and not isinstance(value, bool)
+    if kind in (_INDEX, _COUNT):
+        return integer and 0 <= value < 2 ** 53
+    if kind == _NUMBERS:
+        return isinstance(value, list) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) < 1e300
+            for v in value)
+    return isinstance(value, {_TEXT: str, _LIST: list, _DICT: dict}[kind])
+
+
+_WHAT = {_INDEX: "an index (a whole number from 0)", _COUNT: "a whole number from 0",
+         _NUMBERS: "a list of finite numbers (non-finite: NaN, inf or huge)",
+         _TEXT: "a string", _LIST: "a list", _DICT: "an object"}
+
+
+def _check_fields(item, fields: dict, where: str, path: str) -> None:
+    if not isinstance(item, dict):
+        raise MotionlapError(f"{where}: expected an object", path)
+    for key, kind in fields.items():
+        if key in item and not _is(item[key], kind):
+            raise MotionlapError(f"{where}.{key}: expected {_WHAT[kind]}, got "
+                                 f"{json.dumps(item[key])[:40]}", path, getattr(item, "line",
+                                                                                None))
+
+
+def _check_schema(doc: dict, path: str) -> None:
+    """The types of every field the reader uses (a file's values checked once, here)."""
+    for key, fields in SCHEMA.items():
+        items = doc.get(key, [])
+        if not isinstance(items, list):
+            raise MotionlapError(f"'{key}' must be a list", path)
+        for i, item in enumerate(items):
+            _check_fields(item, fields, f"{key}[{i}]", path)
+            for (outer, inner), sub in INNER.items():
+                if outer == key:
+                    for k, part in enumerate(item.get(inner, [])):
+                        _check_fields(part, sub, f"{key}[{i}].{inner}[{k}]", path)
+    for i, node in enumerate(doc.get("nodes", [])):
+        for key, n in (("children", None), ("matrix", 16), ("translation", 3), ("rotation", 4),
+                       ("scale", 3)):
+            value = node.get(key)
+            if value is None:
+                continue
+            if key == "children" and not all(_is(c, _INDEX) for c in value):
+                raise MotionlapError(f"nodes[{i}].children: expected node indices", path)
+            if n is not None and len(value) != n:
+                raise MotionlapError(f"nodes[{i}].{key}: expected {n} numbers", path)
+    for i, skin in enumerate(doc.get("skins", [])):
+        if not all(_is(j, _INDEX) for j in skin.get("joints", [])):
+            raise MotionlapError(f"skins[{i}].joints: expected node indices", path)
+    for i, mesh in enumerate(doc.get("meshes", [])):
+        for k, prim in enumerate(mesh.get("primitives", [])):
+            if not all(isinstance(a, str) and _is(v, _INDEX)
+                       for a, v in prim.get("attributes", {}).items()):
+                raise MotionlapError(f"meshes[{i}].primitives[{k}].attributes: expected "
+                                     "accessor indices", path)
 
 
 def _node_matrix(node: dict, where: str, path: str) -> np.ndarray:

@@ -300,6 +300,11 @@ def _rest_pose(doc, nodes, parents, per_skin, index):
     W = doc.world_matrices()
     node_world = W[nodes]
     J = len(nodes)
+    flat = np.abs(np.linalg.det(node_world[:, :3, :3])) < 1e-12
+    if flat.any():
+        n = nodes[int(np.flatnonzero(flat)[0])]
+        raise doc.fail(f"joint {doc.node_name(n)!r} (node {n}) has a singular transform (a zero "
+                       "scale): expected a joint of some size at rest")
     positions = node_world[:, :3, 3]
     extent = float(np.ptp(positions, axis=0).max()) or 1.0
     base = W[doc.parents[nodes[0]]] if doc.parents[nodes[0]] >= 0 else np.eye(4)

@@ -362,3 +362,46 @@ def test_fuzz_output_paths(small_clip, tmp_path):
             p.unlink(missing_ok=True)
     ro.chmod(0o755)
     report("output paths", failures, cases)
+
+
+def test_fuzz_rigged_character_reader(characters_dir, small_clip, tmp_path):
+    """KayKit's .gltf with one value, key or structure of its document replaced, and
+    CesiumMan's GLB with its bytes flipped, truncated or zeroed: `info` and `retarget` either
+    work or print one line and write nothing."""
+    import shutil
+
+    rng = random.Random(SEED + 11)
+    for f in (characters_dir / "kaykit_manny").iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    gltf = tmp_path / "manny_med_mod.gltf"
+    base_doc = json.loads(gltf.read_text())
+    base_glb = (characters_dir / "cesium_man" / "CesiumMan.glb").read_bytes()
+    failures = []
+    cases = max(CASES // 2, 10)
+    out = tmp_path / "o.glb"
+    for case in range(cases):
+        if case % 2 == 0:
+            doc, what = mutate_json(base_doc, rng)
+            gltf.write_text(dump_json(doc))
+            character = gltf
+        else:
+            data = bytearray(base_glb)
+            pos = rng.randrange(len(data))
+            what = rng.choice(["flip", "truncate", "zero"])
+            if what == "flip":
+                data[pos] ^= 1 << rng.randrange(8)
+            elif what == "truncate":
+                data = data[:pos]
+            else:
+                data[pos:pos + 8] = bytes(8)
+            character = tmp_path / "c.glb"
+            character.write_bytes(bytes(data))
+            what = f"{what} at {pos}"
+        command = [["info", str(character), "--json"],
+                   ["retarget", str(small_clip), "--to", str(character), "-o", str(out)]][
+            (case // 2) % 2]
+        broke = contract(command, [character, small_clip], [out], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({what}; {command[0]}): {broke}")
+        out.unlink(missing_ok=True)
+    report("rigged glTF", failures, cases)
