@@ -8,27 +8,16 @@ repeated runs; every shared character's load time is reported beside.
 """
 from __future__ import annotations
 
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
-from toolkit.bench import BenchSection
+from toolkit.bench import BenchSection, median_time
 from toolkit.errors import MotionlapError
 from toolkit.paths import SHARED_ENV, shared_dir, shared_file
 
 AVATAR = ("characters", "valid_avatars", "AIAN_F_1_Casual.glb")
 WALK = ("mocap", "cmu_02_01_walk.bvh")
 TARGETS = {"load_avatar_s": 0.3, "retarget_walk_s": 3.0}
-
-
-def _median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def run_characters_bench(quick: bool = False, log=print) -> dict:
@@ -44,7 +33,7 @@ def run_characters_bench(quick: bool = False, log=print) -> dict:
     out = {"avatar": str(avatar), "clip": str(walk), "repeats": repeats, "load_s": {}}
     for path in sorted((shared_dir() / "characters").glob("*/*")):
         if path.suffix.lower() in (".glb", ".gltf", ".vrm"):
-            out["load_s"][path.name] = _median_time(lambda p=path: load_rig(p), repeats)
+            out["load_s"][path.name] = median_time(lambda p=path: load_rig(p), repeats)
             log(f"characters: load {path.name} {out['load_s'][path.name] * 1e3:.0f} ms")
     rig = load_rig(avatar)
     out["avatar_joints"] = rig.num_joints
@@ -54,7 +43,7 @@ def run_characters_bench(quick: bool = False, log=print) -> dict:
 
         def retarget():
             retarget_files([str(walk)], [str(avatar)], [glb], scale=0.056444, quiet=True)
-        out["retarget_walk_s"] = _median_time(retarget, max(1, repeats // 2))
+        out["retarget_walk_s"] = median_time(retarget, max(1, repeats // 2))
     log(f"characters: retarget the walk onto {avatar.name} {out['retarget_walk_s']:.2f} s")
     values = {"load_avatar_s": out["load_s"][avatar.name],
               "retarget_walk_s": out["retarget_walk_s"]}

@@ -362,6 +362,8 @@ def _rig_outputs(clip: str, rigged, motion: Motion, glb: str, up: str, decompres
     from .rig_retarget import rig_world_transforms
     from .rig_write import rig_glb_bytes
 
+    from .rig_info import character_summary
+
     rig, solve = rigged
     world = rig_world_transforms(rig, solve, motion, up)
     path, fragment = split_fragment(clip)
@@ -386,36 +388,6 @@ def _on_rig_names(motion: Motion, rigged) -> Motion:
         seen.add(names[k])
     renamed = Skeleton(names, sk.parents, sk.offsets, list(sk.channels), sk.end_site)
     return Motion(renamed, motion.rotations, motion.translations, motion.frame_time)
-
-
-def character_summary(rig) -> dict:
-    """What ``info`` and the retarget report say about a character."""
-    h = rig.humanoid
-    return {
-        "file": rig.path,
-        "joints": rig.num_joints,
-        "skins": len(rig.skins),
-        "primitives": len(rig.primitives),
-        "vertices": int(sum(len(p.positions) for p in rig.primitives)),
-        "height": rig.height(),
-        "up": [round(float(x), 4) for x in rig.up],
-        "facing": [round(float(x), 4) for x in rig.forward],
-        "facing_axis": nearest_axis(rig.forward),
-        "up_axis": nearest_axis(rig.up),
-        "rest_pose": rig.pose_kind,
-        "arm_angle_deg": round(float(rig.arm_angle), 1),
-        "rest_from": rig.rest_from,
-        "rest_from_bind_matrices": rig.ibm_joints,
-        "bones": {b: rig.names[j] for b, j in h.bones.items()},
-        "found_by": dict(h.how),
-        "unmatched": [n for j, n in enumerate(rig.names) if j not in set(h.bones.values())],
-    }
-
-
-def nearest_axis(v) -> str:
-    """The axis name (``+X``...) nearest a direction."""
-    i = int(np.argmax(np.abs(v)))
-    return ("+" if v[i] > 0 else "-") + "XYZ"[i]
 
 
 def cmd_retarget(args) -> int:

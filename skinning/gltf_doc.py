@@ -29,6 +29,7 @@ import numpy as np
 from toolkit.errors import MotionlapError
 from toolkit.inputs import check_regular_file
 from toolkit.jsonio import load_json_with_lines
+from toolkit.rotations import quat_to_matrix
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -205,15 +206,9 @@ def _node_matrix(node: dict, where: str, path: str) -> np.ndarray:
 def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices of glTF quaternions (x, y, z, w), normalised: (..., 4) -> (..., 3, 3)."""
     q = np.asarray(q, dtype=np.float64)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(n < 1e-12):
+    if np.any(np.linalg.norm(q, axis=-1) < 1e-12):
         raise ValueError("zero-length rotation quaternion")
-    x, y, z, w = np.moveaxis(q / n, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return quat_to_matrix(q[..., [3, 0, 1, 2]])       # the project's order: scalar first
 
 
 class GltfDocument:

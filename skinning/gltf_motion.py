@@ -133,8 +133,7 @@ def animation_world(rig, animation: str | None = None) -> tuple[np.ndarray, floa
     F, J = len(times), rig.num_joints
     index = {int(n): k for k, n in enumerate(rig.nodes)}
     # joints without channels hold their node pose (which the animation was made on)
-    node_local = np.stack([_between(rig, j) @ doc.local_matrix(int(n))
-                           for j, n in enumerate(rig.nodes)])
+    node_local = rig.between @ np.stack([doc.local_matrix(int(n)) for n in rig.nodes])
     local = np.broadcast_to(node_local, (F, J, 4, 4)).copy()
     trs = {}
     for c, ch in enumerate(anim.get("channels", [])):
@@ -166,22 +165,8 @@ def animation_world(rig, animation: str | None = None) -> tuple[np.ndarray, floa
         M[:, :3, 3] = T
         M[:, 3, 3] = 1.0
         # a joint whose parent joint is not its node parent: the static nodes between them
-        local[:, j] = _between(rig, j) @ M
+        local[:, j] = rig.between[j] @ M
     return rig.world_from_local(local), dt
-
-
-def _between(rig, j: int) -> np.ndarray:
-    """Product of the static nodes between joint ``j``'s node and its parent joint's node."""
-    doc = rig.doc
-    chain = np.eye(4)
-    if rig.parents[j] < 0:      # the root's local is relative to its node parent's world
-        return chain
-    parent_node = int(rig.nodes[rig.parents[j]])
-    p = int(doc.parents[int(rig.nodes[j])])
-    while p >= 0 and p != parent_node:
-        chain = doc.local_matrix(p) @ chain
-        p = int(doc.parents[p])
-    return chain
 
 
 def _motion_from_world(rig, world: np.ndarray, dt: float) -> Motion:

@@ -105,6 +105,10 @@ class Rig:
     node_rest_world : (J, 4, 4) float
         The joints' world transforms in the node pose (what rigid parts were
         placed against).
+    between : (J, 4, 4) float
+        The static nodes between each joint's node and its parent joint's,
+        their transforms multiplied (identity where there are none, and for the
+        root): a joint node's parent's world is ``world[parent] @ between``.
     """
 
     doc: GltfDocument
@@ -125,6 +129,7 @@ class Rig:
     pose_kind: str = "other"
     arm_angle: float = float("nan")
     node_rest_world: np.ndarray | None = None
+    between: np.ndarray | None = None
 
     @property
     def path(self) -> str:
@@ -338,8 +343,8 @@ def _rest_pose(doc, nodes, parents, per_skin, index):
     return local, world, base, from_ibm, node_world
 
 
-def _primitives(doc: GltfDocument, per_skin, index: dict[int, int], scene: set[int],
-                node_parent_joint) -> list[Primitive]:
+def _primitives(doc: GltfDocument, per_skin, index: dict[int, int], scene: set[int]
+                ) -> list[Primitive]:
     out = []
     meshes = doc._list("meshes")
     for n in sorted(scene):
@@ -359,7 +364,7 @@ def _primitives(doc: GltfDocument, per_skin, index: dict[int, int], scene: set[i
             p = _read_primitive(doc, prim, where, skin, per_skin, index)
             p.mesh, p.primitive, p.node = m, k, n
             if skin < 0:
-                j = node_parent_joint(n)
+                j = _joint_parent(doc, n, index)
                 p.joints = np.array([[j]]) if j >= 0 else None
             out.append(p)
     return out
@@ -463,18 +468,12 @@ def load_rig(path: str | os.PathLike, require_legs: bool = True, humanoid: bool 
                                                           index)
     scene = doc.scene_nodes()
 
-    def node_parent_joint(n):
-        while n >= 0:
-            n = int(doc.parents[n])
-            if n in index:
-                return index[n]
-        return -1
-
     rig = Rig(doc, np.array(nodes), names, parents, world, local, base,
               "inverse bind matrices" if from_ibm else "nodes", [names[j] for j in from_ibm],
               skins=[(s, np.array([index[n] for n in js]), ibm) for s, js, ibm in per_skin])
     rig.node_rest_world = node_world
-    rig.primitives = _primitives(doc, per_skin, index, scene, node_parent_joint)
+    rig.between = _static_between(doc, nodes, parents)
+    rig.primitives = _primitives(doc, per_skin, index, scene)
     if not humanoid:
         return rig
     from toolkit.humanoid import body_frame, humanoid_map, rest_pose_kind
@@ -495,7 +494,22 @@ def load_rig(path: str | os.PathLike, require_legs: bool = True, humanoid: bool 
     return rig
 
 
+def _static_between(doc: GltfDocument, nodes: list[int], parents: np.ndarray) -> np.ndarray:
+    """(J, 4, 4): the node-pose local transforms of the nodes between each joint's node and
+    its parent joint's node, multiplied (the identity for the root, whose local transform is
+    relative to ``base_world``, and where the parent joint is the node's parent)."""
+    out = np.broadcast_to(np.eye(4), (len(nodes), 4, 4)).copy()
+    for j in range(1, len(nodes)):
+        parent_node = nodes[parents[j]]
+        p = int(doc.parents[nodes[j]])
+        while p >= 0 and p != parent_node:
+            out[j] = doc.local_matrix(p) @ out[j]
+            p = int(doc.parents[p])
+    return out
+
+
 def _joint_parent(doc: GltfDocument, n: int, index: dict[int, int]) -> int:
+    """The rig joint nearest above node ``n`` (-1: none)."""
     p = int(doc.parents[n])
     while p >= 0 and p not in index:
         p = int(doc.parents[p])

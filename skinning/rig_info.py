@@ -1,6 +1,8 @@
 """``motionlap info CHARACTER.glb``: what the reader found in a rigged character."""
 from __future__ import annotations
 
+import numpy as np
+
 from toolkit.jsonio import dumps
 
 
@@ -14,7 +16,6 @@ def describe(path: str, as_json: bool = False) -> str:
     as_json : bool
         JSON (the same fields as the retarget report's ``character``) instead of text.
     """
-    from .cli import character_summary
     from .gltf_motion import animation_names
     from .rig import load_rig
 
@@ -58,3 +59,33 @@ def describe(path: str, as_json: bool = False) -> str:
         lines.append(f"  unmatched (follow their parent): {shown}"
                      + (f" and {more} more" if more > 0 else ""))
     return "\n".join(lines) + "\n"
+
+
+def character_summary(rig) -> dict:
+    """What ``info`` and the retarget report say about a character."""
+    h = rig.humanoid
+    return {
+        "file": rig.path,
+        "joints": rig.num_joints,
+        "skins": len(rig.skins),
+        "primitives": len(rig.primitives),
+        "vertices": int(sum(len(p.positions) for p in rig.primitives)),
+        "height": rig.height(),
+        "up": [round(float(x), 4) for x in rig.up],
+        "facing": [round(float(x), 4) for x in rig.forward],
+        "facing_axis": nearest_axis(rig.forward),
+        "up_axis": nearest_axis(rig.up),
+        "rest_pose": rig.pose_kind,
+        "arm_angle_deg": round(float(rig.arm_angle), 1),
+        "rest_from": rig.rest_from,
+        "rest_from_bind_matrices": rig.ibm_joints,
+        "bones": {b: rig.names[j] for b, j in h.bones.items()},
+        "found_by": dict(h.how),
+        "unmatched": [n for j, n in enumerate(rig.names) if j not in set(h.bones.values())],
+    }
+
+
+def nearest_axis(v) -> str:
+    """The axis name (``+X``...) nearest a direction."""
+    i = int(np.argmax(np.abs(v)))
+    return ("+" if v[i] > 0 else "-") + "XYZ"[i]

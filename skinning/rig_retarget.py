@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toolkit.errors import MotionlapError
-from toolkit.humanoid import CORE_NAMES, body_frame, humanoid_map
+from toolkit.humanoid import CORE_NAMES, body_frame, skeleton_map
 from toolkit.rotations import swing_rotation
 from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton, up_vector
 
@@ -73,11 +73,6 @@ class SolveSkeleton:
     mapping: dict
     pairs: list
     turn: np.ndarray
-
-
-def source_humanoid(skeleton: Skeleton):
-    """The human bones of a clip's skeleton (names, else structure)."""
-    return humanoid_map(skeleton.names, skeleton.parents, positions=skeleton.rest_positions())
 
 
 #: a body's up within this of a world axis stands on that axis (hips-to-head leans a little)
@@ -147,7 +142,7 @@ def solve_skeleton(rig: Rig, source: Skeleton, mapping: dict | None = None,
     up_axis : str
         The clip's up axis.
     """
-    src_map = source_humanoid(source)
+    src_map = skeleton_map(source)
     src_bones = dict(src_map.bones)
     bones = dict(rig.humanoid.bones)
     overrides = _user_pairs(rig, source, src_bones, mapping, bones)

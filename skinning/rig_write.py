@@ -225,21 +225,10 @@ def node_locals(rig: Rig, world: np.ndarray) -> np.ndarray:
         parent joint, a static node between them (its node-pose local
         transforms), or the root's fixed parent.
     """
-    doc = rig.doc
-    index = {int(n): k for k, n in enumerate(rig.nodes)}
-    out = np.empty_like(world)
-    for j, n in enumerate(rig.nodes):
-        p = int(doc.parents[n])
-        chain = np.eye(4)
-        while p >= 0 and p not in index:
-            chain = doc.local_matrix(p) @ chain
-            p = int(doc.parents[p])
-        if p < 0:
-            parent = np.broadcast_to(chain, world[:, 0].shape)
-        else:
-            parent = world[:, index[p]] @ chain
-        out[:, j] = np.linalg.solve(parent, world[:, j])
-    return out
+    parent = np.empty_like(world)
+    parent[:, 0] = rig.base_world
+    parent[:, 1:] = world[:, rig.parents[1:]] @ rig.between[1:]
+    return np.linalg.solve(parent, world)
 
 
 def _add_accessor(out: dict, binary: _Binary, array: np.ndarray, kind: str,

@@ -306,29 +306,35 @@ def test_fuzz_obj_reader(tmp_path):
     report("OBJ", failures, CASES)
 
 
+def mutate_bytes(base: bytes, rng: random.Random) -> tuple[bytes, str]:
+    """One bit flipped, the file cut short, or 8 bytes zeroed: (data, what)."""
+    data = bytearray(base)
+    kind = rng.choice(["flip", "truncate", "zero"])
+    pos = rng.randrange(len(data))
+    if kind == "flip":
+        data[pos] ^= 1 << rng.randrange(8)
+    elif kind == "truncate":
+        data = data[:pos]
+    else:
+        data[pos:pos + 8] = bytes(8)
+    return bytes(data), f"{kind} at {pos}"
+
+
 def test_fuzz_glb_mesh_reader(tmp_path):
     """Byte-level mutations of a binary glTF mesh: a mesh or one clear error."""
     trimesh = pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
 
     rng = random.Random(SEED + 5)
-    base = bytearray(trimesh.creation.box().export(file_type="glb"))
+    base = trimesh.creation.box().export(file_type="glb")
     failures = []
     cases = max(CASES // 2, 10)
     for case in range(cases):
-        data = bytearray(base)
-        kind = rng.choice(["flip", "truncate", "zero"])
-        pos = rng.randrange(len(data))
-        if kind == "flip":
-            data[pos] ^= 1 << rng.randrange(8)
-        elif kind == "truncate":
-            data = data[:pos]
-        else:
-            data[pos:pos + 8] = bytes(8)
+        data, what = mutate_bytes(base, rng)
         mesh = tmp_path / "m.glb"
-        mesh.write_bytes(bytes(data))
+        mesh.write_bytes(data)
         broke = mesh_contract(mesh)
         if broke:
-            failures.append(f"case {case} ({kind} at {pos}): {broke}")
+            failures.append(f"case {case} ({what}): {broke}")
     report("GLB", failures, cases)
 
 
@@ -385,18 +391,9 @@ def test_fuzz_rigged_character_reader(characters_dir, small_clip, tmp_path):
             gltf.write_text(dump_json(doc))
             character = gltf
         else:
-            data = bytearray(base_glb)
-            pos = rng.randrange(len(data))
-            what = rng.choice(["flip", "truncate", "zero"])
-            if what == "flip":
-                data[pos] ^= 1 << rng.randrange(8)
-            elif what == "truncate":
-                data = data[:pos]
-            else:
-                data[pos:pos + 8] = bytes(8)
+            data, what = mutate_bytes(base_glb, rng)
             character = tmp_path / "c.glb"
-            character.write_bytes(bytes(data))
-            what = f"{what} at {pos}"
+            character.write_bytes(data)
         command = [["info", str(character), "--json"],
                    ["retarget", str(small_clip), "--to", str(character), "-o", str(out)]][
             (case // 2) % 2]

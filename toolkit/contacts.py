@@ -53,11 +53,10 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
 
 
 def _human_feet(skeleton: Skeleton) -> dict[str, np.ndarray]:
-    from .humanoid import humanoid_map
+    from .humanoid import skeleton_map
 
     try:
-        bones = humanoid_map(skeleton.names, skeleton.parents,
-                             positions=skeleton.rest_positions()).bones
+        bones = skeleton_map(skeleton).bones
     except MotionlapError:
         return {}
     kids = skeleton.child_lists()
