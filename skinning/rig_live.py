@@ -39,7 +39,7 @@ from toolkit.fitting import global_rotations, zero_offsets
 from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
 
 from .rig import Rig, load_rig
-from .rig_retarget import SolveSkeleton, leaders, attach_motion
+from .rig_retarget import RigDrive, SolveSkeleton, attach_motion
 
 
 #: joint positions within this fraction of the clip's height of the source frame's are
@@ -235,26 +235,8 @@ class LiveRig:
     # ------------------------------------------------------------ joints
     def _prepare_joints(self):
         """Which clip joint sets each rig joint, and how the others follow (precomputed)."""
-        rig, sk = self.rig, self.skeleton
-        A = rig.rest_world
-        real = (self._rig_joint >= 0) & ~sk.end_site
-        self._clip_of = np.flatnonzero(real)                 # clip joints that set a rig joint
-        self._rig_of = self._rig_joint[self._clip_of]
-        C = np.asarray(self.solve.turn, dtype=np.float64)
-        # the rest rotation turned into the clip's frame: W.R = G @ C @ A.R
-        self._turned_rest = C @ A[self._rig_of, :3, :3]
-        solved = set(int(j) for j in self._rig_of)
-        root = int(self._rig_joint[self._rig_joint >= 0][0])
-        lead = leaders(rig, solved, root)
-        others = np.array([j for j in range(rig.num_joints) if j not in solved], dtype=np.int64)
-        self._follow = others[lead[others] >= 0]
-        self._follow_lead = lead[self._follow]
-        # a joint moving with its leader: W = W[lead] @ inv(A[lead]) @ A[j]
-        self._follow_rel = np.linalg.solve(A[self._follow_lead], A[self._follow])
-        static = np.eye(4)
-        static[:3, :3] = C
-        self._still = others[lead[others] < 0]
-        self._still_world = static @ A[self._still]          # not moved by the clip
+        self._drive = RigDrive(self.rig, self._rig_joint, self.skeleton.end_site,
+                               self.solve.turn)
 
     def rotations(self, positions: np.ndarray, frame: int | None = None) -> np.ndarray:
         """World rotations of the clip's joints (relative to rest) that carry its bones onto
@@ -309,13 +291,7 @@ class LiveRig:
         """
         P = np.asarray(positions, dtype=np.float64)
         G = self.rotations(P, frame) if rotations is None else np.asarray(rotations, np.float64)
-        W = np.zeros((self.rig.num_joints, 4, 4))
-        W[:, 3, 3] = 1.0
-        W[self._rig_of, :3, :3] = G[self._clip_of] @ self._turned_rest
-        W[self._rig_of, :3, 3] = P[self._clip_of]
-        W[self._follow] = W[self._follow_lead] @ self._follow_rel
-        W[self._still] = self._still_world
-        return W
+        return self._drive.world(G, P)
 
     # --------------------------------------------------------- skinning
     def _prepare_skinning(self):

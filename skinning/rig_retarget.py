@@ -11,7 +11,7 @@ rest positions turned by ``C``, the rotation that takes the rig's body frame
 (up, facing, left) to the clip's. Toe tips and the head's end, where the rig
 has them, are End Sites.
 
-Back on the rig (:func:`rig_world_transforms`): a solved joint's world
+Back on the rig (:class:`RigDrive`, :func:`rig_world_transforms`): a solved joint's world
 transform is the solved rotation applied to its rest transform turned by
 ``C``, at the solved position; every other joint moves rigidly with the
 nearest solved joint above it (fingers with the hand, a spine joint the clip
@@ -214,6 +214,59 @@ def leaders(rig: Rig, solved: set[int], hips: int) -> np.ndarray:
     return lead
 
 
+class RigDrive:
+    """How joint rotations and positions of a clip move every joint of a rig (precomputed).
+
+    A clip joint with a rig joint (not an End Site) sets it: rotation ``G @ C @``
+    its rest rotation (``C``: ``turn``, the rig's frame to the clip's), at the
+    clip joint's position; every other rig joint moves rigidly with the joint
+    :func:`leaders` gives it, or stays at rest (turned by ``C``).
+
+    Parameters
+    ----------
+    rig : Rig
+    joints : (K,) int
+        The rig joint of each clip joint, -1 for none.
+    end_site : (K,) bool
+        The clip's End Sites (they place nothing).
+    turn : (3, 3) float
+    """
+
+    def __init__(self, rig: Rig, joints: np.ndarray, end_site: np.ndarray, turn: np.ndarray):
+        A = rig.rest_world
+        joints = np.asarray(joints, dtype=np.int64)
+        C = np.asarray(turn, dtype=np.float64)
+        self.num_joints = rig.num_joints
+        self.clip_of = np.flatnonzero((joints >= 0) & ~np.asarray(end_site, dtype=bool))
+        self.rig_of = joints[self.clip_of]
+        self.turned_rest = C @ A[self.rig_of, :3, :3]
+        solved = {int(j) for j in self.rig_of}
+        lead = leaders(rig, solved, int(joints[joints >= 0][0]))
+        others = np.array([j for j in range(rig.num_joints) if j not in solved],
+                          dtype=np.int64)
+        self.follow = others[lead[others] >= 0]
+        self.follow_lead = lead[self.follow]
+        # a joint moving with its leader: W = W[lead] @ inv(A[lead]) @ A[j]
+        self.follow_rel = np.linalg.solve(A[self.follow_lead], A[self.follow])
+        static = np.eye(4)
+        static[:3, :3] = C
+        self.still = others[lead[others] < 0]
+        self.still_world = static @ A[self.still]
+
+    def world(self, R: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Rig joint world transforms (..., J, 4, 4) from the clip's world rotations relative
+        to rest (..., K, 3, 3) and positions (..., K, 3)."""
+        lead = R.shape[:-3]
+        W = np.zeros(lead + (self.num_joints, 4, 4))
+        W[..., 3, 3] = 1.0
+        W[..., self.rig_of, :3, :3] = R[..., self.clip_of, :, :] @ self.turned_rest
+        # 3:4, not 3: one advanced index keeps the frame axes in place
+        W[..., self.rig_of, :3, 3:4] = P[..., self.clip_of, :, None]
+        W[..., self.follow, :, :] = W[..., self.follow_lead, :, :] @ self.follow_rel
+        W[..., self.still, :, :] = self.still_world
+        return W
+
+
 def rig_world_transforms(rig: Rig, solve: SolveSkeleton, motion: Motion,
                          up_axis: str = "+Y") -> np.ndarray:
     """World transforms of every rig joint for a motion on the solve skeleton.
@@ -230,32 +283,13 @@ def rig_world_transforms(rig: Rig, solve: SolveSkeleton, motion: Motion,
     Returns
     -------
     (F, J, 4, 4) float
+        :class:`RigDrive`'s, turned from the clip's up axis to glTF's.
     """
     R, P = motion.global_transforms()
-    U = output_turn(up_axis)
-    F = motion.num_frames
-    A = rig.rest_world
-    sk = solve.skeleton
-    real = ~sk.end_site
-    solved = {int(j) for j in solve.rig_joints[real]}
-    lead = leaders(rig, solved, int(solve.rig_joints[0]))
-    W = np.zeros((F, rig.num_joints, 4, 4))
-    W[:, :, 3, 3] = 1.0
-    UC = U @ solve.turn
-    for k in np.flatnonzero(real):
-        j = solve.rig_joints[k]
-        W[:, j, :3, :3] = U @ R[:, k] @ solve.turn @ A[j, :3, :3]
-        W[:, j, :3, 3] = P[:, k] @ U.T
-    static = np.eye(4)
-    static[:3, :3] = UC
-    for j in range(rig.num_joints):
-        if j in solved:
-            continue
-        if lead[j] < 0:
-            W[:, j] = static @ A[j]
-        else:
-            W[:, j] = W[:, lead[j]] @ np.linalg.solve(A[lead[j]], A[j])
-    return W
+    drive = RigDrive(rig, solve.rig_joints, solve.skeleton.end_site, solve.turn)
+    U = np.eye(4)
+    U[:3, :3] = output_turn(up_axis)
+    return U @ drive.world(R, P)
 
 
 def attach_motion(rig: Rig, skeleton: Skeleton) -> SolveSkeleton:
