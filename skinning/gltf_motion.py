@@ -17,7 +17,8 @@ import numpy as np
 
 from toolkit.errors import MotionlapError
 from toolkit.rotations import quat_slerp
-from toolkit.skeleton import JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton
+from toolkit.skeleton import (JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton,
+                              offsets_from_positions)
 
 from .gltf_doc import GltfDocument, quat_xyzw_to_matrix
 
@@ -186,8 +187,7 @@ def _motion_from_world(rig, world: np.ndarray, dt: float) -> Motion:
     P = world[..., :3, 3]
     rest = rig.rest_positions()
     parents = rig.parents
-    offsets = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
-    offsets[0] = rest[0]
+    offsets = offsets_from_positions(rest, parents)
     F, J = G.shape[:2]
     local = np.empty_like(G)
     local[:, 0] = G[:, 0]

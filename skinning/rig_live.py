@@ -36,7 +36,8 @@ import numpy as np
 
 from toolkit.errors import MotionlapError
 from toolkit.fitting import global_rotations, zero_offsets
-from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
+from toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
+                              offsets_from_positions)
 
 from .rig import Rig, load_rig
 from .rig_retarget import RigDrive, SolveSkeleton, attach_motion
@@ -90,7 +91,7 @@ def _sub_skeleton(skeleton: Skeleton, keep: np.ndarray) -> Skeleton:
             p = int(skeleton.parents[p])
         parents.append(new.get(p, -1))
     parents = np.array(parents, dtype=np.int64)
-    offsets = rest[keep] - np.where(parents[:, None] >= 0, rest[keep][np.maximum(parents, 0)], 0.0)
+    offsets = offsets_from_positions(rest[keep], parents)
     end = skeleton.end_site[keep]
     channels = [ROOT_CHANNELS if p < 0 else (() if e else JOINT_CHANNELS)
                 for p, e in zip(parents, end)]

@@ -29,7 +29,8 @@ import numpy as np
 from toolkit.errors import MotionlapError
 from toolkit.humanoid import CORE_NAMES, body_frame, skeleton_map
 from toolkit.rotations import swing_rotation
-from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton, up_vector
+from toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
+                              offsets_from_positions, up_vector)
 
 from .rig import Rig
 
@@ -184,8 +185,7 @@ def solve_skeleton(rig: Rig, source: Skeleton, mapping: dict | None = None,
             solve_map[names[-1]] = source.names[src_kids[0]]
     parents = np.array(parents)
     joints = np.array(joints)
-    offsets = P[joints] - np.where(parents[:, None] >= 0, P[joints[np.maximum(parents, 0)]], 0.0)
-    offsets[0] = P[joints[0]]
+    offsets = offsets_from_positions(P[joints], parents)
     channels = [ROOT_CHANNELS] + [() if e else JOINT_CHANNELS for e in end[1:]]
     sk = Skeleton(names, parents, offsets, channels, np.array(end))
     return SolveSkeleton(sk, joints, solve_map, pairs, turn)

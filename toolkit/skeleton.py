@@ -48,6 +48,17 @@ def up_vector(up_axis: str) -> np.ndarray:
     return v
 
 
+def offsets_from_positions(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """Rest offsets from rest positions: (J, 3) float.
+
+    Each joint's position less its parent's; a root's offset is its position.
+    ``positions`` (J, 3) float, ``parents`` (J,) int (-1 for roots).
+    """
+    P = np.asarray(positions, dtype=np.float64)
+    par = np.asarray(parents, dtype=np.int64)
+    return P - np.where(par[:, None] >= 0, P[np.maximum(par, 0)], 0.0)
+
+
 def end_site_name(names: list[str], parents, end_site, parent: int,
                   n_ends: int | None = None) -> str:
     """The name of a new End Site of joint ``parent``: ``<parent>_End``, ``<parent>_End2``...

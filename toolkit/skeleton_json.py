@@ -19,7 +19,7 @@ from .errors import MotionlapError
 from .inputs import MAX_ABS_VALUE, MAX_JOINTS, MAX_JSON_BYTES, read_text
 from .jsonio import load_json_with_lines
 from .skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, UP_AXES, Motion, Skeleton,
-                       end_site_name)
+                       end_site_name, offsets_from_positions)
 
 
 def read_skeleton_json(path: str | os.PathLike) -> tuple[Skeleton, dict]:
@@ -141,9 +141,8 @@ class _JointTable:
         """In file order, offsets from the rest positions."""
         P = np.array(self.positions)
         par = np.array(self.parents)
-        offsets = P - np.where(par[:, None] >= 0, P[np.maximum(par, 0)], 0.0)
-        offsets[0] = P[0]
-        return Skeleton(self.names, par, offsets, self.channels, np.array(self.end))
+        return Skeleton(self.names, par, offsets_from_positions(P, par), self.channels,
+                        np.array(self.end))
 
 
 def _depth_first(sk: Skeleton) -> Skeleton:
