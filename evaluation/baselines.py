@@ -77,8 +77,7 @@ class PerFrameSpatialEditor(MotionLaplacianEditor):
         s = self.settings
         stacked = sp.vstack([s.laplacian_weight * self.L, s.distance_weight * self.D,
                              self.smoothness * self.temporal_difference]).tocsr()
-        self._A0 = sp.csr_matrix(stacked.T @ stacked)
-        self._band0 = None
+        self._use_normal_matrix(stacked.T @ stacked)
         self._smooth_rhs = self.smoothness ** 2 * np.asarray(
             self.temporal_difference.T @ self.temporal_target)
         self.build_s += time.perf_counter() - t0

@@ -173,11 +173,15 @@ def cmd_edit(args) -> int:
               f"solve {1e3 * t['solve_s']:.1f} ms")
         kept = report["kept"]
         ground = kept["ground"]
-        rounds = kept.get("active_set", {}).get("rounds", 1)
-        print(f"  contacts {kept['contacts']['mode']}: {kept['contacts']['kept_runs']} runs held, "
-              f"{len(kept['contacts']['moved_runs'])} moved with the edit, "
-              f"{len(kept['contacts']['released_runs'])} released by a turn; ground "
-              + ("off" if ground is None else f"{ground['height']:.4g}") + f"; {rounds} rounds")
+        contacts = kept["contacts"]
+        print(f"  contacts {contacts['mode']}: {contacts['kept_runs']} runs held in place, "
+              f"{len(contacts['moved_runs'])} moved with the edit, {len(contacts['free_runs'])} "
+              f"carried by it, {len(contacts['released_runs'])} released by a turn; ground "
+              + ("off" if ground is None else f"{ground['height']:.4g}"))
+    active = report["kept"].get("active_set", {})
+    if not active.get("converged", True):
+        print(f"motionlap: warning: the edit stopped after {active['iterations']} iterations "
+              f"with {', '.join(active['unmet'])} not met", file=sys.stderr)
     left = {k: v for k, v in report["kept"].get("active_set", {}).get("worst", {}).items()
             if v > 1e-3 * report["metrics"]["height"]}
     if left:

@@ -60,7 +60,7 @@ CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "r
 BOUNDARY_WEIGHT_FACTOR = 10.0
 #: The user's moving targets (offset, position, rotate) are held this much firmer than
 #: their weight asks.
-MOVING_TARGET_FACTOR = 10.0
+MOVING_TARGET_FACTOR = 30.0
 #: An edit whose bones end this far off their lengths (mean, relative) could not keep what
 #: it was asked to keep: an error rather than a stretched skeleton.
 MAX_KEPT_RDE = 1e-2
@@ -552,7 +552,7 @@ class EditOutcome:
     result: object                  # SolveResult
     contacts: Contacts | None = None        # detected on the whole original clip
     planted: list[PlantedRun] = field(default_factory=list)   # the contact runs kept
-    kept: KeptSolve | None = None           # the active set's rounds and what is left
+    kept: KeptSolve | None = None           # the alternation's iterations and what is left
     ground: float | None = None             # the ground height kept (None: no ground)
     contact_mode: str = "keep"              # the spec's "contacts"
     released: list = field(default_factory=list)  # (joint, (first, last)) runs a turn released
@@ -738,8 +738,6 @@ class EditSession:
         self._layout = None
         self._world: list[WorldRows] = []
         self._world_key = None
-        self._floating: list[WorldRows] = []
-        self._floating_key = None
         self._solved = False
         self.correction: TargetCorrection | None = None
         self.update(spec)
@@ -756,50 +754,58 @@ class EditSession:
             self.editor = self.editor_factory(sk, P[g0:g1 + 1], spec.settings,
                                               distances or None)
             self._layout = layout
-            self._world_key = self._floating_key = None
+            self._world_key = None
             self._solved = False
         self.spec, self.edges, self.graph_frames = spec, edges, (g0, g1)
         editor = self.editor
         verts, targets, weights, keys = constraint_rows(spec, editor, sk, g0)
         self.user_vertices, self.user_targets = verts, targets
+        weights3 = np.repeat(weights[:, None], 3, axis=1)
         self.requested = targets - editor.original[verts] if len(verts) else np.zeros((0, 3))
         a, b = spec.frames
         Jg = editor.Jg
         boundary_w = BOUNDARY_WEIGHT_FACTOR * spec.settings.position_weight
-        parts = [(verts, targets, weights)]
+        parts = [(verts, targets, weights3)]
         for f in [f for f in (g0, g1) if not a <= f <= b]:
             vs = (f - g0) * Jg + np.arange(Jg)
-            parts.append((vs, editor.original[vs], np.full(Jg, boundary_w)))
+            parts.append((vs, editor.original[vs], np.full((Jg, 3), boundary_w)))
             keys.setdefault(f - g0, np.eye(3))
         self.planted, self.released = [], []
         n_held = 0
         if spec.contacts == "keep":
-            parts.append(self._contact_rows(spec, g0))
-            n_held = len(parts[-1][0])
+            held, links = self._contact_rows(spec, g0)
+            parts.append(held)
+            n_held = len(held[0])
         else:
-            self._floating, self._floating_key = [], None
+            links = (np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3)), np.zeros(0),
+                     np.zeros(0, dtype=np.int64))
+        editor.set_links(*links)
         self.rows = tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
-        # the user's constraints key the frame rotations T_k, and so do the kept contacts: a
+        # the user's constraints key the frame rotations T_k, and so do the held contacts: a
         # planted foot turned with the body (a rotate) turns its frames' coordinates with it
         keys.update(editor.kabsch_keys(verts, targets, weights, skip=keys))
         for run in self.planted:
-            for f in run.held:
-                keys.setdefault(int(f) - g0, run.rotation)
+            if not run.free:
+                for f in run.held:
+                    keys.setdefault(int(f) - g0, run.rotation)
         self.keys = keys
         moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
         # a firmer moving target wins more of its pull against what the edit keeps, so the
-        # correction converges in a few rounds
+        # correction converges in a few iterations
         self.rows[2][moving] *= MOVING_TARGET_FACTOR
-        # corrected: the moving targets, and the held contacts (the last rows), each to
-        # what it asks for
-        held = np.arange(len(self.rows[0]) - n_held, len(self.rows[0]))
-        rows = np.concatenate([moving, held])
-        requested = np.concatenate([self.requested[moving], np.zeros((len(held), 3))])
-        limit = np.concatenate([3.0 * np.linalg.norm(self.requested[moving], axis=1),
-                                np.full(len(held), CORRECTION_CAP * editor.height)])
+        # corrected, each to what it asks for: the user's rows (a fixed one to where it was)
+        # and the held contacts (the last rows)
+        user = np.arange(len(verts))
+        held_rows = np.arange(len(self.rows[0]) - n_held, len(self.rows[0]))
+        rows = np.concatenate([user, held_rows])
+        requested = np.concatenate([self.requested, np.zeros((len(held_rows), 3))])
+        limit = np.concatenate([np.maximum(3.0 * np.linalg.norm(self.requested, axis=1),
+                                           CORRECTION_CAP * editor.height),
+                                np.full(len(held_rows), CORRECTION_CAP * editor.height)])
         previous = self.correction
         self.correction = TargetCorrection(rows, self.rows[0][rows], self.rows[1][rows],
-                                           requested, limit) if len(rows) else None
+                                           requested, limit, self.rows[2][rows]) \
+            if len(rows) else None
         if previous is not None and self.correction is not None:
             self.correction.warm_from(previous)     # a drag: start where it was
         world_key = (spec.frames, spec.ground,
@@ -811,7 +817,9 @@ class EditSession:
             self._world_key = world_key
 
     def _contact_rows(self, spec: EditSpec, g0: int):
-        """The rows keeping the contacts of the chunk (vertices, targets, weights)."""
+        """The rows keeping the contacts of the chunk: position rows ``(vertices, targets,
+        weights (m, 3))`` (held runs, and the height rows of free runs: the up axis alone) and
+        the links of the free runs ``(pairs, vectors, weights, frames)``."""
         P, sk, editor = self.positions, self.motion.skeleton, self.editor
         whole = np.zeros(len(P), dtype=bool)
         anchors: dict[int, Anchor] = {}
@@ -830,22 +838,31 @@ class EditSession:
         for f in (g0, g1):
             if not spec.frames[0] <= f <= spec.frames[1]:
                 anchors[f] = Anchor(f, np.eye(3), np.zeros(3))
-        rows, self.planted, floating, self.released = contact_rows(
-            self.contacts, P, spec.frames, [anchors[f] for f in sorted(anchors)],
-            joint_constraints, whole)
+        kept = contact_rows(self.contacts, P, spec.frames, [anchors[f] for f in sorted(anchors)],
+                            joint_constraints, whole)
+        self.planted, self.released = kept.runs, kept.released
         vj, Jg = editor.graph.joint_vertex, editor.Jg
-        key = (g0,) + tuple((j, int(fr[0]), int(fr[-1])) for j, fr, _ in floating)
-        if key != self._floating_key:
-            ground = Ground(0.0, up_vector(self.up))
-            self._floating = [WorldRows(ground, (fr - g0) * Jg + vj[j], np.zeros(len(fr)),
-                                        "planted", "contacts (floating)", original=orig)
-                              for j, fr, orig in floating]
-            self._floating_key = key
-        if not rows:
-            return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0)
-        verts = np.concatenate([(fr - g0) * Jg + vj[j] for fr, j, _ in rows])
-        targets = np.concatenate([t for _, _, t in rows])
-        return verts, targets, np.full(len(verts), spec.settings.contact_weight)
+        w = spec.settings.contact_weight
+        up_axes = np.abs(up_vector(self.up))
+        verts = [(fr - g0) * Jg + vj[j] for fr, j, _ in kept.held]
+        targets = [t for _, _, t in kept.held]
+        weights = [np.full((len(fr), 3), w) for fr, _, _ in kept.held]
+        pairs, vectors, frames = [], [], []
+        for j, fr, hf, target in kept.free:
+            verts.append(np.array([(hf - g0) * Jg + vj[j]]))
+            targets.append(target[None])
+            weights.append((w * up_axes)[None])
+            step = np.flatnonzero(np.diff(fr) == 1)     # successive frames of the run
+            first = (fr[step] - g0) * Jg + vj[j]
+            pairs.append(np.stack([first, first + Jg], axis=1))
+            vectors.append(P[fr[step] + 1, j] - P[fr[step], j])
+            frames.append(fr[step] - g0)
+        cat = lambda xs, shape, dtype=float: np.concatenate(xs) if xs else \
+            np.zeros(shape, dtype=dtype)  # noqa: E731
+        held = (cat(verts, 0, np.int64), cat(targets, (0, 3)), cat(weights, (0, 3)))
+        pairs = cat(pairs, (0, 2), np.int64)
+        links = (pairs, cat(vectors, (0, 3)), np.full(len(pairs), w), cat(frames, 0, np.int64))
+        return held, links
 
     def ground_height(self, spec: EditSpec) -> float | None:
         """The ground the spec keeps: its height, the clip's floor for "auto", or None."""
@@ -862,7 +879,7 @@ class EditSession:
             up = up_vector(self.up)
             verts = np.arange((a - g0) * Jg, (b - g0 + 1) * Jg)
             world.append(WorldRows(Ground(H, up), verts, np.zeros(len(verts)), "outside",
-                                   "ground", cap=cap))
+                                   "ground", axes=np.abs(up), cap=cap))
         for x in spec.avoid:
             cols = np.arange(Jg) if x.joints is None else \
                 np.unique(editor.graph.joint_vertex[x.joints])
@@ -880,23 +897,19 @@ class EditSession:
         return world
 
     def solve(self, track_energy: bool = False, fresh: bool = False,
-              max_rounds: int | None = None, iterations: int | None = None) -> EditOutcome:
+              iterations: int | None = None) -> EditOutcome:
         """Solve with the current constraints; the whole clip comes back.
 
         A session solved before starts from its last solve (a drag moves the
-        targets a little): the bone alternation, the corrections, the stances
-        planted around an edited swing, the active rows of the ground and the
-        objects. ``fresh`` forgets them, so the result is the one ``motionlap
-        edit`` gives the saved EDITS.json (to rounding: the cached factor may
-        carry low-rank updates); the viewer solves fresh when a drag ends.
-        ``max_rounds`` caps the active set's rounds and ``iterations`` the bone
-        iterations of each (a drag's preview: each mouse move refines where the
-        last left off).
+        targets a little): the bone alternation, the corrections, the active
+        rows of the ground and the objects. ``fresh`` forgets them, so the
+        result is the one ``motionlap edit`` gives the saved EDITS.json (to
+        rounding: the cached factor may carry low-rank updates); the viewer
+        solves fresh when a drag ends. ``iterations`` caps the alternation (a
+        drag's preview: each mouse move refines where the last left off).
         """
         if fresh:
             self._solved = False
-            self._floating = [WorldRows(w.shape, w.vertices, w.margins, w.kind, w.name,
-                                        original=w.original) for w in self._floating]
             self._world = self._world_rows(self.spec, self.graph_frames[0])
             if self.correction is not None:
                 self.correction.correction[:] = 0.0
@@ -905,20 +918,18 @@ class EditSession:
         g0, g1 = self.graph_frames
         verts, targets, weights = self.rows
         # a session solved before starts from its last solve (a drag moves targets a little)
-        kept = solve_kept(self.editor, verts, targets, weights, self.keys,
-                          self._floating + self._world,
-                          self.spec.settings.contact_weight,
-                          self.correction, track_energy, warm=self._solved,
-                          max_rounds=max_rounds, iterations=iterations)
+        kept = solve_kept(self.editor, verts, targets, weights, self.keys, self._world,
+                          self.spec.settings.contact_weight, self.correction, track_energy,
+                          warm=self._solved, iterations=iterations)
         self._solved = True
         result = kept.result
         if result.rde_history[-1] > MAX_KEPT_RDE:
             left = ", ".join(f"{k} {v:.3g}" for k, v in kept.worst.items() if v > 0) or "-"
             raise MotionlapError(
-                f"the edit asks for what the skeleton cannot do: after {kept.rounds} rounds its "
-                f"bones are {100 * result.rde_history[-1]:.3g}% off their lengths (left "
-                f"undone, in units: {left}); expected a ground below the body, objects it can "
-                "stay out of and distances it can reach", self.spec.source)
+                f"the edit asks for what the skeleton cannot do: after {kept.iterations} "
+                f"iterations its bones are {100 * result.rde_history[-1]:.3g}% off their lengths "
+                f"(left undone, in units: {left}); expected a ground below the body, objects it "
+                "can stay out of and distances it can reach", self.spec.source)
         out = P.copy()
         out[a:b + 1] = result.positions[a - g0:b - g0 + 1]
         # frames beyond a pinned edge move rigidly as that edge was asked to

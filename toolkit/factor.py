@@ -24,30 +24,39 @@ import scipy.sparse as sp
 # fill-reducing order is rarely better below this half-bandwidth.
 BANDED_MAX = 300
 
-_THREADPOOL_LIMITS = None
+_BLAS_CONTROLLER = None
 
 
-def _threadpool_limits():
-    """``threadpoolctl.threadpool_limits`` or ``False`` (looked up once)."""
-    global _THREADPOOL_LIMITS
-    if _THREADPOOL_LIMITS is None:
+def _blas_controller():
+    """A ``threadpoolctl.ThreadpoolController`` (found once: finding the libraries costs
+    milliseconds, more than a small solve) or ``False``."""
+    global _BLAS_CONTROLLER
+    if _BLAS_CONTROLLER is None:
         try:
-            from threadpoolctl import threadpool_limits
-            _THREADPOOL_LIMITS = threadpool_limits
+            from threadpoolctl import ThreadpoolController
+            _BLAS_CONTROLLER = ThreadpoolController()
         except ImportError:  # optional: without it BLAS keeps its own setting
-            _THREADPOOL_LIMITS = False
-    return _THREADPOOL_LIMITS
+            _BLAS_CONTROLLER = False
+    return _BLAS_CONTROLLER
+
+
+_PINNED = 0
 
 
 @contextlib.contextmanager
 def single_thread_blas():
-    """Pin BLAS/LAPACK to one thread (two were slower and erratic here)."""
-    limits = _threadpool_limits()
-    if not limits:
+    """Pin BLAS/LAPACK to one thread (two were slower and erratic here); re-entrant."""
+    global _PINNED
+    controller = _blas_controller()
+    if not controller or _PINNED:
         yield
         return
-    with limits(limits=1, user_api="blas"):
-        yield
+    _PINNED += 1
+    try:
+        with controller.limit(limits=1, user_api="blas"):
+            yield
+    finally:
+        _PINNED -= 1
 
 
 def bandwidth(A: sp.spmatrix) -> int:
@@ -69,10 +78,11 @@ def lower_band(A: sp.spmatrix) -> np.ndarray:
     -------
     ab : (bandwidth + 1, n) float
     """
-    coo = sp.coo_matrix(A)
-    coo.sum_duplicates()
-    keep = coo.row >= coo.col
-    r, c, v = coo.row[keep], coo.col[keep], coo.data[keep]
+    A = sp.csr_matrix(A)
+    A.sum_duplicates()
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    keep = rows >= A.indices
+    r, c, v = rows[keep], A.indices[keep], A.data[keep]
     bw = int(np.max(r - c)) if len(r) else 0
     ab = np.zeros((bw + 1, A.shape[0]))
     ab[r - c, c] = v
@@ -189,7 +199,7 @@ class LowRankUpdated(Factorization):
     Parameters
     ----------
     base : Factorization
-        Factor of ``A``.
+        Factor of ``A`` (may be shared with other updated factors: it is only read).
     """
 
     def __init__(self, base: Factorization):
@@ -200,6 +210,7 @@ class LowRankUpdated(Factorization):
         self.coefficients: list[float] = []
         self._Z = np.zeros((self.n, 0))  # A^{-1} E
         self._capacitance_lu = None
+        self._idx = np.zeros(0, dtype=np.int64)
 
     @property
     def rank(self) -> int:
@@ -209,22 +220,148 @@ class LowRankUpdated(Factorization):
     def nbytes(self) -> int:
         return self.base.nbytes + int(self._Z.nbytes)
 
+    def copy(self) -> "LowRankUpdated":
+        """The same factor (the base shared), to be updated on its own."""
+        out = LowRankUpdated(self.base)
+        out.vertices, out.coefficients = list(self.vertices), list(self.coefficients)
+        out._Z, out._capacitance_lu, out._idx = self._Z, self._capacitance_lu, self._idx
+        return out
+
     def add(self, vertex: int, coefficient: float) -> None:
         """Add ``coefficient * e_v e_v^T`` to the matrix (one base solve)."""
-        e = np.zeros(self.n)
-        e[vertex] = 1.0
-        z = self.base.solve(e)
-        self._Z = np.column_stack([self._Z, z])
-        self.vertices.append(int(vertex))
-        self.coefficients.append(float(coefficient))
-        idx = np.array(self.vertices)
-        cap = np.diag(1.0 / np.array(self.coefficients)) + self._Z[idx]
+        self.add_many(np.array([vertex]), np.array([coefficient]))
+
+    def add_many(self, vertices: np.ndarray, coefficients: np.ndarray) -> None:
+        """Add ``sum_i c_i e_{v_i} e_{v_i}^T`` (one base solve with a column per vertex)."""
+        vertices = np.asarray(vertices, dtype=np.int64).reshape(-1)
+        if not len(vertices):
+            return
+        E = np.zeros((self.n, len(vertices)))
+        E[vertices, np.arange(len(vertices))] = 1.0
+        self._Z = np.concatenate([self._Z, self.base.solve(E).reshape(self.n, -1)], axis=1)
+        self.vertices += [int(v) for v in vertices]
+        self.coefficients += [float(c) for c in np.asarray(coefficients).reshape(-1)]
+        self._idx = np.array(self.vertices, dtype=np.int64)
+        cap = np.diag(1.0 / np.array(self.coefficients)) + self._Z[self._idx]
         self._capacitance_lu = sla.lu_factor(cap)
 
     def solve(self, B: np.ndarray) -> np.ndarray:
         X = self.base.solve(B)
         if not self.vertices:
             return X
-        idx = np.array(self.vertices)
-        corr = sla.lu_solve(self._capacitance_lu, X[idx])
+        corr = sla.lu_solve(self._capacitance_lu, X[self._idx])
         return X - self._Z @ corr
+
+
+class AxisFactors:
+    """One factor per coordinate axis of ``A + diag(d_a)``, sharing what they can.
+
+    The editing system is separable by coordinate: x, y and z see the same
+    graph and differ only in which rows hold them (a height row holds the up
+    axis alone). Axes with equal diagonals share one factor; a few vertices
+    added to or removed from an axis are a low-rank update of its factor
+    (:class:`LowRankUpdated`, the base shared), more are a refactor of that
+    axis (axes with equal diagonals still share it).
+
+    Parameters
+    ----------
+    make_base : callable (d (n,) float) -> Factorization
+        Factors ``A + diag(d)``.
+    diag : (n, 3) float
+        The diagonal of each axis to start from.
+    max_low_rank : int
+        An axis whose factor would differ from its base in more vertices is refactored.
+    """
+
+    def __init__(self, make_base, diag: np.ndarray, max_low_rank: int = 24):
+        self.make_base = make_base
+        self.max_low_rank = int(max_low_rank)
+        self.diag = np.array(diag, dtype=np.float64)
+        self.n = self.diag.shape[0]
+        self.factor_count = 0
+        self.axes: list[LowRankUpdated] = [None, None, None]
+        # the diagonal all axes share, factored once; an axis differing from it in a few
+        # vertices (the height rows of the up axis) is a low-rank update of that factor
+        common = self.diag.min(axis=1)
+        extra = [np.flatnonzero(self.diag[:, a] != common) for a in range(3)]
+        few = [a for a in range(3) if len(extra[a]) <= self.max_low_rank]
+        if few:
+            base = LowRankUpdated(self.make_base(common))
+            self.factor_count += 1
+            for a in few:
+                self.axes[a] = base
+            self.diag[:, few] = common[:, None]
+            self.update(np.where(np.isin(np.arange(3), few)[None], diag, self.diag))
+        rest = [a for a in range(3) if a not in few]
+        if rest:
+            self._refactor(rest)
+
+    def _refactor(self, axes) -> None:
+        for group in self._equal_groups(axes):
+            f = LowRankUpdated(self.make_base(self.diag[:, group[0]]))
+            self.factor_count += 1
+            for a in group:
+                self.axes[a] = f
+
+    def _equal_groups(self, axes) -> list[list[int]]:
+        groups: list[list[int]] = []
+        for a in axes:
+            for g in groups:
+                if np.array_equal(self.diag[:, g[0]], self.diag[:, a]):
+                    g.append(a)
+                    break
+            else:
+                groups.append([a])
+        return groups
+
+    @property
+    def kind(self) -> str:
+        return self.axes[0].kind
+
+    @property
+    def rank(self) -> int:
+        return max(f.rank for f in self.axes)
+
+    @property
+    def base(self) -> Factorization:
+        return self.axes[0].base
+
+    @property
+    def nbytes(self) -> int:
+        return sum(f.nbytes for f in {id(f): f for f in self.axes}.values())
+
+    def update(self, diag: np.ndarray) -> None:
+        """Take a new diagonal per axis: low-rank updates where few vertices change."""
+        diag = np.asarray(diag, dtype=np.float64)
+        old = self.diag
+        self.diag = diag.copy()
+        refactor = []
+        done: dict[tuple, LowRankUpdated] = {}   # (old factor, change) -> the updated factor
+        for a in range(3):
+            changed = np.flatnonzero(diag[:, a] != old[:, a])
+            f = self.axes[a]
+            if not len(changed):
+                continue
+            if f.rank + len(changed) > self.max_low_rank:
+                refactor.append(a)
+                continue
+            delta = diag[changed, a] - old[changed, a]
+            key = (id(f), changed.tobytes(), delta.tobytes())
+            if key not in done:
+                shared = any(self.axes[b] is f for b in range(3) if b != a)
+                g = f.copy() if shared else f
+                g.add_many(changed, delta)
+                done[key] = g
+            self.axes[a] = done[key]
+        if refactor:
+            self._refactor(refactor)
+
+    def solve(self, B: np.ndarray) -> np.ndarray:
+        """``X`` (n, 3) with every column solved by its axis's factor."""
+        X = np.empty_like(B, dtype=np.float64)
+        seen: dict[int, list[int]] = {}
+        for a, f in enumerate(self.axes):
+            seen.setdefault(id(f), []).append(a)
+        for cols in seen.values():
+            X[:, cols] = self.axes[cols[0]].solve(np.ascontiguousarray(B[:, cols]))
+        return X

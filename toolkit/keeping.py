@@ -1,22 +1,33 @@
 """What an edit keeps besides its own constraints: planted feet, the ground, objects.
 
-* **Contacts** (:func:`contact_rows`): every contact run of a foot joint
-  (:mod:`toolkit.contacts`) that the edit does not itself constrain becomes
-  position rows holding the joint where it was, moved rigidly when whole-frame
-  constraints (``rotate``, a pinned chunk edge, an all-joint ``offset``) move
-  the body around it. A foot that the user moves inside one of its contacts
-  takes the whole contact with it.
-* **Inequalities** (the ground, ``avoid``) and **object distances** are
-  solved by an active set (:func:`solve_kept`): solve, add rows for the
-  vertices that went below the ground or into an object, solve again with
-  the cached factor (a low-rank update when few rows change, else a
-  refactor), until none is left. Each row is shifted by what its last solve
-  left undone (so soft rows end exact), the user's moving targets likewise
-  (:class:`TargetCorrection`), and the bone-length alternation goes on from
-  one round to the next.
+Everything here is more rows of the paper's system (eq. 10), solved inside
+its one alternation (Algorithm 1): no outer rounds of solves.
 
-The rows of both go through :meth:`MotionLaplacianEditor.set_constraints`,
-so the paper's system (eq. 10) is unchanged: these are more ``U`` rows.
+* **Contacts** (:func:`contact_rows`): a planted foot joint stays where it is
+  *relative to its own run*: no slide, no lift while the run lasts. Where the
+  edit says where the run is (nothing moves the body there, the user moves
+  that foot, a whole-frame constraint covers the run) the run is held there
+  by position rows. Where the place is the edit's business (between a turn
+  and the rest of the chunk, the stances around a swing the user moves) the
+  run is held by *links*, rows ``v_{k+1} - v_k = T_k (p_{k+1} - p_k)`` that
+  join successive frames of the joint, and one height row (the up axis
+  alone) at its middle frame: the whole run goes where the edit carries it,
+  turned with the body, without a round of solves. Both are linear and lie
+  inside the band of the normal matrix that is factored once.
+* **Inequalities** (the ground, ``avoid``) and **object distances**
+  (:class:`WorldRows`) are an active set inside the alternation: after each
+  solve the vertices below the ground or inside an object get rows (a
+  low-rank update of the factor), rows once added stay (passive when clear
+  of the surface), and each row's target is shifted by what it left undone
+  (a multiplier), so it ends exact.
+* **Targets** (:class:`TargetCorrection`): the rows that keep things and the
+  user's targets pull against each other, so a least-squares solution stops
+  short of both; each iteration shifts them by the error left (the method
+  of multipliers on ``U V = u``), alongside the bone-length dual.
+
+:func:`solve_kept` runs the alternation until the bones, the targets, the
+contacts and the world are all met, or the iterations run out (said in the
+report: ``converged``).
 """
 from __future__ import annotations
 
@@ -26,20 +37,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .contacts import Contacts, stances
-from .environment import Shape, at_distance_targets, distance_to, outside_targets
+from .environment import Shape, at_distance_targets, distance_to
 from .rotations import matrix_to_quat, quat_slerp, quat_to_matrix
-from .solver import MotionLaplacianEditor, SolveResult
+from .solver import AndersonMixing, MotionLaplacianEditor, SolveResult
 
-#: Rounds of the active set before giving up (each is one solve).
-MAX_ROUNDS = 20
 #: An inequality or distance is met within this fraction of the body's height.
-TOLERANCE_FRACTION = 2e-5
-#: Rounds go on while a bone is off its length by more than this fraction.
-BONE_FRACTION = 2e-3
+TOLERANCE_FRACTION = 1e-4
+#: A held contact is met within this fraction of the body's height.
+CONTACT_FRACTION = 2e-4
+#: The alternation goes on while a bone is off its length by more than this fraction.
+BONE_FRACTION = 1e-3
 #: A world row is shifted at most this fraction of the body's height past its surface.
 CORRECTION_CAP = 0.05
 #: A user's target is met within this fraction of its displacement.
 TARGET_FRACTION = 2e-3
+#: The target correction gives up after this many iterations without getting nearer.
+STALL_ITERATIONS = 6
+#: Iterations of a kept solve at most, whatever the settings ask (the bone iterations of
+#: the settings are the floor).
+MAX_KEPT_ITERATIONS = 100
 
 
 @dataclass
@@ -54,13 +70,13 @@ class WorldRows:
     margins : (m,) float
         For an inequality, how far outside the shape each vertex must stay
         (negative: it may be that far inside); for a distance, the length.
-    kind : {"outside", "distance", "planted"}
-        ``planted``: a floating contact run (``shape`` is a :class:`Ground`
-        giving the up vector, ``margins`` unused, ``original`` its held
-        positions): all its vertices move by one displacement, the mean the
-        solution gives them along the ground.
+    kind : {"outside", "distance"}
     name : str
         For the report (``"ground"``, an object's name).
+    axes : (3,) float
+        Which coordinates a row holds (the ground: its up axis alone; objects: all).
+    cap : float
+        The largest correction of a row (units).
     """
 
     shape: Shape
@@ -68,90 +84,78 @@ class WorldRows:
     margins: np.ndarray
     kind: str
     name: str
-    original: np.ndarray | None = None
-    cap: float = np.inf             # the largest correction of a row (units)
+    axes: np.ndarray = field(default_factory=lambda: np.ones(3))
+    cap: float = np.inf
     correction: np.ndarray = field(init=False)
     active: np.ndarray = field(init=False)
-    shift: np.ndarray = field(init=False)   # a planted run's displacement
 
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, dtype=np.int64)
         self.margins = np.asarray(self.margins, dtype=np.float64)
+        self.axes = np.asarray(self.axes, dtype=np.float64)
         self.correction = np.zeros(len(self.vertices))
         self.active = np.full(len(self.vertices), self.kind == "distance")
-        self.shift = np.zeros(3)
-
-    def _planted_shift(self, V: np.ndarray) -> np.ndarray:
-        d = (V[self.vertices] - self.original).mean(axis=0)
-        return d - (d @ self.shape.up) * self.shape.up
 
     def violation(self, V: np.ndarray) -> np.ndarray:
         """(m,) float: how far each vertex is inside (``outside``) or off its length."""
         X = V[self.vertices]
         if self.kind == "outside":
             return self.shape.depth(X) + self.margins
-        if self.kind == "planted":
-            return np.linalg.norm(X - self.original - self.shift, axis=1)
         return np.abs(distance_to(self.shape, X) - self.margins)
 
-    def step(self, V: np.ndarray, tol: float) -> bool:
-        """Update the active rows from the solution V (n, 3); True if they changed."""
+    def step(self, V: np.ndarray, tol: float) -> tuple[bool, bool]:
+        """Update the rows from the solution V (n, 3).
+
+        Returns ``(added, unmet)``: rows were added (the factor changes), and
+        some row is still off by more than ``tol`` (its target moves).
+        """
         X = V[self.vertices]
-        if self.kind == "planted":
-            # planted once, where the first solve (the run free) carries it; re-estimating
-            # would only creep, the rows hold it where they were put
-            if self.active.any():
-                return False
-            self.shift, self.active[:] = self._planted_shift(V), True
-            return True
         if self.kind == "distance":
             err = distance_to(self.shape, X) - self.margins
             self.correction = np.clip(self.correction - err, -self.cap, self.cap)
-            return bool(np.abs(err).max(initial=0.0) > tol)
+            return False, bool(np.abs(err).max(initial=0.0) > tol)
         depth = self.shape.depth(X) + self.margins
-        changed = False
         new = ~self.active & (depth > tol)
-        if new.any():
-            self.active |= new
-            changed = True
-        # a held vertex that the solution carries well clear needs no row any more
-        release = self.active & (self.correction <= 0) & (depth < -10 * tol)
-        if release.any():
-            self.active &= ~release
-            changed = True
-        grow = self.active & (depth > tol)
-        # capped: what cannot be kept (a contact held inside an object) ends in a compromise
-        # instead of rows pushed ever farther
-        self.correction = np.where(self.active, np.clip(self.correction + depth, 0.0,
-                                                        self.cap), 0.0)
-        return changed or bool(grow.any())
+        self.active |= new
+        # the multiplier of an inequality: grows while the row is inside, shrinks (never below
+        # zero) once the solution is clear of it; capped so that what cannot be kept (a contact
+        # held inside an object) ends in a compromise instead of rows pushed ever farther
+        self.correction = np.where(self.active, np.clip(self.correction + depth, 0.0, self.cap),
+                                   0.0)
+        unmet = self.active & ((depth > tol) | ((self.correction > 0) & (depth < -tol)))
+        return bool(new.any()), bool(unmet.any())
 
-    def rows(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(vertices, targets) of the active rows, targets from the current solution."""
+    def rows(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(vertices, targets, axes) of the active rows, targets from the solution V.
+
+        An inequality's row pulls a vertex inside out to its (corrected) offset
+        surface and holds a vertex outside where it is (passive).
+        """
         idx = np.flatnonzero(self.active)
         X = V[self.vertices[idx]]
-        if self.kind == "planted":
-            return self.vertices[idx], self.original[idx] + self.shift
         if self.kind == "distance":
             t = at_distance_targets(self.shape, X, self.margins[idx] + self.correction[idx])
         else:
-            t = outside_targets(self.shape, X, self.margins[idx] + self.correction[idx])
-        return self.vertices[idx], t
+            margin = self.margins[idx] + self.correction[idx]
+            q, n = self.shape.nearest_surface(X)
+            inside = self.shape.depth(X) + margin > 0
+            t = np.where(inside[:, None], q + margin[:, None] * n, X)
+        return self.vertices[idx], t, np.broadcast_to(self.axes, (len(idx), 3))
 
 
 class TargetCorrection:
     """Meets the user's moving targets, and the held contacts, though they pull on each other.
 
     The rows the edit keeps pull against the user's targets (and the targets
-    against them), so the least squares solution stops short of them (a
-    swing foot moved while the other foot stays planted reaches 70% of the
-    way on a CMU walk). This shifts the
-    targets the solver sees by the error that is left, round after round (a
-    fixed point: the error shrinks by the share of the pull the target does
-    not win each time). It stops once every target is within
-    :data:`TARGET_FRACTION` of its displacement, or when the error stops
-    shrinking twice in a row (an unreachable target: the bones win, as the
-    paper wants). A drag keeps the correction from one solve to the next.
+    against them), so the least-squares solution stops short of them. This
+    shifts the targets the solver sees by the error that is left, at every
+    iteration of the alternation (the method of multipliers: the error
+    shrinks by the share of the pull the target does not win each time). It
+    stops once every target is within :data:`TARGET_FRACTION` of its
+    displacement (a held contact within ``CONTACT_FRACTION`` of the height),
+    or when the error stops shrinking for :data:`STALL_ITERATIONS` (an unreachable
+    target: the bones win, as the paper wants). A drag keeps the correction
+    from one solve to the next.
 
     Parameters
     ----------
@@ -163,12 +167,16 @@ class TargetCorrection:
         The displacements asked for (zero for a contact: met within the tolerance).
     limit : (m,) float, optional
         The largest correction of each row (default: 3 times its displacement).
+    axes : (m, 3) float, optional
+        The coordinates each row holds (a height row: the up axis alone).
     """
 
-    def __init__(self, rows, vertices, targets, requested, limit=None):
+    def __init__(self, rows, vertices, targets, requested, limit=None, axes=None):
         self.rows = np.asarray(rows, dtype=np.int64)
         self.vertices = np.asarray(vertices, dtype=np.int64)
         self.targets = np.asarray(targets, dtype=np.float64)
+        self.axes = np.ones_like(self.targets) if axes is None else \
+            (np.asarray(axes, dtype=np.float64) > 0).astype(np.float64)
         self.allowed = TARGET_FRACTION * np.linalg.norm(requested, axis=1)
         self.limit = 3.0 * np.linalg.norm(requested, axis=1) if limit is None else \
             np.asarray(limit, dtype=np.float64)
@@ -186,32 +194,37 @@ class TargetCorrection:
             self.correction = previous.correction.copy()
 
     def error(self, V: np.ndarray) -> np.ndarray:
-        return self.targets - V[self.vertices]
+        return (self.targets - V[self.vertices]) * self.axes
 
-    def met(self, V: np.ndarray, tol: float) -> bool:
-        return bool(np.all(np.linalg.norm(self.error(V), axis=1) <= self.allowed + tol))
+    def met(self, V: np.ndarray, tol: np.ndarray | float) -> bool:
+        """Every target within its share of its displacement; a row that asks for none
+        (a held contact, a fixed joint) within ``tol``."""
+        limit = np.where(self.allowed > 0, self.allowed, tol)
+        return bool(np.all(np.linalg.norm(self.error(V), axis=1) <= limit))
 
-    def step(self, V: np.ndarray, system_changed: bool = False) -> None:
+    def step(self, V: np.ndarray, settled: bool = True) -> None:
         """Shift the targets by the error of the solution V (n, 3).
 
-        ``system_changed``: the next solve also has other rows (the active set
-        changed), so its error is no measure of progress.
+        ``settled``: the rest of the system (the bone lengths) is met, so an
+        error that no longer shrinks says the targets cannot be reached.
         """
         e = self.error(V)
         size = float(np.linalg.norm(e))
-        if size > 0.9 * self._last_error:
+        if settled and size > 0.9 * self._last_error:
             self._misses += 1
-            if self._misses >= 2:
+            if self._misses >= STALL_ITERATIONS:
                 self.stalled = True
                 return
         else:
             self._misses = 0
-        self._last_error = np.inf if system_changed else size
+        self._last_error = min(size, self._last_error)
         c = self.correction + e
         n = np.linalg.norm(c, axis=1)
         over = n > self.limit
         c[over] *= (self.limit[over] / n[over])[:, None]
         self.correction = c
+        if over.any() and size > 0.9 * self._last_error:
+            self.stalled = True     # pushed as far as it may go and no nearer: unreachable
 
     def apply(self, targets: np.ndarray) -> np.ndarray:
         out = targets.copy()
@@ -221,45 +234,58 @@ class TargetCorrection:
 
 @dataclass
 class KeptSolve:
-    """What :func:`solve_kept` did: rounds, rows and the worst violations left."""
+    """What :func:`solve_kept` did: iterations, active-set updates, rows, what is left."""
 
     result: SolveResult
-    rounds: int
+    iterations: int
+    updates: int                    # times rows were added to the factor
     rows: dict[str, int]
     worst: dict[str, float]
     converged: bool
-    seconds: float = 0.0            # every round's solve and row update
+    seconds: float = 0.0            # the whole alternation, row updates included
+    unmet: list = field(default_factory=list)   # what was not met when it stopped
+    factor_seconds: float = 0.0     # of ``seconds``: factoring (the first, low-rank updates)
 
 
 def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.ndarray,
                weights: np.ndarray, keys: dict, world: list[WorldRows], weight: float,
                correction: TargetCorrection | None = None,
                track_energy: bool = False, warm: bool = False,
-               max_rounds: int | None = None, iterations: int | None = None) -> KeptSolve:
-    """Solve with the base rows, then the active set of the world's rows.
+               iterations: int | None = None, contact_tolerance: np.ndarray | None = None
+               ) -> KeptSolve:
+    """The alternation with the base rows, the target correction and the world's active set.
+
+    One solve per iteration: between solves the bone vectors and their dual
+    are updated (the editor's :meth:`~MotionLaplacianEditor.advance`), the
+    corrected targets moved (right-hand side only) and the world's new rows
+    added (a low-rank update of the factor).
 
     Parameters
     ----------
     editor : MotionLaplacianEditor
     verts, targets, weights, keys
         The base constraint rows (the user's, held edges, contacts), as
-        :meth:`MotionLaplacianEditor.set_constraints` takes them; ``keys``
-        are every rotation key (the user's constraints' Kabsch keys included:
-        the rows that keep contacts and the world key nothing).
+        :meth:`MotionLaplacianEditor.set_constraints` takes them (``weights``
+        (m,) or (m, 3)); ``keys`` are every rotation key (the user's
+        constraints' Kabsch keys included: the rows that keep contacts and
+        the world key nothing).
     world : list of WorldRows
     weight : float
         The weight of every world row.
     correction : TargetCorrection, optional
-        The user's moving targets among the base rows, met by correcting them
+        The user's moving targets and the held contacts among the base rows
         (its ``correction`` is the warm start, and is updated).
     track_energy : bool
     warm : bool
         Start the bone alternation from the editor's last solve (a drag: the
         same graph, targets moved a little).
-    max_rounds : int, optional
-        At most this many rounds (default :data:`MAX_ROUNDS`).
     iterations : int, optional
-        Bone-length iterations per round (default: the settings').
+        At most this many iterations after the first solve (default: the
+        settings' iterations, at least :data:`MAX_KEPT_ITERATIONS` while
+        anything is left undone).
+    contact_tolerance : (k,) float, optional
+        Per corrected row, how near it must be met besides its share of the
+        displacement (default :data:`CONTACT_FRACTION` of the height).
 
     Returns
     -------
@@ -267,50 +293,103 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
     """
     t0 = time.perf_counter()
     tol = TOLERANCE_FRACTION * editor.height
-    V = editor.original
-    rounds, converged, loose = 0, True, False
+    s = editor.settings
+    cap = max(s.iterations, MAX_KEPT_ITERATIONS) if iterations is None else int(iterations)
+    weights = np.asarray(weights, dtype=np.float64)
+    weights = np.repeat(weights.reshape(-1, 1), 3, axis=1) if weights.ndim == 1 else weights
     if correction is not None:
         correction.start()
-    while True:
-        extra_v, extra_t = _world_rows(world, V)
+        ctol = CONTACT_FRACTION * editor.height if contact_tolerance is None \
+            else contact_tolerance
+
+    factoring = [0.0]
+
+    def constrain(V):
+        t = time.perf_counter()
+        extra_v, extra_t, extra_a = _world_rows(world, V)
         base_t = targets if correction is None else correction.apply(targets)
         editor.set_constraints(np.concatenate([verts, extra_v]),
                                np.concatenate([base_t, extra_t]),
-                               np.concatenate([weights, np.full(len(extra_v), weight)]),
+                               np.concatenate([weights, weight * extra_a]),
                                key_rotations=keys, kabsch_keys=False)
-        # a loose bone (see below) asks for the iterations the mean RDE would skip
-        result = editor.solve(iterations, track_energy=track_energy,
-                              warm_start=warm or rounds > 0, tolerance=0.0 if loose else None)
-        rounds += 1
-        V = result.vertices.reshape(-1, 3)
-        changed = [w.step(V, tol) for w in world]
-        aim = correction is not None and not correction.stalled and not correction.met(V, tol)
-        # every bone as exact as the mean asks, to a margin: the written file's forward
-        # kinematics has no slack for a bone the alternation left long
-        loose = editor.worst_length_error(V) > BONE_FRACTION
-        if not any(changed) and not aim and not loose:
-            break
-        if aim:   # also when the rounds run out: the next solve of a drag starts nearer
-            correction.step(V, any(changed))
-        if rounds >= (max_rounds or MAX_ROUNDS):
-            converged = False
-            break
+        factoring[0] += time.perf_counter() - t
+
+    def retarget(V):
+        extra_v, extra_t, _ = _world_rows(world, V)
+        base_t = targets if correction is None else correction.apply(targets)
+        editor.set_targets(np.concatenate([base_t, extra_t]))
+
+    from .factor import single_thread_blas
+
+    updates, converged = 0, True
+    mixing = AndersonMixing()
+    with single_thread_blas():
+        constrain(editor.original)
+        state = editor.begin(warm, track_energy)
+        while True:
+            V = state.V
+            steps = [w.step(V, tol) for w in world]
+            added = any(a for a, _ in steps)
+            unmet = [w.name for w, (a, u) in zip(world, steps) if a or u]
+            aim = correction is not None and not correction.stalled and \
+                not correction.met(V, ctol)
+            if aim:
+                unmet.append("targets")
+            # every bone as exact as the mean asks, to a margin: the written file's forward
+            # kinematics has no slack for a bone the alternation left long
+            loose = state.rde[-1] > s.tolerance or \
+                editor.worst_length_error(V, state.X) > BONE_FRACTION
+            if loose:
+                unmet.append("bone lengths")
+            if not unmet:
+                break
+            if state.iterations >= cap:
+                converged = False
+                break
+            if aim:
+                correction.step(V, settled=not loose)
+            if added:
+                constrain(V)
+                updates += 1
+                mixing.reset()      # another system: the history says nothing of it
+            else:
+                retarget(V)
+            editor.advance(state)
+            if s.dual:
+                accelerate(mixing, state)
+        result = editor.finish(state)
+    V = result.vertices.reshape(-1, 3)
     worst: dict[str, float] = {}
     rows: dict[str, int] = {}
     for w in world:
         left = float(np.maximum(w.violation(V), 0.0).max(initial=0.0))
         worst[w.name] = max(worst.get(w.name, 0.0), left)
         rows[w.name] = rows.get(w.name, 0) + int(w.active.sum())
-    return KeptSolve(result, rounds, rows, worst, converged, time.perf_counter() - t0)
+    return KeptSolve(result, state.iterations, updates, rows, worst, converged,
+                     time.perf_counter() - t0, [] if converged else unmet, factoring[0])
 
 
-def _world_rows(world: list[WorldRows], V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    vs, ts = [np.zeros(0, dtype=np.int64)], [np.zeros((0, 3))]
+def accelerate(mixing: AndersonMixing, state) -> None:
+    """Anderson mixing of the bone alternation's state ``s`` (``mixing.x``: the state the last
+    step started from). The target correction is left plain: mixed, its error no longer
+    shrinks step by step, which is how an unreachable target is told apart."""
+    g = state.s.ravel()
+    if mixing.x is None or len(mixing.x) != len(g):
+        mixing.reset()
+        mixing.x = g.copy()
+        return
+    mixing.x = mixing.step(mixing.x, g)
+    state.s = mixing.x.reshape(state.s.shape).copy()
+
+
+def _world_rows(world: list[WorldRows], V: np.ndarray):
+    vs, ts, axs = [np.zeros(0, dtype=np.int64)], [np.zeros((0, 3))], [np.zeros((0, 3))]
     for w in world:
-        v, t = w.rows(V)
+        v, t, a = w.rows(V)
         vs.append(v)
         ts.append(t)
-    return np.concatenate(vs), np.concatenate(ts)
+        axs.append(a)
+    return np.concatenate(vs), np.concatenate(ts), np.concatenate(axs)
 
 
 # ---------------------------------------------------------------- contacts
@@ -355,7 +434,12 @@ def blended_transform(anchors: list[Anchor], frame: float) -> tuple[np.ndarray, 
 
 @dataclass
 class PlantedRun:
-    """One contact run kept by an edit (for the report and the viewer)."""
+    """One contact run kept by an edit (for the report and the viewer).
+
+    A held run (``free`` False) sits at ``targets``; a free run is held to
+    itself by links wherever the edit carries it, ``targets`` being where it
+    was (moved with the blended motion of the body) for reference.
+    """
 
     joint: int
     frames: tuple[int, int]
@@ -363,6 +447,7 @@ class PlantedRun:
     held: np.ndarray              # (k,) frames held (user-constrained frames are the user's)
     targets: np.ndarray           # (k, 3) where they are held
     rotation: np.ndarray          # (3, 3) the body's turn the run was moved with
+    free: bool = False            # held by links: its place is the edit's
 
 
 def runs_to_keep(contacts: Contacts, chunk: tuple[int, int]) -> list[tuple[int, int, int]]:
@@ -376,9 +461,31 @@ def runs_to_keep(contacts: Contacts, chunk: tuple[int, int]) -> list[tuple[int, 
     return out
 
 
+@dataclass
+class ContactRows:
+    """The rows that keep the contacts of an edit (:func:`contact_rows`).
+
+    Attributes
+    ----------
+    held : list of (frames (k,) int, joint, targets (k, 3))
+        Position rows: runs whose place the edit says.
+    free : list of (joint, frames (k,) int, height frame, height target (3,))
+        Runs held by links between their successive frames and one height row.
+    runs : list of PlantedRun
+        Every run kept, held or free.
+    released : list of (joint, (first, last))
+        Runs not kept: between a turn and the rest of the chunk.
+    """
+
+    held: list = field(default_factory=list)
+    free: list = field(default_factory=list)
+    runs: list = field(default_factory=list)
+    released: list = field(default_factory=list)
+
+
 def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
                  anchors: list[Anchor], joint_constraints: list[tuple[int, int, int, np.ndarray]],
-                 whole_frames: np.ndarray):
+                 whole_frames: np.ndarray) -> ContactRows:
     """The rows that keep the contacts of an edit.
 
     * A run that no user constraint touches is held where it was (moved
@@ -386,13 +493,13 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
     * A run of a foot whose joint the user moves inside it is held moved by
       the user's displacement (the whole contact goes with the foot).
     * The runs bounding a swing in which the user moves a joint of that foot
-      float: they stay planted (no slide, the original height) but land
+      are free: they stay planted (no slide, the original height) but land
       where the edit carries them, so the edited swing can reach its target.
     * A run that a whole-frame constraint covers moves rigidly with it (a
       ``rotate`` turns the planted foot with the body); a run between such
-      frames is moved by the blend of their translations, but released when
-      they turn the body (the slerped turn has no planted place to agree
-      with).
+      frames is moved by the blend of their translations, and released when
+      they turn the body (held, even to itself, the foot would have to pivot
+      under the slerped turn).
 
     Parameters
     ----------
@@ -411,18 +518,12 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
 
     Returns
     -------
-    rows : list of (frames (k,) int, joint, targets (k, 3))
-    kept : list of PlantedRun
-        The held runs (floating ones are reported by their rows).
-    floating : list of (joint, frames (k,) int, originals (k, 3))
-        Runs planted where the solution carries them along the ground.
-    released : list of (joint, (first, last))
-        Runs not kept: between a turn and the rest of the chunk.
+    ContactRows
     """
     sides = {int(j): s for j, s in zip(contacts.joints, contacts.sides)}
     groups = stances(runs_to_keep(contacts, chunk), contacts.sides)
     moved: dict[int, np.ndarray] = {}      # stance -> the user's displacement
-    floating_stances: set[int] = set()
+    free_stances: set[int] = set()
     for cj, c0, c1, disp in joint_constraints:
         if cj not in sides:
             continue
@@ -434,8 +535,8 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
         elif np.any(disp):
             before = [g for g in mine if groups[g][2] < c0]
             after = [g for g in mine if groups[g][1] > c1]
-            floating_stances.update(before[-1:] + after[:1])
-    rows, kept, floating, released = [], [], [], []
+            free_stances.update(before[-1:] + after[:1])
+    out = ContactRows()
     for g, (side, _, _, members) in enumerate(groups):
         d = moved.get(g, np.zeros(3))
         for i, s, e in members:
@@ -448,25 +549,27 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
                     own |= (frames >= c0) & (frames <= c1)
             frames = frames[~own]
             if len(frames):
-                _keep_run(P, j, (s, e), frames, anchors, d, g in floating_stances,
-                          rows, kept, floating, released)
-    return rows, kept, floating, released
+                _keep_run(P, j, (s, e), frames, anchors, d, g in free_stances, out)
+    return out
 
 
-def _keep_run(P, j, run, frames, anchors, d, floats, rows, kept, floating, released) -> None:
-    """Where one run of joint ``j`` is held (see :func:`contact_rows`), appended to the lists."""
+def _keep_run(P, j, run, frames, anchors, d, free, out: ContactRows) -> None:
+    """Where one run of joint ``j`` is held (see :func:`contact_rows`), added to ``out``."""
     s, e = run
     inside = [x for x in anchors if s <= x.frame <= e]
     R, t = (inside[0].R, inside[0].t) if inside else \
         blended_transform(anchors, float(frames.mean()))
+    targets = P[frames, j] @ R.T + t + d
     if not inside and not np.allclose(R, np.eye(3), atol=1e-9):
-        # between a turn and the rest: the slerped frames turn the body under the
-        # foot, no planted place agrees with them; the turn wins, as it did
-        released.append((j, (s, e)))
-    elif floats and not np.any(d):
-        # planted where the edit carries it along the ground: across the edited swing
-        floating.append((j, frames, P[frames, j] @ R.T + t))
+        # between a turn and the rest: the slerped frames turn the body over the foot, and
+        # no planted place agrees with them (held, even to itself, the foot would have to
+        # pivot); the turn wins
+        out.released.append((j, (s, e)))
+        return
+    if free and not np.any(d):
+        mid = len(frames) // 2
+        out.free.append((j, frames, int(frames[mid]), targets[mid]))
+        out.runs.append(PlantedRun(j, (s, e), d, frames, targets, R, free=True))
     else:
-        targets = P[frames, j] @ R.T + t + d
-        rows.append((frames, j, targets))
-        kept.append(PlantedRun(j, (s, e), d, frames, targets, R))
+        out.held.append((frames, j, targets))
+        out.runs.append(PlantedRun(j, (s, e), d, frames, targets, R))

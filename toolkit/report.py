@@ -71,24 +71,38 @@ def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: st
     out: dict = {"contacts": {"mode": outcome.contact_mode}}
     if outcome.contacts is not None:
         out["contacts"].update(outcome.contacts.report(skeleton))
-    drift = 0.0
-    runs = []
+    drift, slide, lift = 0.0, 0.0, 0.0
+    runs, free = [], []
+    up = up_vector(up_axis)
+    flat = np.eye(3) - np.outer(up, up)
     for run in outcome.planted:
+        entry = {"joint": skeleton.names[run.joint], "frames": list(run.frames),
+                 "moved": [float(x) for x in run.displacement]}
+        if run.free:
+            # held to itself: how much more it slides, and how far its height changes
+            new, old = written[run.held, run.joint], outcome.original[run.held, run.joint]
+            travel = lambda X: float(np.linalg.norm(np.diff(X @ flat, axis=0), axis=1).sum())  # noqa: E731
+            slide = max(slide, travel(new) - travel(old))
+            lift = max(lift, float(np.abs((new - run.targets) @ up).max()))
+            free.append(entry)
+            continue
         gap = np.linalg.norm(written[run.held, run.joint] - run.targets, axis=1)
         drift = max(drift, float(gap.max()))
-        runs.append({"joint": skeleton.names[run.joint], "frames": list(run.frames),
-                     "moved": [float(x) for x in run.displacement]})
+        runs.append(entry)
     out["contacts"]["kept_runs"] = len(runs)
     out["contacts"]["moved_runs"] = [r for r in runs if any(r["moved"])]
     out["contacts"]["drift_max"] = drift
+    out["contacts"]["free_runs"] = free
+    out["contacts"]["free_slide_max"] = slide
+    out["contacts"]["free_height_change_max"] = lift
     out["contacts"]["released_runs"] = [{"joint": skeleton.names[j], "frames": list(fr)}
                                         for j, fr in outcome.released]
     kept = outcome.kept
     if kept is not None:
-        out["active_set"] = {"rounds": kept.rounds, "converged": kept.converged,
+        out["active_set"] = {"iterations": kept.iterations, "updates": kept.updates,
+                             "converged": kept.converged, "unmet": kept.unmet,
                              "rows": kept.rows, "worst": kept.worst}
     if outcome.ground is not None:
-        up = up_vector(up_axis)
         below = outcome.ground - written[a:b + 1] @ up
         out["ground"] = {"height": float(outcome.ground),
                          "below_max": float(np.maximum(below, 0.0).max(initial=0.0))}

@@ -23,14 +23,14 @@ compromise. ``dual=False`` gives the paper's plain alternation.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
 from .errors import MotionlapError
-from .factor import (BANDED_MAX, BandedCholesky, Factorization, LowRankUpdated, bandwidth,
-                     factorize, lower_band, single_thread_blas)
+from .factor import (BANDED_MAX, AxisFactors, BandedCholesky, Factorization, bandwidth, factorize,
+                     lower_band, single_thread_blas)
 from .graph import difference_operator, edge_list, laplacian, skeleton_graph, temporal_weights
 from .rotations import kabsch, matrix_to_quat, quat_slerp, quat_to_matrix
 from .skeleton import Skeleton
@@ -71,13 +71,10 @@ class SolverSettings:
 
     laplacian_weight: float = 1.0
     position_weight: float = 10.0
-    distance_weight: float = 20.0
-    contact_weight: float = 50.0
-    # heavy uniform temporal edges, measured with contacts kept (README, "Results"): with
-    # the paper's alpha 10, beta 5 a held foot's displacement switches on and off within a
-    # few frames (8x the acceleration change of the best baseline on a walk edit)
-    alpha: float = 100.0
-    beta: float = 0.0
+    distance_weight: float = 200.0
+    contact_weight: float = 1000.0
+    alpha: float = 10.0
+    beta: float = 5.0
     uniform: bool = False
     rotation: str = "slerp"
     iterations: int = 30
@@ -128,6 +125,84 @@ class SolveResult:
     rotations: np.ndarray
     solve_s: float
     iterations: int = 0
+
+
+@dataclass
+class SolveState:
+    """An update in progress (:meth:`MotionLaplacianEditor.begin`): the rotations, the
+    bone vectors and their dual, the last solution."""
+
+    T: np.ndarray                   # (F, 3, 3) rotations T_k
+    Td: np.ndarray                  # (n, 3) T delta
+    rhs_l: np.ndarray               # (n, 3) the Laplacian's and the links' right-hand side
+    gamma: np.ndarray               # (R, 3) bone vectors at their lengths
+    dual: np.ndarray                # (R, 3) scaled dual of D V = gamma
+    keys_version: int
+    t0: float
+    track_energy: bool = False
+    V: np.ndarray | None = None     # (n, 3) the last solution
+    X: np.ndarray | None = None     # (R, 3) its bone vectors
+    s: np.ndarray | None = None     # (R, 3) its bone vectors plus the dual: what is projected next
+    rde: list = field(default_factory=list)
+    energy: list = field(default_factory=list)
+    iterations: int = 0
+
+
+class AndersonMixing:
+    """Anderson acceleration of a fixed-point iteration ``x <- G(x)`` (type II).
+
+    The next iterate combines the last few ``G`` values with the weights
+    that make the combined residual ``G(x) - x`` least. Local-global
+    solvers like the bone-length alternation converge linearly and slowly;
+    Anderson mixing is the standard remedy (Walker and Ni 2011; Peng et al.,
+    *Anderson acceleration for geometry optimization and physics
+    simulation*, SIGGRAPH 2018; Zhang et al., *Accelerating ADMM for
+    efficient simulation and optimization*, SIGGRAPH Asia 2019). Guarded: a
+    residual that grows past the best seen restarts the history.
+
+    Parameters
+    ----------
+    depth : int
+        How many past iterates are combined.
+    """
+
+    def __init__(self, depth: int = 5):
+        self.depth = int(depth)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history (the system changed)."""
+        self.x: np.ndarray | None = None    # for a caller: the iterate the next step starts from
+        self._dG: list[np.ndarray] = []
+        self._dF: list[np.ndarray] = []
+        self._g = self._f = None
+        self._best = np.inf
+
+    def step(self, x: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """The next iterate from ``x`` and ``g = G(x)`` (flat float arrays)."""
+        f = g - x
+        size = float(f @ f)
+        if size > 4.0 * self._best:       # going astray: forget, take the plain step
+            self.reset()
+        self._best = min(self._best, size)
+        if self._f is not None:
+            self._dG.append(g - self._g)
+            self._dF.append(f - self._f)
+            if len(self._dF) > self.depth:
+                self._dG.pop(0)
+                self._dF.pop(0)
+        self._g, self._f = g, f
+        if not self._dF:
+            return g
+        F = np.stack(self._dF)
+        M = F @ F.T
+        M[np.diag_indices_from(M)] += 1e-10 * max(float(np.trace(M)), 1e-300)
+        try:
+            w = np.linalg.solve(M, F @ f)
+        except np.linalg.LinAlgError:
+            self.reset()
+            return g
+        return g - np.stack(self._dG).T @ w
 
 
 def _project_lengths(x: np.ndarray, lengths: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -240,13 +315,23 @@ class MotionLaplacianEditor:
         self.factor_s = 0.0
         # constraint state
         self.control_vertices = np.zeros(0, dtype=np.int64)
-        self.control_weights = np.zeros(0)
+        self.control_weights = np.zeros((0, 3))
         self.control_targets = np.zeros((0, 3))
         self.key_rotations: dict[int, np.ndarray] = {}
         self._kabsch_keys = True
-        self._factor: Factorization | None = None
+        self._keys_version = 0
+        self._w2 = np.zeros((0, 3))
+        self._Ut = sp.csr_matrix((self.n, 0))
+        self.max_low_rank = 24
+        # links: rows holding the difference of two vertices (set_links)
+        self.link_pairs = np.zeros((0, 2), dtype=np.int64)
+        self.link_vectors = np.zeros((0, 3))
+        self.link_weights = np.zeros(0)
+        self.link_frames = np.zeros(0, dtype=np.int64)
+        self._Ct = None
+        self._factor: AxisFactors | None = None
         self._factored_diag: np.ndarray | None = None
-        self._regularized = False
+        self._regularized = np.zeros(3, dtype=bool)
         self._motion_scale: float | None = None
         self._gamma: np.ndarray | None = None     # the last solve's bone vectors and dual
         self._dual: np.ndarray | None = None
@@ -308,12 +393,22 @@ class MotionLaplacianEditor:
         wl, wd = self.settings.laplacian_weight, self.settings.distance_weight
         # one product of the stacked operator
         stacked = sp.vstack([wl * self.L, wd * self.D]).tocsr()
-        self._A0 = sp.csr_matrix(stacked.T @ stacked)
-        self._band0: np.ndarray | None = None
+        self._use_normal_matrix(stacked.T @ stacked)
         self._Dt = self.D.T.tocsr()
         n_bones = max(int(self.is_bone_row.sum()), 1)
         self._bone_mean = self.is_bone_row / n_bones
         self._safe_lengths = np.where(self.lengths > 0, self.lengths, 1.0)
+
+    def _use_normal_matrix(self, A0: sp.spmatrix) -> None:
+        """Take ``A0`` (the normal matrix without position rows and links) and its band.
+
+        The band is laid out here, with the graph, so that a factorization
+        (every change of the constraint set) only copies it.
+        """
+        self._A0 = sp.csr_matrix(A0)
+        self._banded = bandwidth(self._A0) <= BANDED_MAX
+        self._band0 = lower_band(self._A0) if self._banded else None
+        self._band_links = None
 
     # ------------------------------------------------------------------ lookup
     def vertex(self, frame: int, joint: str | int) -> int:
@@ -323,7 +418,8 @@ class MotionLaplacianEditor:
 
     # ------------------------------------------------------------- constraints
     def _diag_of(self, vertices: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        diag = np.zeros(self.n)
+        """The normal matrix's diagonal from position rows, per axis: (n, 3)."""
+        diag = np.zeros((self.n, 3))
         np.add.at(diag, vertices, weights ** 2)
         return diag
 
@@ -342,8 +438,10 @@ class MotionLaplacianEditor:
             Global graph vertices (a vertex may appear twice: its targets
             are then averaged by weight).
         targets : (m, 3) float
-        weights : (m,) float, optional
-            Per-constraint weight (default ``position_weight``).
+        weights : (m,) or (m, 3) float, optional
+            Per-constraint weight (default ``position_weight``); (m, 3) weighs
+            each axis on its own, 0 leaving that axis free (a height row holds
+            the up axis alone).
         key_rotations : dict frame -> (3, 3), optional
             Rotations ``T_k`` at keyed frames for the ``slerp`` mode.
         max_low_rank : int
@@ -357,7 +455,9 @@ class MotionLaplacianEditor:
         targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
         if weights is None:
             weights = np.full(len(vertices), self.settings.position_weight)
-        weights = np.asarray(weights, dtype=np.float64).reshape(-1)
+        weights = np.asarray(weights, dtype=np.float64)
+        weights = np.repeat(weights.reshape(-1, 1), 3, axis=1) if weights.ndim == 1 \
+            else weights.reshape(-1, 3)
         if not (len(vertices) == len(targets) == len(weights)):
             raise ValueError("vertices, targets and weights must have the same length")
         if len(vertices) and (vertices.min() < 0 or vertices.max() >= self.n):
@@ -366,45 +466,117 @@ class MotionLaplacianEditor:
             raise ValueError("targets contain NaN or infinity")
         self.control_vertices, self.control_targets, self.control_weights = \
             vertices, targets, weights
+        self._w2 = weights ** 2
+        self._Ut = sp.csr_matrix((np.ones(len(vertices)), (vertices, np.arange(len(vertices)))),
+                                 shape=(self.n, len(vertices)))
         self.key_rotations = dict(key_rotations or {})
         self._kabsch_keys = kabsch_keys
+        self._keys_version += 1
+        self.max_low_rank = max_low_rank
         diag = self._diag_of(vertices, weights)
         if self._factor is not None and self._factored_diag is not None:
-            changed = np.flatnonzero(diag != self._factored_diag)
-            if not changed.size:
+            if np.array_equal(diag, self._factored_diag):
                 return
-            low_rank = self._factor if isinstance(self._factor, LowRankUpdated) else None
-            if len(vertices) and low_rank is not None and \
-                    low_rank.rank + changed.size <= max_low_rank:
-                for v in changed:
-                    low_rank.add(int(v), float(diag[v] - self._factored_diag[v]))
+            # a few rows more or fewer: low-rank updates (an axis nothing pinned is refactored)
+            if not (self._regularized & np.any(diag > 0, axis=0)).any():
+                t0 = time.perf_counter()
+                self._factor.max_low_rank = max_low_rank
+                with single_thread_blas():
+                    self._factor.update(np.where(self._regularized[None], self._factor.diag,
+                                                 diag))
                 self._factored_diag = diag
+                self.factor_s = time.perf_counter() - t0
                 return
         self._refactor(diag)
 
+    def set_links(self, pairs, vectors, weights, frames) -> None:
+        """Rows that hold the difference of two vertices: ``w (v_b - v_a) = w T_k c``.
+
+        A planted foot held to its own run (its successive positions as they
+        were, turned with its frame) wherever the edit carries the run: these
+        rows join the factored matrix (they touch neighbouring frames, inside
+        the band), so keeping them costs no extra solve.
+
+        Parameters
+        ----------
+        pairs : (p, 2) int
+            Graph vertices ``(a, b)``.
+        vectors : (p, 3) float
+            ``c``: the difference asked for before rotation control.
+        weights : (p,) float
+        frames : (p,) int
+            The frame whose ``T_k`` turns each ``c`` (``rotation="none"``: none).
+        """
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        vectors = np.asarray(vectors, dtype=np.float64).reshape(-1, 3)
+        weights = np.asarray(weights, dtype=np.float64).reshape(-1)
+        frames = np.asarray(frames, dtype=np.int64).reshape(-1)
+        if not (len(pairs) == len(vectors) == len(weights) == len(frames)):
+            raise ValueError("pairs, vectors, weights and frames must have the same length")
+        if len(pairs) and (pairs.min() < 0 or pairs.max() >= self.n):
+            raise ValueError("link vertex out of range")
+        same = len(pairs) == len(self.link_pairs) and np.array_equal(pairs, self.link_pairs) \
+            and np.array_equal(weights, self.link_weights)
+        self.link_pairs, self.link_vectors = pairs, vectors
+        self.link_weights, self.link_frames = weights, frames
+        self._Ct = difference_operator(pairs, self.n).T.tocsr() if len(pairs) else None
+        if not same:
+            self._band_links = None
+            self._factor = None
+            self._factored_diag = None
+
+    def _band_with_links(self) -> np.ndarray | None:
+        """The band of ``A0 + C' W^2 C`` (None when it is not banded)."""
+        if not self._banded:
+            return None
+        if self._band_links is None:
+            if not len(self.link_pairs):
+                self._band_links = self._band0
+            else:
+                band = self._band0.copy()
+                a, b = self.link_pairs.min(1), self.link_pairs.max(1)
+                w2 = self.link_weights ** 2
+                if int((b - a).max()) >= band.shape[0]:
+                    raise ValueError("links must join vertices within the band")
+                np.add.at(band[0], a, w2)
+                np.add.at(band[0], b, w2)
+                np.add.at(band, (b - a, a), -w2)
+                self._band_links = band
+        return self._band_links
+
+    def _make_base(self, diag: np.ndarray) -> Factorization:
+        """A factor of ``A0 + C' W^2 C + diag(d)`` for one axis."""
+        band = self._band_with_links()
+        if band is not None:
+            band = band.copy()
+            band[0] += diag
+            return BandedCholesky(band=band)
+        A = self._A0 + sp.diags(diag)
+        if len(self.link_pairs):
+            C = self._Ct.T
+            A = A + C.T @ sp.diags(self.link_weights ** 2) @ C
+        return factorize(A)
+
     def _refactor(self, diag: np.ndarray) -> None:
         t0 = time.perf_counter()
-        self._regularized = not np.any(diag > 0)
-        if self._regularized:
-            # nothing pins the graph: a faint pull to the original fixes the translation
-            diag = np.full(self.n, 1e-6 * self.settings.position_weight ** 2)
+        # an axis nothing pins: a faint pull to the original fixes its translation
+        self._regularized = ~np.any(diag > 0, axis=0)
+        factored = diag.copy()
+        factored[:, self._regularized] = 1e-6 * self.settings.position_weight ** 2
         with single_thread_blas():
-            if self._band0 is None and bandwidth(self._A0) <= BANDED_MAX:
-                self._band0 = lower_band(self._A0)
-            if self._band0 is not None:
-                band = self._band0.copy()
-                band[0] += diag
-                base = BandedCholesky(band=band)
-            else:
-                base = factorize(self._A0 + sp.diags(diag))
-            self._factor = LowRankUpdated(base)
-        self._factored_diag = diag if not self._regularized else np.zeros(self.n)
+            self._factor = AxisFactors(self._make_base, factored, self.max_low_rank)
+        self._factored_diag = diag
         self.factor_s = time.perf_counter() - t0
 
-    def normal_matrix(self) -> sp.csr_matrix:
-        """``w_l^2 L'L + w_d^2 D'D + w_u^2 U'U`` of the current constraints: (n, n) sparse."""
-        return sp.csr_matrix(self._A0 + sp.diags(self._diag_of(self.control_vertices,
-                                                               self.control_weights)))
+    def normal_matrix(self, axis: int = 0) -> sp.csr_matrix:
+        """``w_l^2 L'L + w_d^2 D'D + C'W^2C + U'W^2U`` of the current constraints, for one
+        axis: (n, n) sparse."""
+        A = self._A0 + sp.diags(self._diag_of(self.control_vertices,
+                                              self.control_weights)[:, axis])
+        if len(self.link_pairs):
+            C = self._Ct.T
+            A = A + C.T @ sp.diags(self.link_weights ** 2) @ C
+        return sp.csr_matrix(A)
 
     def set_targets(self, targets: np.ndarray) -> None:
         """Move the targets of the current control vertices (no refactor)."""
@@ -412,9 +584,11 @@ class MotionLaplacianEditor:
         if targets.shape != self.control_targets.shape:
             raise ValueError("set_targets keeps the constraint set: same number of targets")
         self.control_targets = targets
+        if self._kabsch_keys:
+            self._keys_version += 1
 
     @property
-    def factor(self) -> Factorization:
+    def factor(self) -> AxisFactors:
         """The factor of the current constraint set (made on first use)."""
         if self._factor is None:
             self._refactor(self._diag_of(self.control_vertices, self.control_weights))
@@ -430,6 +604,10 @@ class MotionLaplacianEditor:
         so frames with fewer or collinear vertices get none; ``skip``: frames left out.
         """
         keys: dict[int, np.ndarray] = {}
+        weights = np.asarray(weights, dtype=np.float64)
+        if weights.ndim == 2:      # rows that hold every axis alike: a row of one axis keys nothing
+            whole = (weights == weights[:, :1]).all(axis=1) & (weights[:, 0] > 0)
+            vertices, targets, weights = vertices[whole], targets[whole], weights[whole, 0]
         if not len(vertices):
             return keys
         frames = vertices // self.Jg
@@ -460,21 +638,40 @@ class MotionLaplacianEditor:
         return kabsch(self.original.reshape(F, Jg, 3), V.reshape(F, Jg, 3))
 
     def _laplacian_rhs(self, T: np.ndarray) -> np.ndarray:
+        """The right-hand side of the rows that do not move with the targets: the
+        Laplacian's ``w_l^2 L' T delta`` and the links' ``C' W^2 T c``; and ``T delta``."""
         F, Jg = self.num_frames, self.Jg
         Td = np.einsum("fab,fjb->fja", T, self.delta.reshape(F, Jg, 3)).reshape(self.n, 3)
         wl = self.settings.laplacian_weight
-        return (wl * wl) * np.asarray(self.L.T @ Td), Td
+        rhs = (wl * wl) * np.asarray(self.L.T @ Td)
+        if len(self.link_pairs):
+            rhs += self._Ct @ (self.link_weights[:, None] ** 2 * self._link_targets(T))
+        return rhs, Td
 
-    def energy(self, V: np.ndarray, Td: np.ndarray, gamma: np.ndarray) -> float:
-        """Total energy ``w_l^2 E_l + w_u^2 E_p + w_d^2 E_d`` (paper eq. 9)."""
+    def _link_targets(self, T: np.ndarray) -> np.ndarray:
+        """(p, 3) the differences the links ask for, turned by their frames' ``T_k``."""
+        return np.einsum("pab,pb->pa", T[self.link_frames], self.link_vectors)
+
+    def _targets_rhs(self) -> np.ndarray:
+        """``U' W^2 u``: the position rows' part of the right-hand side, (n, 3)."""
+        rhs = np.asarray(self._Ut @ (self._w2 * self.control_targets)) if \
+            len(self.control_vertices) else np.zeros((self.n, 3))
+        if self._regularized.any():
+            rhs[:, self._regularized] += 1e-6 * self.settings.position_weight ** 2 \
+                * self.original[:, self._regularized]
+        return rhs
+
+    def energy(self, V: np.ndarray, Td: np.ndarray, gamma: np.ndarray,
+               T: np.ndarray | None = None) -> float:
+        """Total energy ``w_l^2 E_l + w_u^2 E_p + w_d^2 E_d`` (paper eq. 9), links included."""
         s = self.settings
         el = np.sum((self.L @ V - Td) ** 2)
-        ep = np.sum(self.control_weights[:, None] ** 2 / s.position_weight ** 2
-                    * (V[self.control_vertices] - self.control_targets) ** 2) \
-            if len(self.control_vertices) else 0.0
+        ep = float(np.sum(self._w2 * (V[self.control_vertices] - self.control_targets) ** 2))
         ed = np.sum((self.D @ V - gamma) ** 2)
-        return float(s.laplacian_weight ** 2 * el + s.position_weight ** 2 * ep
-                     + s.distance_weight ** 2 * ed)
+        if len(self.link_pairs) and T is not None:
+            r = self._Ct.T @ V - self._link_targets(T)
+            ep += float(np.sum(self.link_weights[:, None] ** 2 * r * r))
+        return float(s.laplacian_weight ** 2 * el + ep + s.distance_weight ** 2 * ed)
 
     def solve(self, iterations: int | None = None, track_energy: bool = False,
               warm_start: bool = False, tolerance: float | None = None) -> SolveResult:
@@ -488,8 +685,8 @@ class MotionLaplacianEditor:
             Also record the total energy after each solve (costs ~25%).
         warm_start : bool
             Start the dual correction from where the last solve left it
-            (an active set re-solving a nearly equal system converges in a
-            few iterations instead of starting over).
+            (a drag re-solving a nearly equal system converges in a few
+            iterations instead of starting over).
         tolerance : float, optional
             Stop below this RDE (default: the settings'; 0 runs every iteration).
 
@@ -497,8 +694,94 @@ class MotionLaplacianEditor:
         -------
         SolveResult
         """
+        s = self.settings
+        iterations = s.iterations if iterations is None else int(iterations)
+        tolerance = s.tolerance if tolerance is None else tolerance
         with single_thread_blas():
-            return self._solve(iterations, track_energy, warm_start, tolerance)
+            state = self.begin(warm_start, track_energy)
+            while state.iterations < iterations and state.rde[-1] > tolerance:
+                self.advance(state)
+            return self.finish(state)
+
+    def begin(self, warm_start: bool = False, track_energy: bool = False) -> "SolveState":
+        """The first solve of an update (Algorithm 1, line 1): the returned state is
+        advanced by :meth:`advance` and closed by :meth:`finish`.
+
+        Between steps a caller may move the targets (:meth:`set_targets`) or
+        change the rows (:meth:`set_constraints`, a low-rank update): the next
+        step solves with them, so an active set or a target correction runs
+        inside the one alternation instead of around it.
+        """
+        factor = self.factor
+        t0 = time.perf_counter()
+        T = self._rotations()
+        rhs_l, Td = self._laplacian_rhs(T)
+        gamma = np.einsum("rab,rb->ra", T[self.frame_of_row], self.orig_vectors)
+        gamma = _project_lengths(gamma, self.lengths, self.orig_vectors)
+        state = SolveState(T, Td, rhs_l, gamma, np.zeros_like(gamma), self._keys_version, t0,
+                           track_energy)
+        if warm_start and self._gamma is not None and self.settings.dual:
+            state.gamma, state.dual = self._gamma.copy(), self._dual.copy()
+        self._solve_into(state, factor, state.gamma - state.dual)
+        state.s = state.X + state.dual
+        return state
+
+    def advance(self, state: "SolveState") -> None:
+        """One bone-length iteration (Algorithm 1, lines 4-5) with the dual correction.
+
+        In the form a caller may accelerate: the state's ``s`` (the bone
+        vectors plus their scaled dual) is projected onto the bone lengths
+        (``gamma``), the dual is what the projection removed, the system is
+        solved for ``2 gamma - s`` and the next ``s`` is the new bone vectors
+        plus that dual (Douglas-Rachford splitting, the same iterates as
+        scaled ADMM on ``D V = gamma``).
+        """
+        if self.settings.rotation == "fit":
+            state.T = self._frame_rotations_fit(state.V)
+            state.rhs_l, state.Td = self._laplacian_rhs(state.T)
+        elif state.keys_version != self._keys_version:
+            state.T = self._rotations()
+            state.rhs_l, state.Td = self._laplacian_rhs(state.T)
+            state.keys_version = self._keys_version
+        if self.settings.dual:
+            state.gamma = _project_lengths(state.s, self.lengths, state.gamma)
+            state.dual = state.s - state.gamma
+        else:   # the paper's plain alternation
+            state.gamma = _project_lengths(state.X, self.lengths, state.gamma)
+        self._solve_into(state, self.factor, state.gamma - state.dual)
+        state.s = state.X + state.dual
+        state.iterations += 1
+
+    def _solve_into(self, state: "SolveState", factor: AxisFactors, bones: np.ndarray) -> None:
+        wd2 = self.settings.distance_weight ** 2
+        state.V = factor.solve(state.rhs_l + self._targets_rhs() + wd2 * (self._Dt @ bones))
+        state.X = self.D @ state.V
+        state.rde.append(self._rde(state.X))
+        if state.track_energy:
+            state.energy.append(self.energy(state.V, state.Td,
+                                            _project_lengths(state.X, self.lengths, state.gamma),
+                                            state.T))
+
+    def finish(self, state: "SolveState") -> SolveResult:
+        """Check the solution's health, keep the dual for a warm start: the SolveResult."""
+        elapsed = time.perf_counter() - state.t0
+        self._check_health(state.V)
+        if self.settings.dual:   # where the next warm start begins: this solution's projection
+            self._gamma = _project_lengths(state.s, self.lengths, state.gamma)
+            self._dual = state.s - self._gamma
+        else:
+            self._gamma, self._dual = state.gamma, state.dual
+        verts = state.V.reshape(self.num_frames, self.Jg, 3)
+        result = SolveResult(verts[:, self.graph.joint_vertex], verts, state.rde, state.energy,
+                             state.T, elapsed, state.iterations)
+        self.last = result
+        return result
+
+    def _rotations(self) -> np.ndarray:
+        """``T_k`` of every frame from the keys (identity without rotation control)."""
+        if self.settings.rotation == "none":
+            return np.broadcast_to(np.eye(3), (self.num_frames, 3, 3)).copy()
+        return slerp_rotations(self.num_frames, self.keyed_rotations())
 
     def _check_health(self, V: np.ndarray) -> None:
         """Refuse a solution that is not finite or that diverged (numerical health check).
@@ -526,9 +809,13 @@ class MotionLaplacianEditor:
                 f"{DIVERGENCE_FACTOR:g} x the size of the problem ({scale:.3g}); expected "
                 "moderate weights and targets")
 
-    def worst_length_error(self, vertices: np.ndarray) -> float:
-        """The largest relative length error of a bone in ``vertices`` (n, 3): the RDE's max."""
-        X = self.D @ vertices
+    def worst_length_error(self, vertices: np.ndarray, bone_vectors: np.ndarray | None = None
+                           ) -> float:
+        """The largest relative length error of a bone in ``vertices`` (n, 3): the RDE's max.
+
+        ``bone_vectors``: ``D @ vertices``, when already at hand.
+        """
+        X = self.D @ vertices if bone_vectors is None else bone_vectors
         norm = np.sqrt(np.einsum("ij,ij->i", X, X))
         rel = np.abs(norm / self._safe_lengths - 1.0)
         return float(rel[self.is_bone_row].max(initial=0.0))
@@ -536,58 +823,3 @@ class MotionLaplacianEditor:
     def _rde(self, X: np.ndarray) -> float:
         norm = np.sqrt(np.einsum("ij,ij->i", X, X))
         return float(self._bone_mean @ np.abs(norm / self._safe_lengths - 1.0))
-
-    def _solve(self, iterations: int | None, track_energy: bool,
-               warm_start: bool = False, tolerance: float | None = None) -> SolveResult:
-        s = self.settings
-        iterations = s.iterations if iterations is None else int(iterations)
-        tolerance = s.tolerance if tolerance is None else tolerance
-        factor = self.factor
-        t0 = time.perf_counter()
-        F, Jg = self.num_frames, self.Jg
-        wd2 = s.distance_weight ** 2
-        if s.rotation == "none":
-            T = np.broadcast_to(np.eye(3), (F, 3, 3)).copy()
-        else:
-            T = slerp_rotations(F, self.keyed_rotations())
-        rhs_l, Td = self._laplacian_rhs(T)
-        rhs_u = np.zeros((self.n, 3))
-        if len(self.control_vertices):
-            np.add.at(rhs_u, self.control_vertices,
-                      self.control_weights[:, None] ** 2 * self.control_targets)
-        if self._regularized:
-            rhs_u = rhs_u + 1e-6 * s.position_weight ** 2 * self.original
-        gamma = np.einsum("rab,rb->ra", T[self.frame_of_row], self.orig_vectors)
-        gamma = _project_lengths(gamma, self.lengths, self.orig_vectors)
-        dual = np.zeros_like(gamma)
-        if warm_start and self._dual is not None and self.settings.dual:
-            gamma, dual = self._gamma.copy(), self._dual.copy()
-        Dt = self._Dt
-        V = factor.solve(rhs_l + rhs_u + wd2 * (Dt @ (gamma - dual)))
-        X = self.D @ V
-        rde = [self._rde(X)]
-        energy = [self.energy(V, Td, gamma)] if track_energy else []
-        done = 0
-        for _ in range(iterations):
-            if rde[-1] <= tolerance:
-                break
-            if s.rotation == "fit":
-                T = self._frame_rotations_fit(V)
-                rhs_l, Td = self._laplacian_rhs(T)
-            gamma = _project_lengths(X + dual, self.lengths, gamma)
-            if s.dual:
-                dual = dual + X - gamma
-            V = factor.solve(rhs_l + rhs_u + wd2 * (Dt @ (gamma - dual)))
-            X = self.D @ V
-            rde.append(self._rde(X))
-            if track_energy:
-                energy.append(self.energy(V, Td, _project_lengths(X, self.lengths, gamma)))
-            done += 1
-        elapsed = time.perf_counter() - t0
-        self._check_health(V)
-        self._gamma, self._dual = gamma, dual
-        verts = V.reshape(F, Jg, 3)
-        result = SolveResult(verts[:, self.graph.joint_vertex], verts, rde, energy, T, elapsed,
-                             done)
-        self.last = result
-        return result

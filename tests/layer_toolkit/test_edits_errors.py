@@ -118,7 +118,7 @@ def test_good_edits_roundtrip_through_to_json(bundled_walk):
     # the defaults, written out: contacts kept, the clip's floor
     plain = parse_edits({"constraints": []}, m.skeleton, m.num_frames).to_json(m.skeleton)
     assert plain["contacts"] == "keep" and plain["ground"] is True
-    assert spec.settings.position_weight == 5.0 and spec.settings.distance_weight == 20.0
+    assert spec.settings.position_weight == 5.0 and spec.settings.distance_weight == 200.0
     assert spec.settings.rotation == "fit" and len(spec.constraints) == 5
 
 

@@ -193,12 +193,12 @@ def test_contacts_are_kept_on_the_bundled_walk(bundled_walk):
     kept = apply_edits(m, parse_edits(edit, m.skeleton, m.num_frames))
     off = apply_edits(m, parse_edits(dict(edit, contacts="off"), m.skeleton, m.num_frames))
     left = kept.contacts.of_side("left")
-    held = [r for r in kept.planted if r.joint in kept.contacts.joints[left]]
+    held = [r for r in kept.planted if not r.free and r.joint in kept.contacts.joints[left]]
     assert held
     drift = max(np.abs(kept.positions[r.held, r.joint] - r.targets).max() for r in held)
     drift_off = max(np.abs(off.positions[r.held, r.joint] - r.targets).max() for r in held)
     assert drift < 0.002 * h < drift_off
-    assert kept.kept.rounds >= 1 and kept.ground == floor_height(m.positions())
+    assert kept.kept.converged and kept.ground == floor_height(m.positions())
 
 
 # ---------------------------------------------------------------- shapes
