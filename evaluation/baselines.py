@@ -86,10 +86,10 @@ class PerFrameSpatialEditor(MotionLaplacianEditor):
         rhs, Td = super()._laplacian_rhs(T)
         return rhs + self._smooth_rhs, Td
 
-    def energy(self, V, Td, gamma) -> float:
+    def energy(self, V, Td, gamma, T=None) -> float:
         """Our energy (eq. 9 with the per-frame Laplacian) plus the smoothness term."""
         r = self.temporal_difference @ V - self.temporal_target
-        return super().energy(V, Td, gamma) + self.smoothness ** 2 * float(np.sum(r * r))
+        return super().energy(V, Td, gamma, T) + self.smoothness ** 2 * float(np.sum(r * r))
 
 
 def apply_edits_with(editor_factory, motion: Motion, spec: EditSpec,

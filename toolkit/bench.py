@@ -228,24 +228,72 @@ def bench_edits_parse(motion, constraints: int = 100_000) -> dict:
 
 
 def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict]:
-    """Median time of one edit (session, rows, every solve of the active set) and its rounds."""
+    """One edit the way ``motionlap edit`` runs it (:func:`toolkit.edits.apply_edits`):
+    the median of its report's ``timings.solve_s`` (the alternation, everything it keeps
+    included), and what it did (iterations, converged, the factorization, the whole edit)."""
     from .edits import apply_edits, parse_edits
 
     spec = parse_edits(doc, motion.skeleton, motion.num_frames)
-    outcome = apply_edits(motion, spec)
-    seconds = median_time(lambda: apply_edits(motion, spec), repeats)
-    return seconds, {"rounds": outcome.kept.rounds, "rows": outcome.kept.rows,
-                     "kept_runs": len(outcome.planted)}
+    P = motion.positions()
+    runs = []
+    for _ in range(max(repeats, 1)):
+        t0 = time.perf_counter()
+        outcome = apply_edits(motion, spec, P)
+        total = time.perf_counter() - t0
+        k = outcome.kept
+        runs.append((k.seconds - k.factor_seconds, k.factor_seconds, total))
+    solve, factor, total = (statistics.median(x) for x in zip(*runs))
+    k = outcome.kept
+    return solve, {"factor_s": factor, "edit_s": total, "iterations": k.iterations,
+                   "converged": k.converged, "unmet": k.unmet, "active_set_updates": k.updates,
+                   "rows": k.rows, "kept_runs": sum(not r.free for r in outcome.planted),
+                   "free_runs": sum(r.free for r in outcome.planted),
+                   "rde": float(outcome.result.rde_history[-1])}
+
+
+def tile_motion(motion, frames: int):
+    """A longer clip from a short one, played forward then backward (no jumps): a Motion."""
+    from .skeleton import Motion
+
+    reps = int(np.ceil(frames / motion.num_frames))
+
+    def pick(x):
+        return np.concatenate([x if i % 2 == 0 else x[::-1] for i in range(reps)])[:frames]
+
+    return Motion(motion.skeleton, pick(motion.rotations), pick(motion.translations),
+                  motion.frame_time)
+
+
+def bench_default_edit(motion, frames: int, repeats: int) -> dict:
+    """The speed a user gets: ``motionlap edit`` with the defaults (contacts and the ground
+    kept) on ``frames`` frames of the clip, the right foot moved mid-swing, the end frames
+    fixed; ``solve_s`` is the report's ``timings.solve_s``."""
+    from .contacts import detect_contacts
+
+    m = motion.slice(0, frames) if frames <= motion.num_frames else tile_motion(motion, frames)
+    F, h = m.num_frames, m.skeleton.height()
+    swing = np.flatnonzero(~detect_contacts(m.positions(), m.skeleton, m.frame_time)
+                           .foot("right"))
+    frame = int(swing[np.argmin(abs(swing - F // 2))]) if len(swing) else F // 2
+    doc = {"constraints": [{"frames": [0, 0], "fixed": True},
+                           {"frames": [F - 1, F - 1], "fixed": True},
+                           {"joint": "RightFoot", "frame": frame,
+                            "offset": [0.0, 0.05 * h, 0.09 * h]}]}
+    solve, info = _edit_time(m, doc, repeats)
+    off, _ = _edit_time(m, dict(doc, contacts="off", ground=False), repeats)
+    return {"frames": F, "solve_s": solve, **info, "off_solve_s": off,
+            "kept_over_off": solve / off if off > 0 else None}
 
 
 def bench_kept_edits(motion, repeats: int) -> dict:
-    """What keeping contacts and the ground costs an edit, against the same edit without.
+    """What keeping contacts, the ground and objects costs an edit, against the same user
+    constraints with ``"contacts": "off"`` and ``"ground": false``.
 
-    Two edits of the whole clip, nothing pinned by hand: the swinging right
-    foot moved at mid-clip (contacts kept / ``"contacts": "off"``), and the
-    hips lowered by 15% of the height for a second (ground kept / ``"ground":
-    false``, contacts kept in both): its active set adds rows for the joints
-    that would go below the floor.
+    Three edits of the whole clip, nothing pinned by hand: the swinging right
+    foot moved at mid-clip, the hips lowered by 15% of the height for a
+    second (the ground's active set adds rows for the joints that would go
+    below the floor), a hand held at a distance from a point and out of a
+    box it passes through. Times are the report's ``timings.solve_s``.
     """
     from .contacts import detect_contacts
 
@@ -260,12 +308,27 @@ def bench_kept_edits(motion, repeats: int) -> dict:
     hips = {"constraints": [{"joint": motion.skeleton.names[0], "frames": [a, b],
                              "offset": [0.0, -0.15 * h, 0.0]}]}
     out = {"frames": F}
-    for name, doc, plain in (("foot_contacts", foot, dict(foot, contacts="off")),
-                             ("hips_ground", hips, dict(hips, ground=False))):
+    P = motion.positions()
+    hand = motion.skeleton.index("RightHand")
+    f = F // 2
+    near = P[max(f - 10, 0):f + 11, hand]
+    objects = {"objects": [{"name": "cup", "point": (P[f, hand] + [0.05 * h, 0.03 * h, 0.0])
+                            .tolist()},
+                           {"name": "crate", "box": {"min": (near.min(0) - 0.01 * h).tolist(),
+                                                     "max": (near.max(0) + 0.01 * h).tolist()}}],
+               "distances": [{"a": ["RightHand", f], "b": {"object": "cup"},
+                              "length": 0.02 * h}],
+               "avoid": [{"object": "crate", "frames": [max(f - 10, 0), min(f + 10, F - 1)],
+                          "joints": ["RightHand"], "margin": 0.0}],
+               "constraints": []}
+    off = {"contacts": "off", "ground": False}
+    for name, doc, plain in (("foot_contacts", foot, dict(foot, **off)),
+                             ("hips_ground", hips, dict(hips, **off)),
+                             ("hand_objects", objects, dict(objects, **off))):
         kept_s, kept = _edit_time(motion, doc, repeats)
         plain_s, _ = _edit_time(motion, plain, repeats)
         out[name] = {"kept_s": kept_s, "without_s": plain_s, "extra_s": kept_s - plain_s,
-                     **kept}
+                     "kept_over_without": kept_s / plain_s if plain_s > 0 else None, **kept}
     return out
 
 
@@ -297,8 +360,14 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     }
     log("paper size (~2,900 vertices, the paper's Table 1)")
     results["paper_size"] = bench_graph(motion, 2910, repeats * 3, True, log)
+    log("  the default edit path at that size (motionlap edit, contacts and the ground kept)")
+    results["paper_size"]["default_edit"] = bench_default_edit(
+        motion, results["paper_size"]["frames"], repeats)
     log("large (~124,000 vertices: 31 joints x 4,000 frames)")
     results["large"] = bench_graph(motion, 124_000, max(repeats // 2, 2), not quick, log)
+    log("  the default edit path at that size")
+    results["large"]["default_edit"] = bench_default_edit(
+        motion, results["large"]["frames"], 1 if quick else 2)
     log("BVH load")
     results["bvh_load"] = bench_bvh_load(bvh_load_clip(clip), repeats)
     log("what keeping contacts and the ground costs an edit")
@@ -310,6 +379,8 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     for size in ("paper_size", "large"):
         r, t = results[size], results["targets"][size]
         met[size] = {k: bool(r[k] <= v) for k, v in t.items()}
+        # the update target, met by the path a user runs: the default edit's solve
+        met[size]["default_edit_solve_s"] = bool(r["default_edit"]["solve_s"] <= t["update_s"])
     met["edits_parse_100k_s"] = bool(results["edits_parse"]["parse_s"]
                                      <= results["targets"]["edits_parse_100k_s"])
     results["targets_met"] = met

@@ -59,6 +59,11 @@ def chunk_vertices(positions: np.ndarray, outcome: EditOutcome) -> np.ndarray:
     return positions[g0:g1 + 1][:, ed.graph.vertex_joint].reshape(-1, 3)
 
 
+def _travel(X: np.ndarray) -> float:
+    """Length of the path through the points X (k, 3)."""
+    return float(np.linalg.norm(np.diff(X, axis=0), axis=1).sum())
+
+
 def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: str) -> dict:
     """What the edit kept (contacts, ground, objects), measured on the written clip.
 
@@ -81,8 +86,7 @@ def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: st
         if run.free:
             # held to itself: how much more it slides, and how far its height changes
             new, old = written[run.held, run.joint], outcome.original[run.held, run.joint]
-            travel = lambda X: float(np.linalg.norm(np.diff(X @ flat, axis=0), axis=1).sum())  # noqa: E731
-            slide = max(slide, travel(new) - travel(old))
+            slide = max(slide, _travel(new @ flat) - _travel(old @ flat))
             lift = max(lift, float(np.abs((new - run.targets) @ up).max()))
             free.append(entry)
             continue
@@ -150,8 +154,12 @@ def edit_report(motion: Motion, outcome: EditOutcome, written: Motion,
         "rde": float(res.rde_history[-1]),
         "target_error_max": err_max,
         "target_error_relative_max": err_rel,
-        "timings": {"build_s": ed.build_s, "factor_s": ed.factor_s,
-                    "solve_s": outcome.kept.seconds if outcome.kept else res.solve_s},
+        # factor: the factorization of the constraint set and the low-rank updates the active
+        # set made; solve: the alternation itself (every iteration, all it keeps included)
+        "timings": {"build_s": ed.build_s,
+                    "factor_s": outcome.kept.factor_seconds if outcome.kept else ed.factor_s,
+                    "solve_s": outcome.kept.seconds - outcome.kept.factor_seconds
+                    if outcome.kept else res.solve_s},
         "factorization": ed.factor.kind,
         "settings": {**s.edits_json(), "dual": s.dual},
         "kept": kept_report(outcome, written_pos, sk, up_axis),

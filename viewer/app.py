@@ -1040,7 +1040,7 @@ class EditorWindow:
         self._refresh_frame()
         out = s.outcome
         steps.append((1e3 * (time.perf_counter() - t), 1e3 * s.last_solve_s,
-                      out.kept.rounds if out.kept is not None else 1, len(out.planted)))
+                      out.kept.iterations if out.kept is not None else 0, len(out.planted)))
         if mode == "off" and len(steps) >= BENCH_DRAG_STEPS:
             self._bench_write(st)
 
@@ -1051,7 +1051,7 @@ class EditorWindow:
         return {f"drag_step_ms_median{suffix}": float(np.median(x[:, 0])),
                 f"drag_step_ms_max{suffix}": float(np.max(x[:, 0])),
                 f"drag_solve_ms_median{suffix}": float(np.median(x[:, 1])),
-                f"drag_rounds_median{suffix}": float(np.median(x[:, 2])),
+                f"drag_iterations_median{suffix}": float(np.median(x[:, 2])),
                 f"drag_planted_runs{suffix}": int(np.median(x[:, 3]))}
 
     def _bench_write(self, st):

@@ -31,7 +31,7 @@ VIEWER_RUNS = (  # name, frames of the chunk, window size (None: the renderer's 
 #: What each run reports, summarised over the runs by their median.
 NUMBERS = ("present_fps", "present_fps_min", "tick_fps",
            "drag_step_ms_median", "drag_step_ms_max", "drag_solve_ms_median",
-           "drag_rounds_median", "drag_step_ms_median_contacts_off",
+           "drag_iterations_median", "drag_step_ms_median_contacts_off",
            "drag_step_ms_max_contacts_off", "drag_solve_ms_median_contacts_off")
 
 

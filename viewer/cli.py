@@ -275,6 +275,15 @@ def cmd_demo(args) -> int:
     t = report["timings"]
     print(f"  {report['vertices']} vertices: build {1e3 * t['build_s']:.1f} ms, "
           f"factor {1e3 * t['factor_s']:.1f} ms, update {1e3 * t['solve_s']:.1f} ms")
+    active = report["kept"].get("active_set", {})
+    contacts = report["kept"]["contacts"]
+    if not active.get("converged", True):
+        print(f"  NOT DONE: the edit stopped after {active['iterations']} iterations with "
+              f"{', '.join(active['unmet'])} unmet")
+    else:
+        print(f"  kept: {contacts['kept_runs']} contact runs held (drift at most "
+              f"{contacts['drift_max']:.2g}), {len(contacts['free_runs'])} carried by the edit; "
+              f"everything met in {active.get('iterations', report['iterations'])} iterations")
     print(f"  replay: motionlap edit {clip} --edits {out}/{stem}.edits.json -o edited.bvh "
           f"--report report.json")
     for path in _demo_extras(clip, out, stem, edits, out / f"{stem}.edited.bvh",

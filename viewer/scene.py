@@ -514,13 +514,13 @@ def kept_text(outcome) -> str:
     line += "\n" + ("no ground" if outcome.ground is None else f"ground at {outcome.ground:.3g}")
     kept = outcome.kept
     if kept is not None and not kept.converged:
-        # the active set stopped at its most rounds: say what is left unmet, if anything
+        # the alternation stopped at its most iterations: say what is left unmet, if anything
         name, worst = max(kept.worst.items(), key=lambda kv: kv[1], default=("", 0.0))
-        line += f"\n{kept.rounds} rounds (max)"
+        line += f"\n{kept.iterations} iterations (max)"
         if worst > 0:
             line += f", {name} off {worst:.2g}"
-    elif kept is not None and kept.rounds > 1:
-        line += f", {kept.rounds} rounds"
+    elif kept is not None:
+        line += f", {kept.iterations} iterations"
     return line
 
 

@@ -26,10 +26,9 @@ from toolkit.skeleton import Motion
 from toolkit.solver import SolverSettings
 
 # the settings a session starts with (the solver's defaults); "tolerance" only when given
-#: Rounds of the active set, and bone iterations in each, while a vertex is dragged (each
-#: mouse move goes on from the last; the release solves fully).
-PREVIEW_ROUNDS = 1
-PREVIEW_ITERATIONS = 5
+#: Iterations of the alternation while a vertex is dragged (each mouse move goes on from
+#: the last; the release solves fully).
+PREVIEW_ITERATIONS = 3
 DEFAULT_SETTINGS = {k: v for k, v in SolverSettings().edits_json().items() if k != "tolerance"}
 # what an edit keeps besides its constraints, with EDITS.json's defaults (toolkit.edits)
 DEFAULT_WORLD = {"contacts": "keep", "ground": True, "objects": [], "avoid": []}
@@ -160,9 +159,9 @@ class ViewerSession:
             self.session = EditSession(self.motion, spec, self.positions)
         else:
             self.session.update(spec)
-        # a drag's preview: one round, refined by the next mouse move, solved fresh on release
-        self.outcome = self.session.solve(max_rounds=PREVIEW_ROUNDS if preview else None,
-                                          iterations=PREVIEW_ITERATIONS if preview else None)
+        # a drag's preview: a few iterations, refined by the next mouse move, solved fresh on
+        # release
+        self.outcome = self.session.solve(iterations=PREVIEW_ITERATIONS if preview else None)
         self.last_solve_s = time.perf_counter() - t0
         return self.outcome
 

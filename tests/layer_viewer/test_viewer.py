@@ -326,10 +326,11 @@ def test_render_png_shows_both_motions_and_mp4_plays(cmu_clip, tmp_path):
         {"frames": [1, 1], "fixed": True},
         {"joint": "RightFoot", "frame": 80, "offset": [0, 4.0, 0]}]}))
     png = tmp_path / "r.png"
-    # frame 30 drawn strong: at the middle (80) the foot's strong skeleton and its held
-    # stance (the contacts are kept) cover the moving control point
+    # frame 70 drawn strong: near the edit, where the edited skeleton leaves the original
+    # (with the paper's temporal weights an edit stays local: at frame 30 the two coincide);
+    # at the middle (80) the foot's strong skeleton would cover the moving control point
     assert main(["render", str(clip), "--edits", str(edits), "-o", str(png),
-                 "--frame", "30"]) == 0
+                 "--frame", "70"]) == 0
     img = pixels(png)
     grey = (np.abs(img - 140).max(axis=2) < 25)                       # original, strong
     green = (img[..., 1] > 130) & (img[..., 0] < 80) & (img[..., 2] < 110)  # edited

@@ -110,13 +110,14 @@ def test_panel_lines():
     assert "1280x800 as asked" in asked and "560x350 plays at >= 30 frames/s" in asked
     assert sc.renderer_text("NVIDIA GeForce RTX 3060/PCIe/SSE2", False, (1280, 800), False) == \
         "renderer NVIDIA GeForce RTX 3060/PCIe/SSE2: 1280x800"
-    kept = types.SimpleNamespace(converged=True, rounds=3, worst={"ground": 0.0})
+    kept = types.SimpleNamespace(converged=True, iterations=3, worst={"ground": 0.0})
     out = types.SimpleNamespace(contact_mode="keep", planted=[1, 2], released=[3], ground=-0.5,
                                 kept=kept)
-    assert sc.kept_text(out) == "contacts kept: 2 runs held, 1 released\nground at -0.5, 3 rounds"
+    assert sc.kept_text(out) == \
+        "contacts kept: 2 runs held, 1 released\nground at -0.5, 3 iterations"
     out.contact_mode, out.ground = "off", None
-    out.kept = types.SimpleNamespace(converged=False, rounds=12,
+    out.kept = types.SimpleNamespace(converged=False, iterations=12,
                                      worst={"ground": 0.01, "crate": 0.25})
-    assert sc.kept_text(out) == "contacts off\nno ground\n12 rounds (max), crate off 0.25"
+    assert sc.kept_text(out) == "contacts off\nno ground\n12 iterations (max), crate off 0.25"
     out.kept.worst = {"ground": 0.0}
-    assert sc.kept_text(out) == "contacts off\nno ground\n12 rounds (max)"
+    assert sc.kept_text(out) == "contacts off\nno ground\n12 iterations (max)"
