@@ -17,6 +17,7 @@ import contextlib
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg.lapack import dpbtrs as _dpbtrs
 import scipy.sparse as sp
 
 
@@ -122,8 +123,13 @@ class BandedCholesky(Factorization):
         self.cb = sla.cholesky_banded(band, lower=True, overwrite_ab=True, check_finite=False)
 
     def solve(self, B: np.ndarray) -> np.ndarray:
-        # callers that solve in a loop pin BLAS once around it (single_thread_blas)
-        return sla.cho_solve_banded((self.cb, True), B, overwrite_b=False, check_finite=False)
+        # callers that solve in a loop pin BLAS once around it (single_thread_blas); LAPACK's
+        # dpbtrs directly: scipy's wrapper checks cost as much as a small solve
+        B = np.asarray(B, dtype=np.float64)
+        X, info = _dpbtrs(self.cb, B if B.ndim == 2 else B[:, None], lower=1)
+        if info != 0:  # pragma: no cover - LAPACK rejects its own factor's shape
+            raise ValueError(f"dpbtrs failed (info {info})")
+        return X if B.ndim == 2 else X[:, 0]
 
     @property
     def nbytes(self) -> int:
@@ -246,7 +252,10 @@ class LowRankUpdated(Factorization):
         self._capacitance_lu = sla.lu_factor(cap)
 
     def solve(self, B: np.ndarray) -> np.ndarray:
-        X = self.base.solve(B)
+        return self.correct(self.base.solve(B))
+
+    def correct(self, X: np.ndarray) -> np.ndarray:
+        """The Woodbury correction of a base solution ``X = A^{-1} B``."""
         if not self.vertices:
             return X
         corr = sla.lu_solve(self._capacitance_lu, X[self._idx])
@@ -357,11 +366,21 @@ class AxisFactors:
             self._refactor(refactor)
 
     def solve(self, B: np.ndarray) -> np.ndarray:
-        """``X`` (n, 3) with every column solved by its axis's factor."""
-        X = np.empty_like(B, dtype=np.float64)
-        seen: dict[int, list[int]] = {}
+        """``X`` (n, 3) with every column solved by its axis's factor (one base solve for
+        the columns that share a base, then each axis's low-rank correction)."""
+        bases: dict[int, list[int]] = {}
         for a, f in enumerate(self.axes):
-            seen.setdefault(id(f), []).append(a)
-        for cols in seen.values():
-            X[:, cols] = self.axes[cols[0]].solve(np.ascontiguousarray(B[:, cols]))
+            bases.setdefault(id(f.base), []).append(a)
+        if len(bases) == 1:
+            X = self.axes[0].base.solve(B)
+        else:
+            X = np.empty_like(B, dtype=np.float64)
+            for cols in bases.values():
+                X[:, cols] = self.axes[cols[0]].base.solve(np.ascontiguousarray(B[:, cols]))
+        wrappers: dict[int, list[int]] = {}
+        for a, f in enumerate(self.axes):
+            if f.rank:
+                wrappers.setdefault(id(f), []).append(a)
+        for cols in wrappers.values():
+            X[:, cols] = self.axes[cols[0]].correct(X[:, cols])
         return X

@@ -46,7 +46,7 @@ TOLERANCE_FRACTION = 1e-4
 #: A held contact is met within this fraction of the body's height.
 CONTACT_FRACTION = 2e-4
 #: The alternation goes on while a bone is off its length by more than this fraction.
-BONE_FRACTION = 1e-3
+BONE_FRACTION = 2e-3
 #: A world row is shifted at most this fraction of the body's height past its surface.
 CORRECTION_CAP = 0.05
 #: A user's target is met within this fraction of its displacement.
@@ -337,8 +337,7 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                 unmet.append("targets")
             # every bone as exact as the mean asks, to a margin: the written file's forward
             # kinematics has no slack for a bone the alternation left long
-            loose = state.rde[-1] > s.tolerance or \
-                editor.worst_length_error(V, state.X) > BONE_FRACTION
+            loose = state.rde[-1] > s.tolerance or state.worst > BONE_FRACTION
             if loose:
                 unmet.append("bone lengths")
             if not unmet:
@@ -352,8 +351,8 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                 constrain(V)
                 updates += 1
                 mixing.reset()      # another system: the history says nothing of it
-            else:
-                retarget(V)
+            elif aim or len(unmet) > loose:
+                retarget(V)         # the targets moved (corrections, world rows)
             editor.advance(state)
             if s.dual:
                 accelerate(mixing, state)

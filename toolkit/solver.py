@@ -143,6 +143,7 @@ class SolveState:
     V: np.ndarray | None = None     # (n, 3) the last solution
     X: np.ndarray | None = None     # (R, 3) its bone vectors
     s: np.ndarray | None = None     # (R, 3) its bone vectors plus the dual: what is projected next
+    worst: float = 0.0              # its largest relative bone length error
     rde: list = field(default_factory=list)
     energy: list = field(default_factory=list)
     iterations: int = 0
@@ -158,7 +159,7 @@ class AndersonMixing:
     *Anderson acceleration for geometry optimization and physics
     simulation*, SIGGRAPH 2018; Zhang et al., *Accelerating ADMM for
     efficient simulation and optimization*, SIGGRAPH Asia 2019). Guarded: a
-    residual that grows past the best seen restarts the history.
+    residual that grows past four times the best seen restarts the history.
 
     Parameters
     ----------
@@ -173,8 +174,9 @@ class AndersonMixing:
     def reset(self) -> None:
         """Forget the history (the system changed)."""
         self.x: np.ndarray | None = None    # for a caller: the iterate the next step starts from
-        self._dG: list[np.ndarray] = []
-        self._dF: list[np.ndarray] = []
+        self._dG = self._dF = None          # (depth, N) rings of differences
+        self._gram = np.zeros((self.depth, self.depth))
+        self._count = 0                     # differences stored
         self._g = self._f = None
         self._best = np.inf
 
@@ -186,23 +188,30 @@ class AndersonMixing:
             self.reset()
         self._best = min(self._best, size)
         if self._f is not None:
-            self._dG.append(g - self._g)
-            self._dF.append(f - self._f)
-            if len(self._dF) > self.depth:
-                self._dG.pop(0)
-                self._dF.pop(0)
+            if self._dF is None:
+                self._dF = np.empty((self.depth, len(f)))
+                self._dG = np.empty((self.depth, len(f)))
+            slot = self._count % self.depth
+            self._dF[slot] = f - self._f
+            self._dG[slot] = g - self._g
+            self._count += 1
+            # the Gram matrix of the differences, one new row and column per step
+            k = min(self._count, self.depth)
+            row = self._dF[:k] @ self._dF[slot]
+            self._gram[slot, :k] = row
+            self._gram[:k, slot] = row
         self._g, self._f = g, f
-        if not self._dF:
+        k = min(self._count, self.depth)
+        if not k:
             return g
-        F = np.stack(self._dF)
-        M = F @ F.T
-        M[np.diag_indices_from(M)] += 1e-10 * max(float(np.trace(M)), 1e-300)
+        M = self._gram[:k, :k].copy()
+        M.flat[::k + 1] += 1e-10 * max(float(np.trace(M)), 1e-300)
         try:
-            w = np.linalg.solve(M, F @ f)
+            w = np.linalg.solve(M, self._dF[:k] @ f)
         except np.linalg.LinAlgError:
             self.reset()
             return g
-        return g - np.stack(self._dG).T @ w
+        return g - w @ self._dG[:k]
 
 
 def _project_lengths(x: np.ndarray, lengths: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -756,7 +765,9 @@ class MotionLaplacianEditor:
         wd2 = self.settings.distance_weight ** 2
         state.V = factor.solve(state.rhs_l + self._targets_rhs() + wd2 * (self._Dt @ bones))
         state.X = self.D @ state.V
-        state.rde.append(self._rde(state.X))
+        rel = self._relative_errors(state.X)
+        state.rde.append(float(self._bone_mean @ rel))
+        state.worst = float(rel[self.is_bone_row].max(initial=0.0))
         if state.track_energy:
             state.energy.append(self.energy(state.V, state.Td,
                                             _project_lengths(state.X, self.lengths, state.gamma),
@@ -820,6 +831,10 @@ class MotionLaplacianEditor:
         rel = np.abs(norm / self._safe_lengths - 1.0)
         return float(rel[self.is_bone_row].max(initial=0.0))
 
-    def _rde(self, X: np.ndarray) -> float:
+    def _relative_errors(self, X: np.ndarray) -> np.ndarray:
+        """``| |x_r| / l_r - 1 |`` of every row's vector X (R, 3)."""
         norm = np.sqrt(np.einsum("ij,ij->i", X, X))
-        return float(self._bone_mean @ np.abs(norm / self._safe_lengths - 1.0))
+        return np.abs(norm / self._safe_lengths - 1.0)
+
+    def _rde(self, X: np.ndarray) -> float:
+        return float(self._bone_mean @ self._relative_errors(X))
