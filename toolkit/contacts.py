@@ -196,10 +196,14 @@ class Contacts:
 
     def runs(self) -> list[tuple[int, int, int]]:
         """Every contact run: ``(column i, first frame, last frame)``, by joint then time."""
-        out = []
-        for i in range(len(self.joints)):
-            out += [(i, int(r[0]), int(r[-1])) for r in contact_runs(self.mask[:, i])]
-        return out
+        key = self.mask.tobytes()
+        cached = self.__dict__.get("_runs")
+        if cached is None or cached[0] != key:    # found once per mask (edits ask often)
+            out = []
+            for i in range(len(self.joints)):
+                out += [(i, int(r[0]), int(r[-1])) for r in contact_runs(self.mask[:, i])]
+            self.__dict__["_runs"] = cached = (key, out)
+        return list(cached[1])
 
     def of_joint(self, joint: int) -> np.ndarray:
         """(F,) bool contact frames of a skeleton joint (all False if not a foot joint)."""

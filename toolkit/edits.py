@@ -44,7 +44,7 @@ from .errors import MotionlapError
 from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
 from .jsonio import load_json_with_lines
 from .keeping import (CORRECTION_CAP, Anchor, KeptSolve, PlantedRun, TargetCorrection, WorldRows,
-                      contact_rows, solve_kept)
+                      contact_rows, move_runs, solve_kept)
 from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
@@ -738,6 +738,7 @@ class EditSession:
         self._layout = None
         self._world: list[WorldRows] = []
         self._world_key = None
+        self._contacts_key = None
         self._solved = False
         self.correction: TargetCorrection | None = None
         self.update(spec)
@@ -754,7 +755,7 @@ class EditSession:
             self.editor = self.editor_factory(sk, P[g0:g1 + 1], spec.settings,
                                               distances or None)
             self._layout = layout
-            self._world_key = None
+            self._world_key = self._contacts_key = None
             self._solved = False
         self.spec, self.edges, self.graph_frames = spec, edges, (g0, g1)
         editor = self.editor
@@ -820,7 +821,7 @@ class EditSession:
         """The rows keeping the contacts of the chunk: position rows ``(vertices, targets,
         weights (m, 3))`` (held runs, and the height rows of free runs: the up axis alone) and
         the links of the free runs ``(pairs, vectors, weights, frames)``."""
-        P, sk, editor = self.positions, self.motion.skeleton, self.editor
+        P, sk = self.positions, self.motion.skeleton
         whole = np.zeros(len(P), dtype=bool)
         anchors: dict[int, Anchor] = {}
         joint_constraints = []
@@ -838,11 +839,37 @@ class EditSession:
         for f in (g0, g1):
             if not spec.frames[0] <= f <= spec.frames[1]:
                 anchors[f] = Anchor(f, np.eye(3), np.zeros(3))
-        kept = contact_rows(self.contacts, P, spec.frames, [anchors[f] for f in sorted(anchors)],
-                            joint_constraints, whole)
+        # only the constraints on foot joints shape the contact rows: a drag of a hand, or a
+        # solve again with the same feet, reuses them
+        side = dict(zip(map(int, self.contacts.joints), self.contacts.sides))
+        joint_constraints = [c for c in joint_constraints if c[0] in side]
+
+        def shape_of(j, c0, c1, d):
+            # only whether a foot moves shapes the rows (a drag of it reuses them: a stance it
+            # moves is carried to the new displacement by move_runs)
+            return (j, c0, c1, bool(np.any(d)))
+
+        key = (spec.frames, g0, g1, whole.tobytes(),
+               tuple((f, a.R.tobytes(), a.t.tobytes()) for f, a in sorted(anchors.items())),
+               tuple(shape_of(*c) for c in joint_constraints))
+        if self._contacts_key != key:
+            self._contacts_key = key
+            kept = contact_rows(self.contacts, P, spec.frames,
+                                [anchors[f] for f in sorted(anchors)], joint_constraints, whole)
+            self._contacts_built = self._contact_arrays(kept, g0, P)
+            self._contacts_kept = kept
+        else:
+            kept = self._contacts_kept
+            move_runs(kept, joint_constraints)
+            self._contacts_built = self._contact_arrays(kept, g0, P)
         self.planted, self.released = kept.runs, kept.released
+        return self._contacts_built
+
+    def _contact_arrays(self, kept, g0: int, P: np.ndarray):
+        """The rows of :func:`toolkit.keeping.contact_rows` on this editor's vertices."""
+        editor = self.editor
         vj, Jg = editor.graph.joint_vertex, editor.Jg
-        w = spec.settings.contact_weight
+        w = editor.settings.contact_weight
         up_axes = np.abs(up_vector(self.up))
         verts = [(fr - g0) * Jg + vj[j] for fr, j, _ in kept.held]
         targets = [t for _, _, t in kept.held]

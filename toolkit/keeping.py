@@ -342,9 +342,6 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                 unmet.append("bone lengths")
             if not unmet:
                 break
-            if state.iterations >= cap:
-                converged = False
-                break
             if aim:
                 correction.step(V, settled=not loose)
             if added:
@@ -353,6 +350,11 @@ def solve_kept(editor: MotionLaplacianEditor, verts: np.ndarray, targets: np.nda
                 mixing.reset()      # another system: the history says nothing of it
             elif aim or len(unmet) > loose:
                 retarget(V)         # the targets moved (corrections, world rows)
+            if state.iterations >= cap:
+                # what was updated stays for the next solve that starts warm (a drag's next
+                # mouse move goes on from here)
+                converged = False
+                break
             editor.advance(state)
             if s.dual:
                 accelerate(mixing, state)
@@ -447,6 +449,7 @@ class PlantedRun:
     targets: np.ndarray           # (k, 3) where they are held
     rotation: np.ndarray          # (3, 3) the body's turn the run was moved with
     free: bool = False            # held by links: its place is the edit's
+    moved_by: int = -1            # the joint constraint whose displacement moved it (-1: none)
 
 
 def runs_to_keep(contacts: Contacts, chunk: tuple[int, int]) -> list[tuple[int, int, int]]:
@@ -521,23 +524,23 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
     """
     sides = {int(j): s for j, s in zip(contacts.joints, contacts.sides)}
     groups = stances(runs_to_keep(contacts, chunk), contacts.sides)
-    moved: dict[int, np.ndarray] = {}      # stance -> the user's displacement
+    moved: dict[int, tuple] = {}           # stance -> (the user's displacement, constraint)
     free_stances: set[int] = set()
-    for cj, c0, c1, disp in joint_constraints:
+    for k, (cj, c0, c1, disp) in enumerate(joint_constraints):
         if cj not in sides:
             continue
         mine = [g for g, (s, a, b, _) in enumerate(groups) if s == sides[cj]]
         hit = [g for g in mine if groups[g][1] <= c1 and groups[g][2] >= c0]
         if hit:
             for g in hit:
-                moved.setdefault(g, disp)
+                moved.setdefault(g, (disp, k))
         elif np.any(disp):
             before = [g for g in mine if groups[g][2] < c0]
             after = [g for g in mine if groups[g][1] > c1]
             free_stances.update(before[-1:] + after[:1])
     out = ContactRows()
     for g, (side, _, _, members) in enumerate(groups):
-        d = moved.get(g, np.zeros(3))
+        d, by = moved.get(g, (np.zeros(3), -1))
         for i, s, e in members:
             j = int(contacts.joints[i])
             frames = np.arange(s, e + 1)
@@ -548,18 +551,30 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
                     own |= (frames >= c0) & (frames <= c1)
             frames = frames[~own]
             if len(frames):
-                _keep_run(P, j, (s, e), frames, anchors, d, g in free_stances, out)
+                _keep_run(P, j, (s, e), frames, anchors, d, g in free_stances, out, by)
     return out
 
 
-def _keep_run(P, j, run, frames, anchors, d, free, out: ContactRows) -> None:
+def move_runs(kept: ContactRows, joint_constraints) -> None:
+    """Carry the held runs that user constraints move to those constraints' displacements now
+    (a drag of a foot inside its contact: the rows keep their shape, only where they are)."""
+    for run in kept.runs:
+        if run.moved_by < 0:
+            continue
+        d = np.asarray(joint_constraints[run.moved_by][3], dtype=np.float64)
+        if not np.array_equal(d, run.displacement):
+            run.targets += d - run.displacement     # in place: the held rows share it
+            run.displacement = d
+
+
+def _keep_run(P, j, run, frames, anchors, d, free, out: ContactRows, by: int = -1) -> None:
     """Where one run of joint ``j`` is held (see :func:`contact_rows`), added to ``out``."""
     s, e = run
     inside = [x for x in anchors if s <= x.frame <= e]
     R, t = (inside[0].R, inside[0].t) if inside else \
         blended_transform(anchors, float(frames.mean()))
     targets = P[frames, j] @ R.T + t + d
-    if not inside and not np.allclose(R, np.eye(3), atol=1e-9):
+    if not inside and np.abs(R - np.eye(3)).max() > 1e-9:
         # between a turn and the rest: the slerped frames turn the body over the foot, and
         # no planted place agrees with them (held, even to itself, the foot would have to
         # pivot); the turn wins
@@ -571,4 +586,5 @@ def _keep_run(P, j, run, frames, anchors, d, free, out: ContactRows) -> None:
         out.runs.append(PlantedRun(j, (s, e), d, frames, targets, R, free=True))
     else:
         out.held.append((frames, j, targets))
-        out.runs.append(PlantedRun(j, (s, e), d, frames, targets, R))
+        out.runs.append(PlantedRun(j, (s, e), np.array(d, dtype=np.float64), frames, targets, R,
+                                   moved_by=by if np.any(d) else -1))

@@ -329,8 +329,11 @@ class MotionLaplacianEditor:
         self.key_rotations: dict[int, np.ndarray] = {}
         self._kabsch_keys = True
         self._keys_version = 0
+        self._links_version = 0
+        self._rhs_cache = None
         self._w2 = np.zeros((0, 3))
         self._Ut = sp.csr_matrix((self.n, 0))
+        self._Ut_vertices = np.zeros(0, dtype=np.int64)
         self.max_low_rank = 24
         # links: rows holding the difference of two vertices (set_links)
         self.link_pairs = np.zeros((0, 2), dtype=np.int64)
@@ -476,8 +479,11 @@ class MotionLaplacianEditor:
         self.control_vertices, self.control_targets, self.control_weights = \
             vertices, targets, weights
         self._w2 = weights ** 2
-        self._Ut = sp.csr_matrix((np.ones(len(vertices)), (vertices, np.arange(len(vertices)))),
-                                 shape=(self.n, len(vertices)))
+        if len(vertices) != self._Ut.shape[1] or not np.array_equal(vertices, self._Ut_vertices):
+            self._Ut = sp.csr_matrix((np.ones(len(vertices)),
+                                      (vertices, np.arange(len(vertices)))),
+                                     shape=(self.n, len(vertices)))
+            self._Ut_vertices = vertices
         self.key_rotations = dict(key_rotations or {})
         self._kabsch_keys = kabsch_keys
         self._keys_version += 1
@@ -526,6 +532,9 @@ class MotionLaplacianEditor:
             raise ValueError("link vertex out of range")
         same = len(pairs) == len(self.link_pairs) and np.array_equal(pairs, self.link_pairs) \
             and np.array_equal(weights, self.link_weights)
+        if not (same and np.array_equal(vectors, self.link_vectors)
+                and np.array_equal(frames, self.link_frames)):
+            self._links_version += 1
         self.link_pairs, self.link_vectors = pairs, vectors
         self.link_weights, self.link_frames = weights, frames
         self._Ct = difference_operator(pairs, self.n).T.tocsr() if len(pairs) else None
@@ -723,8 +732,7 @@ class MotionLaplacianEditor:
         """
         factor = self.factor
         t0 = time.perf_counter()
-        T = self._rotations()
-        rhs_l, Td = self._laplacian_rhs(T)
+        T, rhs_l, Td = self._rotations_and_rhs()
         gamma = np.einsum("rab,rb->ra", T[self.frame_of_row], self.orig_vectors)
         gamma = _project_lengths(gamma, self.lengths, self.orig_vectors)
         state = SolveState(T, Td, rhs_l, gamma, np.zeros_like(gamma), self._keys_version, t0,
@@ -749,8 +757,7 @@ class MotionLaplacianEditor:
             state.T = self._frame_rotations_fit(state.V)
             state.rhs_l, state.Td = self._laplacian_rhs(state.T)
         elif state.keys_version != self._keys_version:
-            state.T = self._rotations()
-            state.rhs_l, state.Td = self._laplacian_rhs(state.T)
+            state.T, state.rhs_l, state.Td = self._rotations_and_rhs()
             state.keys_version = self._keys_version
         if self.settings.dual:
             state.gamma = _project_lengths(state.s, self.lengths, state.gamma)
@@ -787,6 +794,23 @@ class MotionLaplacianEditor:
                              state.T, elapsed, state.iterations)
         self.last = result
         return result
+
+    def _rotations_and_rhs(self):
+        """``T_k``, the right-hand side that does not move with the targets, and ``T delta``;
+        kept while the keys and the links stay the same (a drag moves only targets)."""
+        keys = self.keyed_rotations() if self.settings.rotation != "none" else {}
+        frames = sorted(keys)
+        signature = (self.settings.rotation, self.settings.laplacian_weight, tuple(frames),
+                     self._links_version,
+                     np.stack([keys[k] for k in frames]).tobytes() if frames else b"")
+        cached = self._rhs_cache
+        if cached is not None and cached[0] == signature:
+            return cached[1]
+        T = np.broadcast_to(np.eye(3), (self.num_frames, 3, 3)).copy() if not keys \
+            else slerp_rotations(self.num_frames, keys)
+        rhs_l, Td = self._laplacian_rhs(T)
+        self._rhs_cache = (signature, (T, rhs_l, Td))
+        return T, rhs_l, Td
 
     def _rotations(self) -> np.ndarray:
         """``T_k`` of every frame from the keys (identity without rotation control)."""

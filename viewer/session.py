@@ -26,9 +26,10 @@ from toolkit.skeleton import Motion
 from toolkit.solver import SolverSettings
 
 # the settings a session starts with (the solver's defaults); "tolerance" only when given
-#: Iterations of the alternation while a vertex is dragged (each mouse move goes on from
-#: the last; the release solves fully).
-PREVIEW_ITERATIONS = 3
+#: Iterations of the alternation after the first solve while a vertex is dragged: none, one
+#: solve per mouse move, which starts from where the last left off (the bones' dual, the
+#: target correction, the ground's rows); the release solves fully.
+PREVIEW_ITERATIONS = 0
 DEFAULT_SETTINGS = {k: v for k, v in SolverSettings().edits_json().items() if k != "tolerance"}
 # what an edit keeps besides its constraints, with EDITS.json's defaults (toolkit.edits)
 DEFAULT_WORLD = {"contacts": "keep", "ground": True, "objects": [], "avoid": []}

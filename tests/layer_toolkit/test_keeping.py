@@ -262,3 +262,50 @@ def test_a_drag_ends_where_a_fresh_solve_of_the_saved_edit_does(bundled_walk):
     fresh = apply_edits(m, lift(7))
     assert np.abs(dragged.positions - fresh.positions).max() < 0.05 * h   # close while dragging
     assert np.abs(session.solve(fresh=True).positions - fresh.positions).max() < 1e-6 * h
+
+
+def test_a_drag_reuses_the_contact_rows_and_gets_the_rows_a_fresh_edit_gets(bundled_walk):
+    """The rows of a session that moved a foot (inside its stance, then in its swing) equal
+    the rows a new session builds for the same document: the cached shape carried by the new
+    displacement is no other edit."""
+    from toolkit.edits import EditSession
+
+    m = read_bvh(bundled_walk)
+    c = detect_contacts(m.positions(), m.skeleton, m.frame_time)
+    stance = int(np.flatnonzero(c.foot("right"))[40])
+    swing = int(np.flatnonzero(~c.foot("right"))[40])
+    for frame in (stance, swing):
+        doc = lambda dy: {"constraints": [  # noqa: E731
+            {"frames": [0, 0], "fixed": True},
+            {"joint": "RightFoot", "frame": frame, "offset": [0.0, dy, 0.3 * dy]}]}
+        live = EditSession(m, parse_edits(doc(0.5), m.skeleton, m.num_frames))
+        live.solve()
+        for dy in (0.8, 1.1):
+            live.update(parse_edits(doc(dy), m.skeleton, m.num_frames))
+            fresh = EditSession(m, parse_edits(doc(dy), m.skeleton, m.num_frames))
+            for a, b in zip(live.rows, fresh.rows):     # to rounding: moved, not rebuilt
+                assert a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-9)
+            assert np.array_equal(live.editor.link_pairs, fresh.editor.link_pairs)
+            assert np.array_equal(live.editor.link_vectors, fresh.editor.link_vectors)
+
+
+def test_the_stances_around_an_edited_swing_are_held_to_themselves(cmu_clip):
+    """Moving a swinging foot carries its two stances (links and a height row, no round of
+    solves): they land where the edit puts them, without sliding or lifting during the run."""
+    m = read_bvh(cmu_clip("cmu_02_01_walk.bvh"))
+    m = m.slice(1, m.num_frames)
+    c = detect_contacts(m.positions(), m.skeleton, m.frame_time)
+    swing = contact_runs(~c.foot("right"))
+    frame = int(np.median(swing[len(swing) // 2]))
+    h = m.skeleton.height()
+    spec = parse_edits({"constraints": [{"joint": "RightFoot", "frame": frame,
+                                         "offset": [0.0, 0.05 * h, 0.09 * h]}]},
+                       m.skeleton, m.num_frames)
+    out = apply_edits(m, spec)
+    free = [r for r in out.planted if r.free]
+    assert free and out.kept.converged
+    for r in free:
+        new, old = out.positions[r.held, r.joint], out.original[r.held, r.joint]
+        travel = lambda X: np.linalg.norm(np.diff(X[:, [0, 2]], axis=0), axis=1).sum()  # noqa
+        assert travel(new) <= travel(old) + 0.5 * CM
+        assert np.abs((new - old)[:, 1] - (new - old)[0, 1]).max() <= 0.5 * CM

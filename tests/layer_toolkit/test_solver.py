@@ -207,3 +207,46 @@ def test_distance_constraint_is_met(walk):
                        - r.positions[50, m.skeleton.index("RightHand")])
     assert d == pytest.approx(0.1 * h, rel=0.02)
     assert r.rde_history[-1] < 1e-4
+
+
+def test_axis_factors_solve_each_axis_with_its_own_rows():
+    """Rows on one axis (a height row) are a low-rank update of the factor the axes share,
+    and more than a few are a factor of their own: both solve each axis's system exactly."""
+    from toolkit.factor import AxisFactors
+
+    rng = np.random.default_rng(0)
+    n = 60
+    M = sp.random(n, n, density=0.05, random_state=1)
+    A = sp.csr_matrix(M.T @ M + sp.eye(n))
+    make = lambda d: factorize(A + sp.diags(d))  # noqa: E731
+    diag = np.zeros((n, 3))
+    diag[[3, 7], 1] = 5.0                       # the up axis holds two vertices more
+    f = AxisFactors(make, diag, max_low_rank=4)
+    assert f.factor_count == 1 and f.axes[0] is f.axes[2] and f.axes[1].rank == 2
+    B = rng.normal(size=(n, 3))
+    X = f.solve(B)
+    for a in range(3):
+        assert np.allclose((A + sp.diags(diag[:, a])) @ X[:, a], B[:, a])
+    diag[10:20, 0] = 2.0                         # ten more on x: past the low rank, refactored
+    f.update(diag)
+    assert f.factor_count == 2
+    X = f.solve(B)
+    for a in range(3):
+        assert np.allclose((A + sp.diags(diag[:, a])) @ X[:, a], B[:, a])
+
+
+def test_anderson_mixing_converges_faster_than_the_plain_iteration():
+    from toolkit.solver import AndersonMixing
+
+    rng = np.random.default_rng(2)
+    Q, _ = np.linalg.qr(rng.normal(size=(40, 40)))
+    G = Q @ np.diag(np.linspace(0.5, 0.97, 40)) @ Q.T   # a slow linear contraction
+    c = rng.normal(size=40)
+    fixed = np.linalg.solve(np.eye(40) - G, c)
+    plain = np.zeros(40)
+    mixed = np.zeros(40)
+    aa = AndersonMixing(5)
+    for _ in range(25):
+        plain = G @ plain + c
+        mixed = aa.step(mixed, G @ mixed + c)
+    assert np.linalg.norm(mixed - fixed) < 1e-3 * np.linalg.norm(plain - fixed)
