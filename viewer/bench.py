@@ -21,7 +21,7 @@ from toolkit.paths import shared_file
 
 from .xdisplay import virtual_display
 
-TARGETS = {"present_fps": 30.0, "drag_step_ms": 50.0}
+TARGETS = {"present_fps": 30.0, "drag_step_ms": 16.0}
 
 VIEWER_RUNS = (  # name, frames of the chunk, window size (None: the renderer's default)
     ("playback_1000_frames", "0:999", None),
