@@ -36,6 +36,8 @@ BENCH_GROUP = "motionlap.bench"
 BENCH_CLIP = ("mocap", "cmu_02_01_walk.bvh")
 #: the 0.9 MB clip BVH loading is timed on
 LONG_CLIP = ("mocap", "cmu_131_02_start_walk_stop.bvh")
+#: 164 joints (face, fingers, toes; 212 with End Sites): CMU 05_01 in a Daz-friendly rig
+MANY_JOINTS_CLIP = ("mocap", "dialects", "cmu_05_01_walk_daz_friendly.bvh")
 
 
 @dataclass
@@ -268,21 +270,47 @@ def bench_default_edit(motion, frames: int, repeats: int) -> dict:
     """The speed a user gets: ``motionlap edit`` with the defaults (contacts and the ground
     kept) on ``frames`` frames of the clip, the right foot moved mid-swing, the end frames
     fixed; ``solve_s`` is the report's ``timings.solve_s``."""
-    from .contacts import detect_contacts
+    from .contacts import detect_contacts, foot_joints
 
     m = motion.slice(0, frames) if frames <= motion.num_frames else tile_motion(motion, frames)
     F, h = m.num_frames, m.skeleton.height()
+    foot = m.skeleton.names[foot_joints(m.skeleton)["right"][0]]
     swing = np.flatnonzero(~detect_contacts(m.positions(), m.skeleton, m.frame_time)
                            .foot("right"))
     frame = int(swing[np.argmin(abs(swing - F // 2))]) if len(swing) else F // 2
     doc = {"constraints": [{"frames": [0, 0], "fixed": True},
                            {"frames": [F - 1, F - 1], "fixed": True},
-                           {"joint": "RightFoot", "frame": frame,
+                           {"joint": foot, "frame": frame,
                             "offset": [0.0, 0.05 * h, 0.09 * h]}]}
     solve, info = _edit_time(m, doc, repeats)
     off, _ = _edit_time(m, dict(doc, contacts="off", ground=False), repeats)
     return {"frames": F, "solve_s": solve, **info, "off_solve_s": off,
             "kept_over_off": solve / off if off > 0 else None}
+
+
+def bench_many_joints(motion, repeats: int, log) -> dict:
+    """The default edit on a rig with many joints per frame (face, fingers, toes): the
+    whole clip, and a 4,000-frame tiling of it when its band fits the memory cap
+    (:data:`toolkit.solver.BAND_BYTES_MAX`; otherwise said, not run: the sparse path
+    would not finish)."""
+    from .factor import bandwidth
+    from .solver import BAND_BYTES_MAX, MotionLaplacianEditor
+
+    small = MotionLaplacianEditor(motion.skeleton, motion.positions()[:5])
+    bw = bandwidth(small.normal_matrix())
+    out = {"joints": int(motion.skeleton.num_joints), "graph_joints": int(small.Jg),
+           "bandwidth": int(bw)}
+    log(f"  the whole clip ({motion.num_frames} frames)")
+    out["clip"] = bench_default_edit(motion, motion.num_frames, repeats)
+    frames = 4000
+    band = (bw + 1) * frames * small.Jg * 8
+    if band <= BAND_BYTES_MAX:
+        log(f"  a {frames}-frame tiling")
+        out["tiled"] = bench_default_edit(motion, frames, 1)
+    else:
+        out["tiled"] = {"frames": frames, "skipped": f"its band would take up to "
+                        f"{band / 1e9:.1f} GB, over the {BAND_BYTES_MAX / 1e9:.1f} GB cap"}
+    return out
 
 
 def bench_kept_edits(motion, repeats: int) -> dict:
@@ -372,6 +400,10 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     results["bvh_load"] = bench_bvh_load(bvh_load_clip(clip), repeats)
     log("what keeping contacts and the ground costs an edit")
     results["kept_edits"] = bench_kept_edits(motion, repeats)
+    many = shared_file(*MANY_JOINTS_CLIP)
+    if many is not None:
+        log(f"many joints per frame ({many.name})")
+        results["many_joints"] = bench_many_joints(read_bvh(many), 1, log)
     log("EDITS.json of 100,000 constraints")
     results["edits_parse"] = bench_edits_parse(motion)
     results["targets"]["edits_parse_100k_s"] = 2.0

@@ -36,6 +36,11 @@ from .rotations import kabsch, matrix_to_quat, quat_slerp, quat_to_matrix
 from .skeleton import Skeleton
 
 ROTATION_MODES = ("none", "slerp", "fit")
+#: The band of a graph whose edges join frames at most one apart: its normal matrix reaches
+#: two frames (and a joint's neighbours in the next), under this many frames' vertices
+FRAME_BAND_REACH = 3
+#: The largest band laid out for a wide graph (two copies live while factoring)
+BAND_BYTES_MAX = 1.5e9
 #: A solution farther than this many times the size of the problem (height, span of the
 #: motion, largest displacement asked for) from the original is diverged: an error.
 DIVERGENCE_FACTOR = 1e6
@@ -418,9 +423,14 @@ class MotionLaplacianEditor:
         (every change of the constraint set) only copies it.
         """
         self._A0 = sp.csr_matrix(A0)
-        self._banded = bandwidth(self._A0) <= BANDED_MAX
-        self._band0 = lower_band(self._A0) if self._banded else None
-        self._band_links = None
+        # frame-major numbering makes the graph banded, its band growing with the joints per
+        # frame (the Laplacian's square reaches two frames away); a sparse LU fills that band
+        # in anyway, slower (a 164-joint rig: minutes and GBs against seconds), so the band is
+        # taken whenever the graph's own frames make it. Edges between distant frames do not.
+        bw = bandwidth(self._A0)
+        self._banded = bw <= BANDED_MAX or (bw <= FRAME_BAND_REACH * self.Jg and
+                                            (bw + 1) * self.n * 8 <= BAND_BYTES_MAX)
+        self._band0 = np.asfortranarray(lower_band(self._A0)) if self._banded else None
 
     # ------------------------------------------------------------------ lookup
     def vertex(self, frame: int, joint: str | int) -> int:
@@ -539,34 +549,30 @@ class MotionLaplacianEditor:
         self.link_weights, self.link_frames = weights, frames
         self._Ct = difference_operator(pairs, self.n).T.tocsr() if len(pairs) else None
         if not same:
-            self._band_links = None
             self._factor = None
             self._factored_diag = None
 
     def _band_with_links(self) -> np.ndarray | None:
-        """The band of ``A0 + C' W^2 C`` (None when it is not banded)."""
+        """A fresh copy of the band of ``A0 + C' W^2 C`` (None when it is not banded), in
+        LAPACK's column-major layout: the factorization overwrites it, so the graph's band
+        is never copied more than once (a many-joint band is hundreds of MB)."""
         if not self._banded:
             return None
-        if self._band_links is None:
-            if not len(self.link_pairs):
-                self._band_links = self._band0
-            else:
-                band = self._band0.copy()
-                a, b = self.link_pairs.min(1), self.link_pairs.max(1)
-                w2 = self.link_weights ** 2
-                if int((b - a).max()) >= band.shape[0]:
-                    raise ValueError("links must join vertices within the band")
-                np.add.at(band[0], a, w2)
-                np.add.at(band[0], b, w2)
-                np.add.at(band, (b - a, a), -w2)
-                self._band_links = band
-        return self._band_links
+        band = self._band0.copy(order="F")
+        if len(self.link_pairs):
+            a, b = self.link_pairs.min(1), self.link_pairs.max(1)
+            w2 = self.link_weights ** 2
+            if int((b - a).max()) >= band.shape[0]:
+                raise ValueError("links must join vertices within the band")
+            np.add.at(band[0], a, w2)
+            np.add.at(band[0], b, w2)
+            np.add.at(band, (b - a, a), -w2)
+        return band
 
     def _make_base(self, diag: np.ndarray) -> Factorization:
         """A factor of ``A0 + C' W^2 C + diag(d)`` for one axis."""
         band = self._band_with_links()
         if band is not None:
-            band = band.copy()
             band[0] += diag
             return BandedCholesky(band=band)
         A = self._A0 + sp.diags(diag)

@@ -205,3 +205,19 @@ def test_written_euler_angles_stay_continuous_through_a_spin(bundled_walk, tmp_p
     write_bvh(spin, Motion(m.skeleton, rotations, translations, m.frame_time))
     assert np.ptp(read_bvh(spin).source_channels[:, 3]) > 300  # the root's Z angle goes round
     check_euler_continuity(spin, tmp_path)
+
+
+def test_a_rig_with_many_joints_per_frame_edits_through_the_band(cmu_clip):
+    """164 joints (face, fingers, toes): the graph is still a chain of frames, so it is
+    factored banded (a sparse LU filled that band in and never finished); the foot edit
+    keeps the bones and meets its target."""
+    m = read_bvh(cmu_clip("dialects/cmu_05_01_walk_daz_friendly.bvh")).slice(0, 300)
+    h = m.skeleton.height()
+    doc = {"constraints": [{"frames": [0, 0], "fixed": True},
+                           {"joint": "rfoot", "frame": 150, "offset": [0, 0.05 * h, 0.05 * h]}]}
+    out = apply_edits(m, parse_edits(doc, m.skeleton, m.num_frames))
+    assert out.editor.Jg > 200 and out.editor.factor.kind.startswith("banded-cholesky")
+    assert out.result.rde_history[-1] <= 1e-4 and out.kept.converged
+    foot = m.skeleton.index("rfoot")
+    target = out.original[150, foot] + [0, 0.05 * h, 0.05 * h]
+    assert np.linalg.norm(out.positions[150, foot] - target) <= 0.01 * 0.05 * h * np.sqrt(2)
