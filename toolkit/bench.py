@@ -250,7 +250,8 @@ def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict]:
                    "converged": k.converged, "unmet": k.unmet, "active_set_updates": k.updates,
                    "rows": k.rows, "kept_runs": sum(not r.free for r in outcome.planted),
                    "free_runs": sum(r.free for r in outcome.planted),
-                   "rde": float(outcome.result.rde_history[-1])}
+                   "rde": float(outcome.result.rde_history[-1]),
+                   "graph_joints": int(outcome.editor.Jg)}
 
 
 def tile_motion(motion, frames: int):
@@ -289,26 +290,22 @@ def bench_default_edit(motion, frames: int, repeats: int) -> dict:
 
 
 def bench_many_joints(motion, repeats: int, log) -> dict:
-    """The default edit on a rig with many joints per frame (face, fingers, toes): the
-    whole clip, and a 4,000-frame tiling of it when its band fits the memory cap
-    (:data:`toolkit.solver.BAND_BYTES_MAX`; otherwise said, not run: the sparse path
-    would not finish)."""
-    from .factor import bandwidth
-    from .solver import BAND_BYTES_MAX, MotionLaplacianEditor
+    """The default edit on a rig with many joints per frame (face, fingers, toes; the
+    still ones carried, :func:`toolkit.graph.carried_joints`): the whole clip, and a
+    4,000-frame tiling of it when its band fits the memory cap
+    (:data:`toolkit.solver.BAND_BYTES_MAX`; otherwise said, not run)."""
+    from .solver import BAND_BYTES_MAX
 
-    small = MotionLaplacianEditor(motion.skeleton, motion.positions()[:5])
-    bw = bandwidth(small.normal_matrix())
-    out = {"joints": int(motion.skeleton.num_joints), "graph_joints": int(small.Jg),
-           "bandwidth": int(bw)}
+    out = {"joints": int(motion.skeleton.num_joints)}
     log(f"  the whole clip ({motion.num_frames} frames)")
     out["clip"] = bench_default_edit(motion, motion.num_frames, repeats)
-    frames = 4000
-    band = (bw + 1) * frames * small.Jg * 8
+    frames, Jg = 4000, out["clip"]["graph_joints"]
+    band = (2 * Jg + 1) * frames * Jg * 8
     if band <= BAND_BYTES_MAX:
         log(f"  a {frames}-frame tiling")
         out["tiled"] = bench_default_edit(motion, frames, 1)
     else:
-        out["tiled"] = {"frames": frames, "skipped": f"its band would take up to "
+        out["tiled"] = {"frames": frames, "skipped": f"its band would take "
                         f"{band / 1e9:.1f} GB, over the {BAND_BYTES_MAX / 1e9:.1f} GB cap"}
     return out
 

@@ -22,13 +22,16 @@ from .jsonio import dumps
 def clip_info(motion, path: str, up: str = "+Y") -> dict:
     """What ``motionlap info`` prints: frames, joints, channels, graph size, feet."""
     from .contacts import foot_joints
-    from .graph import skeleton_graph
+    from .graph import carry_plan, skeleton_graph
 
     sk = motion.skeleton
     orders = sorted({sk.rotation_order(j) for j in range(sk.num_joints) if sk.rotation_order(j)})
-    g = skeleton_graph(sk, motion.positions())
-    merged = [sk.names[j] for j in range(1, sk.num_joints) if g.joint_vertex[j] ==
-              g.joint_vertex[sk.parents[j]]]
+    P = motion.positions()
+    feet = [int(j) for js in foot_joints(sk).values() for j in js]
+    g = skeleton_graph(sk, P, carried=carry_plan(motion, P, feet))
+    carried = g.carried
+    merged = [sk.names[j] for j in range(1, sk.num_joints) if not carried[j] and
+              g.joint_vertex[j] == g.joint_vertex[sk.parents[j]]]
     return {
         "file": os.fspath(path),
         "frames": motion.num_frames,
@@ -42,6 +45,7 @@ def clip_info(motion, path: str, up: str = "+Y") -> dict:
         "height": sk.height(up),
         "up_axis": up,
         "graph_joints": g.num_vertices,
+        "carried_joints": int(carried.sum()),
         "graph_vertices": g.num_vertices * motion.num_frames,
         "merged_zero_offset_joints": merged,
         "feet": {k: [sk.names[j] for j in v] for k, v in foot_joints(sk).items()},
@@ -88,7 +92,9 @@ def cmd_info(args) -> int:
           f"{info['height']:.4g} (file units, up {args.up})")
     print(f"  3D+t graph: {info['graph_joints']} vertices per frame, "
           f"{info['graph_vertices']} in all; merged (zero offset): "
-          f"{', '.join(info['merged_zero_offset_joints']) or '-'}")
+          f"{', '.join(info['merged_zero_offset_joints']) or '-'}"
+          + (f"; {info['carried_joints']} still joints carried with their moving parent"
+             if info["carried_joints"] else ""))
     depth = sk.depths()
     for j in range(sk.num_joints):
         ch = " ".join(c[:4] for c in sk.channels[j])

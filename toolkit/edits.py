@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .contacts import Contacts, detect_contacts, floor_height
+from .graph import CARRY_ABOVE, Carried, carry_plan, still_joints
 from .environment import Box, Ground, Point, Sphere, distance_to
 from .errors import MotionlapError
 from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
@@ -563,6 +564,18 @@ class EditOutcome:
 MAX_ROWS_PER_VERTEX = 16
 
 
+def spec_joints(spec: EditSpec, skeleton: Skeleton) -> set[int]:
+    """Every joint an edit names: constrained, pivots, distances, object distances, avoid."""
+    out = {c.joint for c in spec.constraints if c.joint is not None}
+    out.update(skeleton.index(c.pivot) for c in spec.constraints if isinstance(c.pivot, str))
+    for ja, _, jb, _, _ in spec.distances:
+        out.update((ja, jb))
+    out.update(j for j, *_ in spec.object_distances)
+    for x in spec.avoid:
+        out.update(x.joints or ())
+    return {int(j) for j in out}
+
+
 def merged_constraints(spec: EditSpec) -> list[tuple[Constraint, float]]:
     """The constraints with their weights, a repeated one (same kind, frames, joint and
     values) once with the weights combined as the normal equations combine them,
@@ -726,13 +739,17 @@ class EditSession:
     def __init__(self, motion: Motion, spec: EditSpec, positions: np.ndarray | None = None,
                  editor_factory=None, up: str = "+Y", contacts: Contacts | None = None):
         self.motion = motion
-        self.editor_factory = editor_factory or (
-            lambda sk, P, settings, distances: MotionLaplacianEditor(sk, P, settings,
-                                                                     distances=distances))
         self.positions = motion.positions() if positions is None else positions
         self.up = up
         self.contacts = contacts if contacts is not None else detect_contacts(
             self.positions, motion.skeleton, motion.frame_time, up)
+        # a rig with many joints: the ones the clip leaves still are carried, not solved
+        self._still = still_joints(motion.rotations, motion.translations) \
+            if editor_factory is None and motion.skeleton.num_joints > CARRY_ABOVE else None
+        self.carried: Carried | None = None
+        self.editor_factory = editor_factory or (
+            lambda sk, P, settings, distances: MotionLaplacianEditor(
+                sk, P, settings, distances=distances, carried=self.carried))
         self.floor = floor_height(self.positions, up)
         self.editor: MotionLaplacianEditor | None = None
         self._layout = None
@@ -750,7 +767,11 @@ class EditSession:
         distances = [(fa - g0, ja, fb - g0, jb,
                       float(np.linalg.norm(P[fa, ja] - P[fb, jb])) if L is None else L)
                      for ja, fa, jb, fb, L in spec.distances]
-        layout = (spec.frames, (g0, g1), spec.settings, distances)
+        if self._still is not None:
+            self.carried = carry_plan(self.motion, P, spec_joints(spec, sk) |
+                                      set(self.contacts.joints.tolist()), self._still)
+        layout = (spec.frames, (g0, g1), spec.settings, distances,
+                  None if self.carried is None else self.carried.carrier.tobytes())
         if self.editor is None or layout != self._layout:
             self.editor = self.editor_factory(sk, P[g0:g1 + 1], spec.settings,
                                               distances or None)

@@ -3,7 +3,10 @@
 Vertex ``(k, i)`` is graph joint ``i`` at frame ``k``, numbered ``k*Jg + i``
 (frame-major), so every operator here is banded with half-width about ``Jg``
 (``2 Jg`` for normal matrices). Joints with a zero rest offset sit on their
-parent and are merged into the parent's vertex.
+parent and are merged into the parent's vertex. On rigs with many joints
+(:data:`CARRY_ABOVE`), the joints that never move relative to a moving joint
+(face, finger and toe bones the clip leaves still) are *carried*: not
+vertices, given back rigidly with that joint (:func:`carried_joints`).
 """
 from __future__ import annotations
 
@@ -21,6 +24,11 @@ from .skeleton import Skeleton
 #: hips, chest and hands); a vertex with more (a hostile root with 3,000
 #: children) gets none, so the graph stays linear in the number of joints.
 MAX_BRACED_CHILDREN = 8
+
+#: A rig with more joints than this carries its still joints instead of solving them: the
+#: band of the normal matrix, its factor and every solve grow with the joints per frame
+#: (164 joints: 211 vertices a frame, 17 of them moving)
+CARRY_ABOVE = 64
 
 
 @dataclass
@@ -43,6 +51,9 @@ class SkeletonGraph:
         shoulder triangles): distance-only edges that keep multi-child
         joints rigid so that rotations can reproduce the edited positions
         (vertices with at most :data:`MAX_BRACED_CHILDREN` children).
+    carrier : (J,) int, optional
+        Per carried joint, the moving joint it is rigid with (-1: a vertex);
+        a carried joint's ``joint_vertex`` is its carrier's.
     """
 
     joint_vertex: np.ndarray
@@ -50,15 +61,164 @@ class SkeletonGraph:
     bones: np.ndarray
     bone_joint: np.ndarray
     braces: np.ndarray
+    carrier: np.ndarray | None = None
+
+    @property
+    def carried(self) -> np.ndarray:
+        """(J,) bool: joints given back rigidly with their ``carrier`` (not vertices)."""
+        n = len(self.joint_vertex)
+        return np.zeros(n, dtype=bool) if self.carrier is None else self.carrier >= 0
 
     @property
     def num_vertices(self) -> int:
         return int(len(self.vertex_joint))
 
 
+def still_joints(rotations: np.ndarray, translations: np.ndarray,
+                 tolerance: float = 1e-6) -> np.ndarray:
+    """Joints whose local rotation and translation never change in the clip.
+
+    Parameters
+    ----------
+    rotations : (F, J, 3, 3) float
+        Local rotations.
+    translations : (F, J, 3) float
+        Local translations (the rest offsets where a joint has no position channels).
+    tolerance : float
+        Largest change of a rotation's entries; translations relative to their size.
+
+    Returns
+    -------
+    (J,) bool
+        The root is never still (it carries the body).
+    """
+    still = np.abs(rotations - rotations[:1]).max(axis=(0, 2, 3)) <= tolerance
+    scale = max(float(np.abs(translations).max(initial=0.0)), 1e-300)
+    still &= np.abs(translations - translations[:1]).max(axis=(0, 2)) <= tolerance * scale
+    still[0] = False
+    return still
+
+
+@dataclass(frozen=True)
+class Carried:
+    """Joints carried rigidly (:func:`carried_joints`).
+
+    Attributes
+    ----------
+    carrier : (J,) int
+        The moving joint each carried joint is rigid with; -1 for vertices.
+    mover : (J,) int
+        Every joint's nearest moving strict ancestor (-1 for the root): the
+        vertices rigid with a carrier ``m`` are ``m`` and those with ``mover == m``.
+    """
+
+    carrier: np.ndarray
+    mover: np.ndarray
+
+    @property
+    def any(self) -> bool:
+        return bool((self.carrier >= 0).any())
+
+
+def carried_joints(skeleton: Skeleton, still: np.ndarray, positions: np.ndarray,
+                   keep=()) -> Carried:
+    """Which joints an edit may carry rigidly instead of solving.
+
+    A still joint (:func:`still_joints`) is rigid with its nearest moving
+    ancestor ``m``: ``P_c = P_m + G_m c``, ``G_m`` that joint's global
+    rotation. So the graph needs only the moving joints, the joints between
+    them, and two still ones beside each moving joint that carries any (its
+    rotation seen from three points: of its children, the farthest, and the
+    one farthest from that line); the rest are given back by the rotation of their carrier's
+    points (:meth:`MotionLaplacianEditor` does, with Kabsch per frame).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    still : (J,) bool
+    positions : (F, J, 3) float
+        Only the first frame is read (where the observers sit).
+    keep : iterable of int
+        Joints that must stay vertices (constrained, contacts, pivots).
+
+    Returns
+    -------
+    Carried
+    """
+    J, parents = skeleton.num_joints, skeleton.parents
+    moving = ~np.asarray(still, dtype=bool)
+    moving[0] = True
+    mover = np.full(J, -1, dtype=np.int64)      # the nearest moving strict ancestor
+    for j in range(1, J):
+        p = parents[j]
+        mover[j] = p if moving[p] else mover[p]
+    kept = moving.copy()
+    kept[np.asarray(list(keep), dtype=np.int64)] = True
+    X = positions[0]
+    height = max(skeleton.height(), 1e-12)
+    for m in np.flatnonzero(moving):
+        group = np.flatnonzero(~moving & (mover == m))
+        if not len(group):
+            continue
+        # its own children first (deeper ones keep a chain between), if they span a plane
+        children = group[parents[group] == m]
+        for pool in (children, group):
+            if not len(pool):
+                continue
+            first, second, side = _observers(X, m, pool)
+            if side >= 1e-3 * height:
+                break
+        kept[[first, second]] = True
+    for j in range(J - 1, 0, -1):              # the chain to every vertex stays
+        if kept[j]:
+            kept[parents[j]] = True
+    carrier = np.where(kept, -1, mover)
+    # a carrier needs three points that are not on one line, or its rotation is a guess
+    for m in np.unique(carrier[carrier >= 0]):
+        pts = X[np.concatenate([[m], np.flatnonzero(kept & (mover == m))])] - X[m]
+        if len(pts) < 3 or np.linalg.svd(pts, compute_uv=False)[1] < 1e-3 * height:
+            carrier[carrier == m] = -1
+    return Carried(carrier, mover)
+
+
+def carry_plan(motion, positions: np.ndarray, keep=(), still: np.ndarray | None = None
+               ) -> Carried | None:
+    """What an edit of ``motion`` carries: None on a rig of at most :data:`CARRY_ABOVE`
+    joints or when nothing is still.
+
+    Parameters
+    ----------
+    motion : Motion
+    positions : (F, J, 3) float
+        ``motion.positions()``.
+    keep : iterable of int
+        Joints that stay vertices (the edit's, the feet).
+    still : (J,) bool, optional
+        :func:`still_joints` of the motion, when already found.
+    """
+    if motion.skeleton.num_joints <= CARRY_ABOVE:
+        return None
+    if still is None:
+        still = still_joints(motion.rotations, motion.translations)
+    carried = carried_joints(motion.skeleton, still, positions, keep)
+    return carried if carried.any else None
+
+
+def _observers(X: np.ndarray, m: int, pool: np.ndarray) -> tuple[int, int, float]:
+    """Of ``pool``, the joint farthest from ``m``, the one farthest from that line, and
+    that distance (positions ``X`` (J, 3))."""
+    off = X[pool] - X[m]
+    first = int(np.argmax(np.linalg.norm(off, axis=1)))
+    axis = off[first] / max(np.linalg.norm(off[first]), 1e-300)
+    side = np.linalg.norm(off - (off @ axis)[:, None] * axis, axis=1)
+    second = int(np.argmax(side))
+    return int(pool[first]), int(pool[second]), float(side[second])
+
+
 def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
-                   zero_tolerance: float | None = None) -> SkeletonGraph:
-    """Merge zero-offset joints and list bones and braces.
+                   zero_tolerance: float | None = None,
+                   carried: Carried | None = None) -> SkeletonGraph:
+    """Merge zero-offset joints, leave out carried joints, list bones and braces.
 
     Parameters
     ----------
@@ -69,6 +229,10 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
     zero_tolerance : float, optional
         Offsets shorter than this are zero (default: :meth:`Skeleton.zero_tolerance`,
         1e-6 of the height).
+    carried : Carried, optional
+        :func:`carried_joints`: joints with a carrier are not vertices, and the
+        vertices rigid with each carrier are braced to each other (its
+        rotation is read from them).
 
     Returns
     -------
@@ -83,20 +247,27 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
         # joints with position channels may move away from their parent
         seg = positions - positions[:, np.maximum(skeleton.parents, 0)]
         lengths = np.linalg.norm(seg, axis=2).max(axis=0)
-    merged = has_parent & (lengths < zero_tolerance)
+    carrier = None if carried is None else carried.carrier
+    carried_mover = None if carried is None else carried.mover
+    carried = np.zeros(J, dtype=bool) if carrier is None else carrier >= 0
+    merged = has_parent & (lengths < zero_tolerance) & ~carried
     joint_vertex = np.empty(J, dtype=np.int64)
     vertex_joint = []
     for j in range(J):
-        if merged[j]:
+        if carried[j]:
+            joint_vertex[j] = joint_vertex[carrier[j]]
+        elif merged[j]:
             joint_vertex[j] = joint_vertex[skeleton.parents[j]]
         else:
             joint_vertex[j] = len(vertex_joint)
             vertex_joint.append(j)
-    child_joints = np.flatnonzero(~merged & has_parent)
+    child_joints = np.flatnonzero(~merged & has_parent & ~carried)
     bones = np.stack([joint_vertex[skeleton.parents[child_joints]],
                       joint_vertex[child_joints]], axis=1) if len(child_joints) else \
         np.zeros((0, 2), dtype=np.int64)
     braces = []
+    mover = None if carrier is None else carried_mover
+    bone_pairs = set(map(tuple, bones.tolist())) if carrier is not None else set()
     kids_of: dict[int, list[int]] = {}
     for parent, child in bones.tolist():  # in bone order, as the children were listed
         kids_of.setdefault(parent, []).append(child)
@@ -112,14 +283,22 @@ def skeleton_graph(skeleton: Skeleton, positions: np.ndarray | None = None,
         for a in range(len(kids)):
             for b in range(a + 1, len(kids)):
                 braces.append((kids[a], kids[b]))
-    braces = np.array(braces, dtype=np.int64).reshape(-1, 2)
+    if carried.any():
+        for m in np.unique(carrier[carried]):
+            rigid = np.flatnonzero(~carried & (mover == m))
+            vs = joint_vertex[np.concatenate([[m], rigid])]
+            braces += [(int(a), int(b)) for i, a in enumerate(vs) for b in vs[i + 1:]
+                       if a != b and (a, b) not in bone_pairs and (b, a) not in bone_pairs]
+    braces = np.array(sorted(set(braces)), dtype=np.int64).reshape(-1, 2) if carried.any() \
+        else np.array(braces, dtype=np.int64).reshape(-1, 2)
     if positions is not None and len(positions) and len(braces):
         vp = positions[:, np.array(vertex_joint)]
         d = np.linalg.norm(vp[:, braces[:, 0]] - vp[:, braces[:, 1]], axis=2)
         spread = (d.max(axis=0) - d.min(axis=0)) / np.maximum(d.mean(axis=0), 1e-300)
         braces = braces[spread < 1e-4]
     return SkeletonGraph(joint_vertex, np.array(vertex_joint, dtype=np.int64), bones,
-                         child_joints, braces)
+                         child_joints, braces,
+                         None if not carried.any() else np.asarray(carrier, dtype=np.int64))
 
 
 def temporal_weights(vertex_positions: np.ndarray, alpha: float = 10.0, beta: float = 5.0,

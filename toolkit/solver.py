@@ -293,6 +293,9 @@ class MotionLaplacianEditor:
         length)``, frames counted in ``positions``.
     extra_edges : (X, 2) int, optional
         Extra Laplacian edges between global vertices (interactions, 6.2).
+    carried : Carried, optional
+        Joints given back rigidly with a moving joint instead of solved
+        (:func:`toolkit.graph.carried_joints`).
 
     Examples
     --------
@@ -310,17 +313,18 @@ class MotionLaplacianEditor:
     def __init__(self, skeleton: Skeleton, positions: np.ndarray,
                  settings: SolverSettings | None = None, bone_lengths: np.ndarray | None = None,
                  distances: list[tuple[int, int, float]] | None = None,
-                 extra_edges: np.ndarray | None = None):
+                 extra_edges: np.ndarray | None = None, carried=None):
         t0 = time.perf_counter()
         self.settings = settings or SolverSettings()
         positions = _checked_positions(positions, skeleton)
         self.skeleton = skeleton
-        self.graph = skeleton_graph(skeleton, positions)
+        self.graph = skeleton_graph(skeleton, positions, carried=carried)
         self.num_frames = positions.shape[0]
         self.Jg = self.graph.num_vertices
         self.n = self.num_frames * self.Jg
         V0 = positions[:, self.graph.vertex_joint]
         self.original = V0.reshape(self.n, 3)
+        self._carry = self._carried_layout(positions, carried)
         self.height = max(skeleton.height(), 1e-12)
         self._build_laplacian(V0, extra_edges)
         self._build_distance_rows(bone_lengths, distances)
@@ -431,6 +435,30 @@ class MotionLaplacianEditor:
         self._banded = bw <= BANDED_MAX or (bw <= FRAME_BAND_REACH * self.Jg and
                                             (bw + 1) * self.n * 8 <= BAND_BYTES_MAX)
         self._band0 = np.asfortranarray(lower_band(self._A0)) if self._banded else None
+
+    def _carried_layout(self, positions: np.ndarray, carried) -> list:
+        """Per carrier: (its vertex, the vertices rigid with it, its carried joints, their
+        offsets from it (F, c, 3) in the original)."""
+        if carried is None or not carried.any:
+            return []
+        g, out = self.graph, []
+        for m in np.unique(carried.carrier[carried.carrier >= 0]):
+            joints = np.flatnonzero(carried.carrier == m)
+            rigid = [j for j in g.vertex_joint if carried.mover[j] == m]
+            cluster = g.joint_vertex[np.array([m] + rigid, dtype=np.int64)]
+            out.append((int(g.joint_vertex[m]), cluster, joints,
+                        positions[:, joints] - positions[:, m:m + 1]))
+        return out
+
+    def carried_positions(self, V: np.ndarray) -> np.ndarray:
+        """Every joint's position from the vertices ``V`` (F, Jg, 3): (F, J, 3), the carried
+        joints turned with their carrier's points (Kabsch per frame)."""
+        out = V[:, self.graph.joint_vertex]
+        V0 = self.original.reshape(self.num_frames, self.Jg, 3)
+        for vertex, cluster, joints, offsets in self._carry:
+            R = kabsch(V0[:, cluster], V[:, cluster])
+            out[:, joints] = V[:, vertex, None] + np.einsum("fab,fjb->fja", R, offsets)
+        return out
 
     # ------------------------------------------------------------------ lookup
     def vertex(self, frame: int, joint: str | int) -> int:
@@ -796,7 +824,7 @@ class MotionLaplacianEditor:
         else:
             self._gamma, self._dual = state.gamma, state.dual
         verts = state.V.reshape(self.num_frames, self.Jg, 3)
-        result = SolveResult(verts[:, self.graph.joint_vertex], verts, state.rde, state.energy,
+        result = SolveResult(self.carried_positions(verts), verts, state.rde, state.energy,
                              state.T, elapsed, state.iterations)
         self.last = result
         return result

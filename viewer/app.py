@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 from toolkit.atomic import write_text_atomic
+from toolkit.contacts import foot_joints
 from toolkit.jsonio import dumps
 
 from . import drawing
@@ -1031,8 +1032,9 @@ class EditorWindow:
             s.set_contacts(False)
         steps = st["drag"][mode]
         f = (s.frames[0] + s.frames[1]) // 2
-        joint = s.motion.skeleton.names[s.motion.skeleton.index("RightFoot")]
-        h = s.motion.skeleton.height()
+        sk = s.motion.skeleton
+        joint = sk.names[foot_joints(sk).get("right", [sk.num_joints - 1])[0]]
+        h = sk.height()
         n = len(steps)
         t = time.perf_counter()
         s.set_offset(f, joint, [0.0, 0.002 * h * n, 0.001 * h * n])

@@ -16,17 +16,19 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.bench import LONG_CLIP, BenchSection
+from toolkit.bench import LONG_CLIP, MANY_JOINTS_CLIP, BenchSection
 from toolkit.paths import shared_file
 
 from .xdisplay import virtual_display
 
 TARGETS = {"present_fps": 30.0, "drag_step_ms": 16.0}
 
-VIEWER_RUNS = (  # name, frames of the chunk, window size (None: the renderer's default)
-    ("playback_1000_frames", "0:999", None),
-    ("playback_1000_frames_1280x800", "0:999", (1280, 800)),
-    ("drag_10000_vertices", "0:356", None),
+VIEWER_RUNS = (  # name, frames of the chunk, window size (None: the renderer's default),
+    # the clip (None: the bench's; else a shared file, the run left out without it)
+    ("playback_1000_frames", "0:999", None, None),
+    ("playback_1000_frames_1280x800", "0:999", (1280, 800), None),
+    ("drag_10000_vertices", "0:356", None, None),
+    ("drag_many_joints_10000_vertices", "0:199", None, MANY_JOINTS_CLIP),
 )
 #: What each run reports, summarised over the runs by their median.
 NUMBERS = ("present_fps", "present_fps_min", "tick_fps",
@@ -96,7 +98,8 @@ def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
     trajectories for playback, at the size the window picks for its renderer
     and at 1280x800; a ~10,000-vertex chunk for the drag, the contacts kept
     and then off), on the current display or on a private Xvfb when there is
-    none. Frames on screen are counted by Mesa (``GALLIUM_HUD`` for OpenGL,
+    none; and a drag on a 164-joint rig (its still joints carried) when
+    ../shared has it. Frames on screen are counted by Mesa (``GALLIUM_HUD`` for OpenGL,
     the ``VK_LAYER_MESA_overlay`` layer for Vulkan): a tick that asks for a
     redraw is not a presented frame.
     """
@@ -105,11 +108,14 @@ def run_viewer_bench(clip: Path, log, runs: int = 3) -> dict:
         if env is None:
             return {"skipped": "no display and no Xvfb (apt-get install xvfb)"}
         with tempfile.TemporaryDirectory() as tmp:
-            for name, frames, size in VIEWER_RUNS:
+            for name, frames, size, parts in VIEWER_RUNS:
+                path = clip if parts is None else shared_file(*parts)
+                if path is None:
+                    continue
                 done = []
                 for k in range(runs):
                     log(f"  viewer: {name} (run {k + 1}/{runs})")
-                    done.append(_bench_once(clip, frames, size, env, tmp, f"{name}{k}"))
+                    done.append(_bench_once(path, frames, size, env, tmp, f"{name}{k}"))
                 results[name] = _medians(done)
     return results
 

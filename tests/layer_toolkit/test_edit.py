@@ -12,6 +12,7 @@ from toolkit.bvh import read_bvh, write_bvh
 from toolkit.cli import main
 from toolkit.commands import run_edit
 from toolkit.edits import apply_edits, parse_edits
+from toolkit.fitting import motion_from_positions
 from toolkit.rotations import axis_angle_to_matrix
 from toolkit.skeleton import Motion
 
@@ -207,17 +208,36 @@ def test_written_euler_angles_stay_continuous_through_a_spin(bundled_walk, tmp_p
     check_euler_continuity(spin, tmp_path)
 
 
-def test_a_rig_with_many_joints_per_frame_edits_through_the_band(cmu_clip):
-    """164 joints (face, fingers, toes): the graph is still a chain of frames, so it is
-    factored banded (a sparse LU filled that band in and never finished); the foot edit
-    keeps the bones and meets its target."""
-    m = read_bvh(cmu_clip("dialects/cmu_05_01_walk_daz_friendly.bvh")).slice(0, 300)
-    h = m.skeleton.height()
+def test_a_rig_with_many_joints_per_frame_carries_its_still_joints(cmu_clip, tmp_path):
+    """164 joints (face, fingers, toes), 17 of them moving: the still ones are carried
+    rigidly with their moving parent instead of solved, so the graph is small; the foot edit
+    keeps the bones of every joint, carried ones included, and meets its target, also in
+    the written file; a joint the edit names stays a vertex."""
+    path = cmu_clip("dialects/cmu_05_01_walk_daz_friendly.bvh")
+    m = read_bvh(path).slice(0, 200)
+    sk, h = m.skeleton, m.skeleton.height()
+    finger = sk.index("finger2-3.r_End")
     doc = {"constraints": [{"frames": [0, 0], "fixed": True},
-                           {"joint": "rfoot", "frame": 150, "offset": [0, 0.05 * h, 0.05 * h]}]}
-    out = apply_edits(m, parse_edits(doc, m.skeleton, m.num_frames))
-    assert out.editor.Jg > 200 and out.editor.factor.kind.startswith("banded-cholesky")
+                           {"joint": "rfoot", "frame": 100, "offset": [0, 0.05 * h, 0.05 * h]},
+                           {"joint": "finger2-3.r_End", "frame": 150, "offset": [0, 0, 0]}]}
+    out = apply_edits(m, parse_edits(doc, sk, m.num_frames))
+    carried = out.editor.graph.carried
+    assert out.editor.Jg < 64 and carried.sum() > 100 and not carried[finger]
     assert out.result.rde_history[-1] <= 1e-4 and out.kept.converged
-    foot = m.skeleton.index("rfoot")
-    target = out.original[150, foot] + [0, 0.05 * h, 0.05 * h]
-    assert np.linalg.norm(out.positions[150, foot] - target) <= 0.01 * 0.05 * h * np.sqrt(2)
+    P, P0 = out.positions, out.original
+    bone = lambda X: np.linalg.norm(X[:, 1:] - X[:, sk.parents[1:]], axis=2)  # noqa: E731
+    assert np.abs(bone(P) - bone(P0)).max() <= 1e-3 * h
+    # a carried joint moves rigidly with its carrier (distances to it kept)
+    face = sk.index("eye.r")
+    assert carried[face]
+    c = int(out.editor.graph.carrier[face])
+    d = lambda X: np.linalg.norm(X[:, face] - X[:, c], axis=1)  # noqa: E731
+    assert np.abs(d(P) - d(P0)).max() <= 1e-6 * h
+    foot = sk.index("rfoot")
+    disp = np.linalg.norm([0, 0.05 * h, 0.05 * h])
+    assert np.linalg.norm(P[100, foot] - P0[100, foot] - [0, 0.05 * h, 0.05 * h]) <= 0.01 * disp
+    assert np.linalg.norm(P[150, finger] - P0[150, finger]) <= 0.01 * disp
+    written = tmp_path / "out.bvh"
+    write_bvh(written, motion_from_positions(m, P))
+    W = read_bvh(written).positions()
+    assert np.linalg.norm(W[100, foot] - P0[100, foot] - [0, 0.05 * h, 0.05 * h]) <= 0.01 * disp
