@@ -29,6 +29,9 @@ _FOOT_PATTERNS = {
 def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
     """The joints of each foot (ankle, toe and the toe's End Site), found by name.
 
+    An ankle found without a toe takes its children named ``toe`` (one per
+    toe on rigs that name them so).
+
     CMU's names first (:data:`_FOOT_PATTERNS`); a skeleton named otherwise
     (Mixamo, KayKit's ``foot.l``, a glTF rig...) through its human bones
     (:func:`toolkit.humanoid.humanoid_map`: the foot, the toes, and the toes'
@@ -45,6 +48,11 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
     for side, patterns in _FOOT_PATTERNS.items():
         found = [j for j, n in enumerate(names)
                  if any(re.match(p, n) for p in patterns) and not skeleton.end_site[j]]
+        if found and not any("toe" in names[j] for j in found):
+            # an ankle whose toes are named per toe (Daz's toe1-1.r ... toe5-1.r): the
+            # first joint of each toe, the ball of the foot
+            found += [j for j in range(skeleton.num_joints) if skeleton.parents[j] in found
+                      and "toe" in names[j] and not skeleton.end_site[j]]
         ends = [j for j in range(skeleton.num_joints)
                 if skeleton.end_site[j] and skeleton.parents[j] in found]
         if found:

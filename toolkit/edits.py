@@ -811,9 +811,15 @@ class EditSession:
                 for f in run.held:
                     keys.setdefault(int(f) - g0, run.rotation)
         self.keys = keys
-        moving = np.flatnonzero(np.linalg.norm(self.requested, axis=1) > 1e-9 * editor.height)
-        # a firmer moving target wins more of its pull against what the edit keeps, so the
-        # correction converges in a few iterations
+        single = np.concatenate([np.full((c.frames[1] - c.frames[0] + 1) *
+                                         (1 if c.joint is not None else editor.Jg),
+                                         c.joint is not None)
+                                 for c, _ in merged_constraints(spec)] or [np.zeros(0, bool)])
+        moving = np.flatnonzero(single | (np.linalg.norm(self.requested, axis=1)
+                                          > 1e-9 * editor.height))
+        # a firmer target wins more of its pull against what the edit keeps, so the
+        # correction converges in a few iterations: a moving one, and a joint held by hand
+        # (a fingertip held still on a rigid hand moves a whole arm)
         self.rows[2][moving] *= MOVING_TARGET_FACTOR
         # corrected, each to what it asks for: the user's rows (a fixed one to where it was)
         # and the held contacts (the last rows)
