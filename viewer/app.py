@@ -450,6 +450,7 @@ class EditorWindow:
         self.draw_tolerance = DRAW_TOLERANCE * s.motion.skeleton.height()
         self._original_keep = sc.simplify_paths(self.original_vertices[a:b + 1],
                                                 self.draw_tolerance)
+        self._edited_keep = sc.PathSimplifier(self.draw_tolerance)
 
     def _refresh_solution(self):
         """Geometry that depends on the solution (after every solve).
@@ -471,14 +472,30 @@ class EditorWindow:
         out = s.outcome
         a, b = s.frames
         h = s.motion.skeleton.height()
-        under = np.concatenate([V[a:b + 1], self.original_vertices[a:b + 1]]).reshape(-1, 3)
-        self._put("ground", drawing.ground_set(o3d, under, out.ground, h), "ground")
+        self._draw_ground(V[a:b + 1], out.ground, h)
         controls = np.array([V[f, v] for f, v, _ in s.control_points()]).reshape(-1, 3)
         free, kept = drawing.contact_clouds(o3d, V, out.contacts, out.planted,
                                             s.editor.graph.joint_vertex, s.frames, controls, h)
         self._put("contacts", free, "contacts", self.show_trajectories)
         self._put("kept", kept, "kept", self.show_trajectories)
         self._draw_objects(s.spec.objects, h)
+
+    def _draw_ground(self, V, ground, height: float):
+        """The ground grid under the chunk's box (edited and original), drawn again only when
+        the box crosses a line of the grid (a drag moves it little)."""
+        a, b = self.session.frames
+        if getattr(self, "_original_box", (None,))[0] != (a, b):
+            self._original_box = ((a, b), *sc.bounding_box(self.original_vertices[a:b + 1]))
+        lo, hi = sc.bounding_box(V)
+        lo, hi = np.minimum(lo, self._original_box[1]), np.maximum(hi, self._original_box[2])
+        spacing = drawing.GROUND_SPACING * height
+        key = (ground, tuple(np.floor(lo / spacing)), tuple(np.ceil(hi / spacing)))
+        if key == getattr(self, "_ground_drawn", None):
+            return
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        self._put("ground", drawing.ground_set(self.o3d, corners, ground, height), "ground")
+        self._ground_drawn = key
 
     def _draw_objects(self, objects: dict, height: float):
         """The world's objects, drawn again only when they change (a restored document)."""
@@ -508,7 +525,7 @@ class EditorWindow:
                                              sc.ORIGINAL_GHOST), "traj", self.show_trajectories)
         self._put("edit_ghosts", self._lineset(*sc.skeleton_lines(V[ghosts], bones),
                                                sc.EDITED_GHOST), "ghost", self.show_ghosts)
-        keep = sc.simplify_paths(V[a:b + 1], self.draw_tolerance)
+        keep = self._edited_keep(V[a:b + 1])
         self._put("edit_traj", self._lineset(*sc.trajectory_lines(V[a:b + 1], keep), sc.TRAJECTORY),
                   "traj", self.show_trajectories)
 
@@ -750,6 +767,7 @@ class EditorWindow:
             return gui.Widget.EventCallbackResult.CONSUMED
         if e.type == T.BUTTON_UP and self.drag is not None:
             if self.drag["moved"]:
+                self._edited_keep.forget()      # the paths drawn exactly again
                 self._drag_to(e.x, e.y)
                 self.session.autosave()
             self.drag = None
@@ -1024,16 +1042,17 @@ class EditorWindow:
         """Move the right foot mid-chunk a little further each tick, BENCH_DRAG_STEPS steps
         with the contacts kept, then as many with them off; then write."""
         s = self.session
+        sk = s.motion.skeleton
         if not st["drag"]:
             s.set_contacts(True)
             st["drag"] = {"keep": [], "off": []}
+            st["joint"] = sk.names[foot_joints(sk).get("right", [sk.num_joints - 1])[0]]
         mode = "keep" if len(st["drag"]["keep"]) < BENCH_DRAG_STEPS else "off"
         if mode == "off" and s.keeps_contacts:
             s.set_contacts(False)
         steps = st["drag"][mode]
         f = (s.frames[0] + s.frames[1]) // 2
-        sk = s.motion.skeleton
-        joint = sk.names[foot_joints(sk).get("right", [sk.num_joints - 1])[0]]
+        joint = st["joint"]
         h = sk.height()
         n = len(steps)
         t = time.perf_counter()

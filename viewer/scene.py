@@ -126,6 +126,77 @@ def simplify_paths(paths: np.ndarray, tolerance: float) -> np.ndarray:
     return keep.T
 
 
+def bounding_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` (3,) of points (..., 3): per coordinate (a reduction over every axis but
+    the last of three is several times slower in numpy)."""
+    return (np.array([points[..., k].min() for k in range(3)]),
+            np.array([points[..., k].max() for k in range(3)]))
+
+
+def chord_deviation(paths: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """How far each path strays from the polyline through its kept samples.
+
+    Parameters
+    ----------
+    paths : (F, P, 3) float
+    keep : (F, P) bool
+        Both ends kept.
+
+    Returns
+    -------
+    (P,) float
+        The largest distance of a sample from the chord between the kept
+        samples around it.
+    """
+    F = paths.shape[0]
+    frames = np.arange(F)[:, None]
+    before = np.maximum.accumulate(np.where(keep, frames, 0), axis=0)
+    after = np.minimum.accumulate(np.where(keep, frames, F - 1)[::-1], axis=0)[::-1]
+    cols = np.arange(paths.shape[1])[None]
+    a, b = paths[before, cols], paths[after, cols]
+    chord, d = b - a, paths - a
+    t = np.clip(np.einsum("fpk,fpk->fp", d, chord) /
+                np.maximum(np.einsum("fpk,fpk->fp", chord, chord), 1e-300), 0.0, 1.0)
+    r = d - t[..., None] * chord
+    return np.sqrt(np.einsum("fpk,fpk->fp", r, r).max(axis=0))
+
+
+class PathSimplifier:
+    """:func:`simplify_paths` of paths that change a little at a time (a drag).
+
+    The samples kept last time are kept while every path stays within
+    ``slack`` times the tolerance of the polyline through them
+    (:func:`chord_deviation`, one pass over the samples); only the paths that
+    stray further are simplified again. :meth:`forget` makes the next call
+    exact (the end of a drag).
+
+    Parameters
+    ----------
+    tolerance : float
+        World units, as :func:`simplify_paths` takes it.
+    slack : float
+        How far past the tolerance a path may stray before it is simplified again.
+    """
+
+    def __init__(self, tolerance: float, slack: float = 3.0):
+        self.tolerance = float(tolerance)
+        self.slack = float(slack)
+        self._keep = None
+
+    def forget(self) -> None:
+        self._keep = None
+
+    def __call__(self, paths: np.ndarray) -> np.ndarray:
+        """``keep`` (F, P) bool of ``paths`` (F, P, 3)."""
+        if self._keep is None or self._keep.shape != paths.shape[:2]:
+            self._keep = simplify_paths(paths, self.tolerance)
+            return self._keep
+        stray = np.flatnonzero(chord_deviation(paths, self._keep) > self.slack * self.tolerance)
+        if len(stray):
+            self._keep[:, stray] = simplify_paths(paths[:, stray], self.tolerance)
+        return self._keep
+
+
 def trajectory_lines(positions: np.ndarray, keep: np.ndarray | None = None,
                      draw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The temporal edges: each vertex's path over the frames.

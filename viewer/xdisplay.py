@@ -39,11 +39,20 @@ def lock_owner(n: int) -> int | None:
         return None
 
 
-def wait_for_display(n: int, timeout: float = 5.0) -> None:
-    """Until the X server of display ``n`` has made its socket."""
+def wait_for_display(n: int, timeout: float = 30.0, server: subprocess.Popen | None = None) -> bool:
+    """Until display ``n`` accepts connections (or ``server`` has exited); whether it does.
+
+    The bound is generous: a first Xvfb on a loaded machine can take seconds to
+    make its socket, and a display handed out before that fails the client.
+    """
     end = time.time() + timeout
-    while not display_socket(n).exists() and time.time() < end:
+    while time.time() < end:
+        if display_answers(f":{n}"):
+            return True
+        if server is not None and server.poll() is not None:
+            return False
         time.sleep(0.05)
+    return False
 
 
 def display_answers(display: str) -> bool:
@@ -79,8 +88,8 @@ def virtual_display(first: int = 150, screen: str = "1280x800x24") -> Iterator[s
         n = free_display(n)
         xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", screen, "-nolisten", "tcp"],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        wait_for_display(n)
-        if xvfb.poll() is None and lock_owner(n) == xvfb.pid:
+        up = wait_for_display(n, server=xvfb)
+        if up and xvfb.poll() is None and lock_owner(n) == xvfb.pid:
             break
         xvfb.terminate()
         xvfb.wait(timeout=10)

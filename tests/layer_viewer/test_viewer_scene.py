@@ -40,6 +40,41 @@ def test_simplified_paths_stay_within_tolerance_and_drop_most_samples(walk_paths
     assert sc.simplify_paths(paths, tol / 4).sum() > keep.sum()
 
 
+def test_chord_deviation_agrees_with_the_drawn_chords(walk_paths):
+    paths, height = walk_paths
+    keep = sc.simplify_paths(paths, 3e-3 * height)
+    keep[::7] = True
+    dev = sc.chord_deviation(paths, keep)
+    assert dev.shape == (paths.shape[1],)
+    assert np.isclose(dev.max(), chord_errors(paths, keep), rtol=1e-6)
+    p = int(np.argmax(dev))
+    assert np.isclose(dev[p], chord_errors(paths[:, p:p + 1], keep[:, p:p + 1]), rtol=1e-6)
+
+
+def test_a_drag_keeps_its_samples_within_the_slack_and_the_release_is_exact(walk_paths):
+    paths, height = walk_paths
+    tol = 1e-3 * height
+    drag = sc.PathSimplifier(tol, slack=3.0)
+    first = drag(paths).copy()
+    assert np.array_equal(first, sc.simplify_paths(paths, tol))
+    bump = np.exp(-0.5 * ((np.arange(len(paths)) - 500) / 40.0) ** 2)[:, None, None]
+    moved = paths.copy()
+    moved[:, :3] += bump * np.array([0.0, 0.02, 0.01]) * height   # three paths bent
+    keep = drag(moved)
+    assert chord_errors(moved, keep) <= 3.0 * tol * (1 + 1e-5)
+    # the paths that did not move keep their samples
+    assert np.array_equal(keep[:, 3:], first[:, 3:])
+    drag.forget()
+    assert np.array_equal(drag(moved), sc.simplify_paths(moved, tol))
+
+
+def test_the_bounding_box_is_the_points_extent():
+    pts = np.random.default_rng(1).normal(size=(50, 7, 3))
+    lo, hi = sc.bounding_box(pts)
+    assert np.array_equal(lo, pts.reshape(-1, 3).min(0))
+    assert np.array_equal(hi, pts.reshape(-1, 3).max(0))
+
+
 def test_simplify_keeps_corners_and_drops_straight_runs():
     t = np.linspace(0, 1, 65)
     straight = np.stack([t, 2 * t, 0 * t], axis=1)
