@@ -72,26 +72,35 @@ class Viewer:
         self.display = display
         env = {**os.environ, "DISPLAY": display}
         flags = [] if size is None else ["--width", str(size[0]), "--height", str(size[1])]
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "toolkit.cli", "view", str(clip), "--out", str(out),
-             *flags, *extra],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        self.wid = None
-        end = time.time() + 90   # a loaded machine starts Open3D slowly: a bound, not a timing
-        while time.time() < end:
-            out_ = x(display, "search", "--name", "motionlap - ", check=False)
-            if out_:
-                self.wid = out_.splitlines()[0]
+        cmd = [sys.executable, "-m", "toolkit.cli", "view", str(clip), "--out", str(out),
+               *flags, *extra]
+        for attempt in range(3):
+            self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
+                                         stderr=subprocess.STDOUT, text=True)
+            self.wid = self._wait_for_window()
+            if self.wid:
                 break
-            if self.proc.poll() is not None:
-                break
-            time.sleep(0.25)
-        if not self.wid:
             if self.proc.poll() is None:
                 self.proc.kill()
-            pytest.fail(f"no viewer window: {self.proc.communicate()[0][-2000:]}")
+            log = self.proc.communicate()[0]
+            # Xvfb under load refuses a connection now and then while it answers the next
+            # one: that is the test machine, not the viewer; anything else fails the test
+            if "Failed to open display" not in log or attempt == 2:
+                pytest.fail(f"no viewer window: {log[-2000:]}")
+            time.sleep(1.0)
         x(display, "windowmove", self.wid, 0, 0)
         time.sleep(2.5)  # first frames under lavapipe
+
+    def _wait_for_window(self):
+        end = time.time() + 90   # a loaded machine starts Open3D slowly: a bound, not a timing
+        while time.time() < end:
+            found = x(self.display, "search", "--name", "motionlap - ", check=False)
+            if found:
+                return found.splitlines()[0]
+            if self.proc.poll() is not None:
+                return None
+            time.sleep(0.25)
+        return None
 
     def origin(self):
         """Where the window's content is on the screen (screenshots are of the screen)."""
