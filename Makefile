@@ -1,4 +1,4 @@
-# motionlap: make venv | test | demo | bench | clean
+# motionlap: make venv | test | demo | bench | docs | clean
 #   make test PYTEST_ARGS='-k bvh -x'     pass options to pytest
 #   make venv EXTRAS=all PYTHON=python3   (re-run: rm .venv/.stamp, or make -B venv)
 
@@ -8,7 +8,7 @@ PYTEST_ARGS ?=
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: venv test demo bench clean
+.PHONY: venv test demo bench docs clean
 
 venv: $(VENV)/.stamp
 
@@ -30,6 +30,11 @@ bench: venv
 	@mkdir -p out
 	$(VENV)/bin/motionlap bench --viewer --skin --peers --batch --characters --json out/bench.json
 
+# The API reference from the docstrings (Sphinx + numpydoc), warnings as errors.
+docs: venv
+	$(PY) -m sphinx -E -q -W --keep-going -b html docs/api out/docs
+	@echo "make docs: out/docs/index.html"
+
 clean:
-	rm -rf $(VENV) out build .pytest_cache *.egg-info
+	rm -rf $(VENV) out build .pytest_cache *.egg-info docs/api/generated
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

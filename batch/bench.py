@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from toolkit.bench import BenchSection
-from toolkit.paths import BUNDLED_CLIP, DATA_DIR, shared_dir
+from motionlap.toolkit.bench import BenchSection
+from motionlap.toolkit.paths import BUNDLED_CLIP, DATA_DIR, shared_dir
 
 from .jobs import retarget_job
 

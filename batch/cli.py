@@ -1,4 +1,4 @@
-"""``motionlap batch``: many clips, targets or edits at once (see :mod:`batch.runner`).
+"""``motionlap batch``: many clips, targets or edits at once (see :mod:`motionlap.batch.runner`).
 
 ::
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 
-from toolkit.errors import MotionlapError
+from motionlap.toolkit.errors import MotionlapError
 
 from . import jobs as J
 
@@ -39,7 +39,7 @@ def plan_retarget(clips: list[str], targets: list[str], out: str, scale: float,
 
 def read_jobs_file(path: str, out: str) -> list[dict]:
     """The jobs of a JOBS.json (errors name the file and the line of the job)."""
-    from toolkit.jsonio import load_json_with_lines
+    from motionlap.toolkit.jsonio import load_json_with_lines
 
     try:
         doc = load_json_with_lines(open(path, encoding="utf-8").read())

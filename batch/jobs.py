@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from toolkit.errors import MotionlapError
+from motionlap.toolkit.errors import MotionlapError
 
 KINDS = ("edit", "retarget", "skin", "render")
 #: bumped when a job's outputs would change for the same inputs and settings
@@ -45,7 +45,7 @@ def retarget_job(clip: str, target: str, out_dir: str, scale: float = 1.0,
     A rigged character target (``.glb``, ``.gltf``, ``.vrm``) also writes
     ``OUT/<target>/<clip>.glb``: the character with the clip's animation.
     """
-    from skinning.rig import RIG_EXTENSIONS
+    from motionlap.skinning.rig import RIG_EXTENSIONS
 
     base = os.path.join(out_dir, _stem(target), _stem(clip))
     inputs, outputs = {"clip": clip, "target": target}, {"bvh": base + ".bvh"}
@@ -102,7 +102,7 @@ def job_key(job: dict) -> str:
 
 # ------------------------------------------------------------------ on a worker
 def _run_edit(inputs: dict, params: dict, outputs: dict) -> dict:
-    from toolkit.commands import edit_files
+    from motionlap.toolkit.commands import edit_files
 
     report = edit_files(inputs["clip"], inputs["edits"], outputs["bvh"], up=params["up"],
                         scale=params["scale"])
@@ -112,7 +112,7 @@ def _run_edit(inputs: dict, params: dict, outputs: dict) -> dict:
 
 
 def _run_retarget(inputs: dict, params: dict, outputs: dict) -> dict:
-    from skinning.cli import retarget_files
+    from motionlap.skinning.files import retarget_files
 
     files = [outputs["bvh"]] + ([outputs["glb"]] if "glb" in outputs else [])
     meshes = [inputs["mesh"]] if "mesh" in inputs else []
@@ -125,7 +125,7 @@ def _run_retarget(inputs: dict, params: dict, outputs: dict) -> dict:
 
 
 def _run_skin(inputs: dict, params: dict, outputs: dict) -> dict:
-    from skinning.cli import skin
+    from motionlap.skinning.files import skin
 
     skin(inputs["mesh"], inputs["skeleton"], inputs["motion"], outputs["glb"],
          method=params["method"], quiet=True)
@@ -133,7 +133,7 @@ def _run_skin(inputs: dict, params: dict, outputs: dict) -> dict:
 
 
 def _run_render(inputs: dict, params: dict, outputs: dict) -> dict:
-    from viewer.cli import render_file
+    from motionlap.viewer.render import render_file
 
     (output,) = outputs.values()
     render_file(inputs["clip"], output, inputs.get("edits"), params["width"], params["height"],

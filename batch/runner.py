@@ -11,7 +11,7 @@
   that dies mid-job has its job rescheduled by the scheduler on another
   worker (outputs are written atomically, so nothing half-written remains).
 * **Resuming**: ``OUT/batch.json`` keeps each job's content hash
-  (:func:`batch.jobs.job_key`); a job whose hash is unchanged, that succeeded
+  (:func:`motionlap.batch.jobs.job_key`); a job whose hash is unchanged, that succeeded
   and whose outputs are there is not run again (``force`` runs all).
 """
 from __future__ import annotations
@@ -22,11 +22,11 @@ import sys
 import time
 from pathlib import Path
 
-from toolkit.atomic import remove_stale_temporaries, write_text_atomic
-from toolkit.errors import MissingDependency, MotionlapError
-from toolkit import io
-from toolkit.io import write_outputs
-from toolkit.jsonio import dumps
+from motionlap.toolkit.atomic import remove_stale_temporaries, write_text_atomic
+from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit import io
+from motionlap.toolkit.io import write_outputs
+from motionlap.toolkit.jsonio import dumps
 
 from .jobs import job_key, run_job
 
@@ -72,7 +72,8 @@ def dask_client(workers: int, scheduler: str | None = None):
 
 
 def check_outputs(jobs: list[dict]) -> None:
-    """Before any work, the output rule (:func:`toolkit.io.check_outputs`) over every job's
+    """Before any work, the output rule (:func:`motionlap.toolkit.io.check_outputs`) over every
+    job's
     outputs: none is an input of any job, no two jobs write one file, each can be written
     (its folder OUT/<target>/ is made here when missing)."""
     inputs = [p for j in jobs for p in j["inputs"].values()]
@@ -129,7 +130,7 @@ def run_batch(jobs: list[dict], out_dir: str, workers: int | None = None,
     Parameters
     ----------
     jobs : list of dict
-        :mod:`batch.jobs` jobs, outputs under ``out_dir``.
+        :mod:`motionlap.batch.jobs` jobs, outputs under ``out_dir``.
     out_dir : str
     workers : int, optional
         Local worker processes (default: the cores); ignored with ``scheduler``.

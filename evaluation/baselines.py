@@ -1,6 +1,6 @@
 """Baselines that the 3D+t motion Laplacian is compared with (issue 6).
 
-* :func:`evaluation.warping.motion_warping` (its own module): displacement
+* :func:`motionlap.evaluation.warping.motion_warping` (its own module): displacement
   mapping (Witkin and Popovic 1995), the way animation packages edit mocap.
 * :class:`PerFrameSpatialEditor`: a per-frame spatial Laplacian with a
   temporal smoothness term (the approach Le Naour et al. 2013, sec. 2,
@@ -9,7 +9,7 @@
   ``lambda^2 sum_k |(v_{k+1} - v_k) - (v0_{k+1} - v0_k)|^2``; rotations and
   bone lengths by the same machinery as ours (slerped ``T_k``, the
   dual-corrected alternation of Algorithm 1).
-* :func:`apply_edits_with`: :func:`toolkit.edits.apply_edits` with the
+* :func:`apply_edits_with`: :func:`motionlap.toolkit.edits.apply_edits` with the
   editor class as a parameter (same chunk handling, same constraint rows,
   the same kept contacts, ground and objects).
 
@@ -33,11 +33,11 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from toolkit.contacts import Contacts
-from toolkit.edits import EditOutcome, EditSession, EditSpec
-from toolkit.graph import difference_operator, laplacian
-from toolkit.skeleton import Motion
-from toolkit.solver import MotionLaplacianEditor, SolverSettings
+from motionlap.toolkit.contacts import Contacts
+from motionlap.toolkit.edits import EditOutcome, EditSession, EditSpec
+from motionlap.toolkit.graph import difference_operator, laplacian
+from motionlap.toolkit.skeleton import Motion
+from motionlap.toolkit.solver import MotionLaplacianEditor, SolverSettings
 
 
 # ------------------------------------------------------------------ per-frame spatial Laplacian
@@ -55,7 +55,7 @@ class PerFrameSpatialEditor(MotionLaplacianEditor):
     Parameters
     ----------
     skeleton, positions, settings, bone_lengths, distances
-        As :class:`toolkit.solver.MotionLaplacianEditor`; ``positions`` is
+        As :class:`motionlap.toolkit.solver.MotionLaplacianEditor`; ``positions`` is
         (F, J, 3).
     smoothness : float
         ``lambda``, the weight of the temporal smoothness rows.
@@ -96,9 +96,10 @@ def apply_edits_with(editor_factory, motion: Motion, spec: EditSpec,
                      positions: np.ndarray | None = None,
                      track_energy: bool = False, up: str = "+Y",
                      contacts: Contacts | None = None) -> EditOutcome:
-    """:func:`toolkit.edits.apply_edits` with another editor (same chunk rules, same rows).
+    """:func:`motionlap.toolkit.edits.apply_edits` with another editor (same chunk rules, same
+    rows).
 
-    The session (:class:`toolkit.edits.EditSession`) builds the rows that do
+    The session (:class:`motionlap.toolkit.edits.EditSession`) builds the rows that do
     not depend on the editor: the user's constraints, the held chunk
     neighbours, the kept contacts (``spec.contacts``), the ground and the
     objects; so every editor plugged in here keeps the same contacts as ours.

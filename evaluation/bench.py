@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from toolkit.bench import BenchSection, bvh_load_clip, median_time
-from toolkit.bvh import read_bvh
+from motionlap.toolkit.bench import BenchSection, bvh_load_clip, median_time
+from motionlap.toolkit.bvh import read_bvh
 
 
 def bench_peers(quick: bool, clip: Path, log) -> dict:

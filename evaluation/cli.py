@@ -1,7 +1,7 @@
 """The evaluation layer's commands: ``compare`` (one edit) and ``evaluate`` (the paper's results).
 
-Argument parsing and printing only; the work is :func:`evaluation.compare.compare_clip`
-and :func:`evaluation.evaluate.evaluate`, imported when a command runs (matplotlib
+Argument parsing and printing only; the work is :func:`motionlap.evaluation.compare.compare_clip`
+and :func:`motionlap.evaluation.evaluate.evaluate`, imported when a command runs (matplotlib
 and the solver are not loaded for ``motionlap --help``).
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ import os
 
 def cmd_compare(args) -> int:
     """``motionlap compare CLIP --edits EDITS.json [-o DIR] [--up AXIS]``."""
-    from toolkit.io import check_output_folder, clip_options
+    from motionlap.toolkit.io import check_output_folder, clip_options
 
     from .compare import PLOTS, compare_clip, format_table
 
@@ -26,7 +26,7 @@ def cmd_compare(args) -> int:
 
 def cmd_evaluate(args) -> int:
     """``motionlap evaluate [-o DIR] [--mocap DIR] [--quick]``."""
-    from toolkit.io import check_output_folder
+    from motionlap.toolkit.io import check_output_folder
 
     from .evaluate import evaluate
 
@@ -37,7 +37,7 @@ def cmd_evaluate(args) -> int:
 
 def register(sub) -> None:
     """Add ``compare`` and ``evaluate`` to the root parser (entry point ``motionlap.commands``)."""
-    from toolkit.io import add_clip_options
+    from motionlap.toolkit.io import add_clip_options
 
     q = sub.add_parser("compare", help="our method against the baselines on one edit: "
                                        "table, summary.json, plots")

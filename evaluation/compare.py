@@ -3,9 +3,9 @@
 :func:`compare` runs, on the same edit, the 3D+t motion Laplacian
 (``laplacian3dt``, the EDITS.json settings, contacts kept by default), the same
 with ``"contacts": "off"`` (``laplacian3dt_no_contacts``) and the baselines of
-:mod:`evaluation.baselines` and :mod:`evaluation.warping` (``motion_warping``
+:mod:`motionlap.evaluation.baselines` and :mod:`motionlap.evaluation.warping` (``motion_warping``
 with its planted-foot IK, ``uniform_weights``, ``no_rotation``,
-``per_frame_spatial``, all on our contacts; :func:`evaluation.methods.run_methods`),
+``per_frame_spatial``, all on our contacts; :func:`motionlap.evaluation.methods.run_methods`),
 writes ``DIR/summary.json`` (``{method: {metric: value}}``), ``DIR/details.json``
 and three plots (paper Fig. 4 and 5, feet with contacts). :func:`compare_clip`
 does the same from a clip file and an EDITS.json file.
@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import os
 
-from toolkit.atomic import write_text_atomic
-from toolkit.edits import EditOutcome, EditSpec, parse_edits
-from toolkit.errors import MotionlapError
-from toolkit.io import load_motion
-from toolkit.jsonio import dumps
-from toolkit.skeleton import Motion
+from motionlap.toolkit.atomic import write_text_atomic
+from motionlap.toolkit.edits import EditOutcome, EditSpec, parse_edits
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.io import load_motion
+from motionlap.toolkit.jsonio import dumps
+from motionlap.toolkit.skeleton import Motion
 
 from .measures import METRICS, contact_lift, edited_joint, original_foot_skate, unedited_feet
 from .methods import METHODS, TARGET_BOUND, MethodRun, run_methods
@@ -132,13 +132,13 @@ def compare_clip(clip: str | os.PathLike, edits: str | os.PathLike, out_dir: str
     Parameters
     ----------
     clip : path
-        Any format :func:`toolkit.io.load_motion` reads; its file name titles the plots.
+        Any format :func:`motionlap.toolkit.io.load_motion` reads; its file name titles the plots.
     edits : path
         EDITS.json (errors name the file and line).
     out_dir : str
     up_axis : str
     **options
-        Clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
+        Clip options (``asf=``, ``animation=``: :data:`motionlap.toolkit.io.CLIP_OPTIONS`).
 
     Returns
     -------

@@ -1,11 +1,11 @@
 """``motionlap evaluate``: the paper's results on CMU clips, in one run.
 
-:func:`evaluate` runs the four edits of :data:`evaluation.paper.EVALUATION_EDITS`
-through :func:`evaluation.compare.compare` (one folder each), the held-out
-edits of :data:`evaluation.paper.HELD_OUT_EDITS` (``DIR/heldout/NAME``), the Table 1
+:func:`evaluate` runs the four edits of :data:`motionlap.evaluation.paper.EVALUATION_EDITS`
+through :func:`motionlap.evaluation.compare.compare` (one folder each), the held-out
+edits of :data:`motionlap.evaluation.paper.HELD_OUT_EDITS` (``DIR/heldout/NAME``), the Table 1
 reproduction (paper sec. 6.1), the alpha/beta sweep (paper sec. 4.1), and
 writes ``DIR/table1.json``, ``DIR/alpha_beta.json``, ``DIR/alpha_beta.png``
-and ``DIR/results.md`` (:mod:`evaluation.results`).
+and ``DIR/results.md`` (:mod:`motionlap.evaluation.results`).
 """
 from __future__ import annotations
 
@@ -13,13 +13,13 @@ import os
 import time
 from typing import Callable
 
-from toolkit.atomic import write_text_atomic
-from toolkit.edits import parse_edits
-from toolkit.errors import MotionlapError
-from toolkit.io import load_motion
-from toolkit.jsonio import dumps
-from toolkit.paths import shared_dir
-from toolkit.skeleton import Motion
+from motionlap.toolkit.atomic import write_text_atomic
+from motionlap.toolkit.edits import parse_edits
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.io import load_motion
+from motionlap.toolkit.jsonio import dumps
+from motionlap.toolkit.paths import shared_dir
+from motionlap.toolkit.skeleton import Motion
 
 from .compare import compare
 from .methods import OURS
@@ -90,7 +90,7 @@ def evaluate(out: str, mocap: str | os.PathLike | None = None, quick: bool = Fal
         Output folder (created; an existing file is an error).
     mocap : path, optional
         Folder of the CMU clips; default ``../shared/mocap``
-        (:func:`toolkit.paths.shared_dir`).
+        (:func:`motionlap.toolkit.paths.shared_dir`).
     quick : bool
         Fewer Table 1 repeats and a smaller sweep on one edit.
 

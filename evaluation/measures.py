@@ -1,22 +1,22 @@
-"""The measures of one edited clip that the evaluation compares (:mod:`toolkit.metrics`).
+"""The measures of one edited clip that the evaluation compares (:mod:`motionlap.toolkit.metrics`).
 
 Every method's result is read against *our* outcome on the same edit: it
 supplies the chunk, the control vertices and the requested displacements,
 so all methods are measured on the same frames and joints. Contacts are
-detected on the original clip (:mod:`toolkit.contacts`); the feet that the
+detected on the original clip (:mod:`motionlap.toolkit.contacts`); the feet that the
 edit does not move are the ones whose sliding counts.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from toolkit.contacts import Contacts, detect_contacts, foot_joints
-from toolkit.edits import EditOutcome, EditSpec
-from toolkit.metrics import (acceleration_change, foot_skate, pose_distortion,
-                             relative_distance_error)
-from toolkit.report import chunk_vertices, free_vertex_mask, target_errors
-from toolkit.rotations import kabsch
-from toolkit.skeleton import Motion, up_vector
+from motionlap.toolkit.contacts import Contacts, detect_contacts, foot_joints
+from motionlap.toolkit.edits import EditOutcome, EditSpec
+from motionlap.toolkit.metrics import (acceleration_change, foot_skate, pose_distortion,
+                                       relative_distance_error)
+from motionlap.toolkit.report import chunk_vertices, free_vertex_mask, target_errors
+from motionlap.toolkit.rotations import kabsch
+from motionlap.toolkit.skeleton import Motion, up_vector
 
 #: The measures of :func:`edit_metrics`, plus the run's wall time.
 METRICS = ("target_error_relative_max", "rde", "acceleration_change",
@@ -60,14 +60,14 @@ def unedited_foot_skate(original: np.ndarray, edited: np.ndarray, motion: Motion
     up_axis : str
     contacts : Contacts, optional
         Of these frames: the ones the edit keeps (detected on the whole clip,
-        :meth:`toolkit.contacts.Contacts.frames`); default: detected on
+        :meth:`motionlap.toolkit.contacts.Contacts.frames`); default: detected on
         ``original`` alone.
 
     Returns
     -------
     float
         Units: the sum over the unedited feet's joints of each joint's travel
-        over its own contact frames (:func:`toolkit.metrics.foot_skate`).
+        over its own contact frames (:func:`motionlap.toolkit.metrics.foot_skate`).
     """
     sides = foot_skate(original, edited, motion.skeleton, motion.frame_time, up_axis, contacts)
     return float(sum(sides[s]["travel_after"] for s in unedited_feet(spec, motion.skeleton)))
@@ -77,12 +77,12 @@ def body_acceleration_change(original: np.ndarray, edited: np.ndarray, frame_tim
                              mask: np.ndarray | None = None) -> float:
     """RMS change of joint accelerations seen from the body: each frame's turn taken out.
 
-    :func:`toolkit.metrics.acceleration_change` compares acceleration vectors
+    :func:`motionlap.toolkit.metrics.acceleration_change` compares acceleration vectors
     in the world, so an edit that turns the body (a 90-degree turn) changes
     every acceleration's direction and scores as a large change even when it
     turns the motion rigidly. Here the edited frame's accelerations are first
     turned back by that frame's rigid alignment onto the original (Kabsch, as
-    :func:`toolkit.metrics.pose_distortion`); what is left is the change of the
+    :func:`motionlap.toolkit.metrics.pose_distortion`); what is left is the change of the
     dynamics in the body's own frame (plus the turn's own Coriolis and
     centripetal terms). For an edit that does not turn the body the two agree.
 
@@ -124,7 +124,7 @@ def chunk_contacts(outcome: EditOutcome, motion: Motion, up_axis: str = "+Y") ->
 
 def edit_metrics(positions: np.ndarray, outcome: EditOutcome, motion: Motion, spec: EditSpec,
                  up_axis: str = "+Y") -> dict[str, float]:
-    """The compared metrics of one edited clip (:mod:`toolkit.metrics`).
+    """The compared metrics of one edited clip (:mod:`motionlap.toolkit.metrics`).
 
     Parameters
     ----------
@@ -173,7 +173,7 @@ def contact_lift(positions: np.ndarray, outcome: EditOutcome, motion: Motion, sp
 
     ``foot_skate`` is horizontal only; this catches a planted foot that the
     edit lifts off (or pushes into) the ground. Contacts are detected on the
-    original, per foot joint (:func:`toolkit.contacts.detect_contacts`).
+    original, per foot joint (:func:`motionlap.toolkit.contacts.detect_contacts`).
 
     Parameters
     ----------

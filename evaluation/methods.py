@@ -1,13 +1,14 @@
-"""Our method and the four baselines on one edit, each measured by :mod:`evaluation.measures`.
+"""Our method and the four baselines on one edit, each measured by
+:mod:`motionlap.evaluation.measures`.
 
 Ours (``laplacian3dt``) keeps the foot contacts (the EDITS.json default,
 ``"contacts": "keep"``); ``laplacian3dt_no_contacts`` is ours with
 ``"contacts": "off"``, shown so that what keeping contacts changes can be
 read off. The baselines keep the same contacts: the Laplacian ones run
-through :class:`toolkit.edits.EditSession` with our contact detection
-(:func:`evaluation.baselines.apply_edits_with`), so they get the same contact
+through :class:`motionlap.toolkit.edits.EditSession` with our contact detection
+(:func:`motionlap.evaluation.baselines.apply_edits_with`), so they get the same contact
 rows; motion warping runs its planted-foot IK on the same contacts
-(:func:`evaluation.warping.motion_warping`).
+(:func:`motionlap.evaluation.warping.motion_warping`).
 
 Tuning of the baselines (the same rule for both tunable ones): each is run
 on a small grid of its one parameter (motion warping: the blend window;
@@ -15,7 +16,7 @@ per-frame Laplacian: the smoothness weight) and the value with the lowest
 ``acceleration_change`` among those whose ``target_error_relative_max`` is at
 most :data:`TARGET_BOUND` is kept (the lowest target error if none is). Ours
 is *not* tuned per edit: it runs the EDITS.json settings (the defaults of
-:class:`toolkit.solver.SolverSettings` unless the file sets them).
+:class:`motionlap.toolkit.solver.SolverSettings` unless the file sets them).
 
 :func:`judged` checks the property the issue judges: ours no worse than every
 baseline, within :data:`JUDGED_TOLERANCE`, on :data:`JUDGED`.
@@ -28,10 +29,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toolkit.contacts import detect_contacts
-from toolkit.edits import EditOutcome, EditSpec
-from toolkit.skeleton import Motion
-from toolkit.solver import MotionLaplacianEditor
+from motionlap.toolkit.contacts import detect_contacts
+from motionlap.toolkit.edits import EditOutcome, EditSpec
+from motionlap.toolkit.skeleton import Motion
+from motionlap.toolkit.solver import MotionLaplacianEditor
 
 from .baselines import PerFrameSpatialEditor, apply_edits_with
 from .measures import METRICS, edit_metrics, unedited_feet
@@ -54,7 +55,8 @@ SOLVER_VARIANTS = (("uniform_weights", {"uniform": True}), ("no_rotation", {"rot
 
 
 def laplacian_editor(skeleton, positions, settings, distances) -> MotionLaplacianEditor:
-    """The editor factory of our method, for :func:`evaluation.baselines.apply_edits_with`."""
+    """The editor factory of our method, for
+    :func:`motionlap.evaluation.baselines.apply_edits_with`."""
     return MotionLaplacianEditor(skeleton, positions, settings, distances=distances)
 
 
@@ -67,7 +69,7 @@ class MethodRun:
     positions : (F, J, 3) float
         The edited clip.
     metrics : dict
-        :func:`evaluation.measures.edit_metrics` plus ``time_s``.
+        :func:`motionlap.evaluation.measures.edit_metrics` plus ``time_s``.
     rde_history, energy_history : list of float
         Per iteration (the iterative methods; empty or one value otherwise).
     parameter : dict
@@ -132,7 +134,7 @@ def judged(summary: dict[str, dict[str, float]], tolerance: float = JUDGED_TOLER
     Parameters
     ----------
     summary : dict method -> {metric: value}
-        One edit (:func:`evaluation.compare.compare`'s ``summary``).
+        One edit (:func:`motionlap.evaluation.compare.compare`'s ``summary``).
     tolerance : float
         Ours passes a measure when ``ours <= (1 + tolerance) * baseline`` for every baseline.
 

@@ -1,7 +1,7 @@
 """The paper's experiments on CMU clips: the four edits, Table 1, the alpha/beta sweep.
 
 * :data:`EVALUATION_EDITS`: the edits ``motionlap evaluate`` runs through
-  :func:`evaluation.compare.compare`; :data:`HELD_OUT_EDITS`: more edits on
+  :func:`motionlap.evaluation.compare.compare`; :data:`HELD_OUT_EDITS`: more edits on
   other clips, never used to choose a setting;
 * :func:`table1`: the paper's Table 1 (sec. 6.1) on CMU chunks;
 * :func:`without_contacts`: Gaussian against uniform weights with the
@@ -17,9 +17,9 @@ import json
 
 import numpy as np
 
-from toolkit.contacts import detect_contacts
-from toolkit.edits import parse_edits
-from toolkit.skeleton import Motion
+from motionlap.toolkit.contacts import detect_contacts
+from motionlap.toolkit.edits import parse_edits
+from motionlap.toolkit.skeleton import Motion
 
 from .baselines import apply_edits_with
 from .measures import edit_metrics
@@ -274,7 +274,7 @@ def without_contacts(motion: Motion, doc: dict, up_axis: str = "+Y") -> dict:
     Returns
     -------
     dict
-        ``gaussian`` and ``uniform``: :func:`evaluation.measures.edit_metrics`
+        ``gaussian`` and ``uniform``: :func:`motionlap.evaluation.measures.edit_metrics`
         of each, read against the Gaussian run.
     """
     P = motion.positions()

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.atomic import atomic_path
-from toolkit.contacts import contact_runs, detect_contacts, foot_joints
-from toolkit.edits import EditOutcome
-from toolkit.errors import MissingDependency
-from toolkit.metrics import acceleration_magnitude
-from toolkit.skeleton import Motion, up_vector
+from motionlap.toolkit.atomic import atomic_path
+from motionlap.toolkit.contacts import contact_runs, detect_contacts, foot_joints
+from motionlap.toolkit.edits import EditOutcome
+from motionlap.toolkit.errors import MissingDependency
+from motionlap.toolkit.metrics import acceleration_magnitude
+from motionlap.toolkit.skeleton import Motion, up_vector
 
 from .methods import MethodRun
 
@@ -61,7 +61,7 @@ def plot_acceleration(path: str, motion: Motion, outcome: EditOutcome,
     outcome : EditOutcome
         Ours (the chunk and the original positions).
     runs : dict method -> MethodRun
-        :func:`evaluation.methods.run_methods`.
+        :func:`motionlap.evaluation.methods.run_methods`.
     joint : int
     title : str
     """
@@ -157,9 +157,9 @@ def plot_feet(path: str, motion: Motion, outcome: EditOutcome, runs: dict[str, M
               up_axis: str = "+Y", title: str = "") -> None:
     """Foot heights over the chunk and ground-plane trajectories, contacts shaded.
 
-    One column per foot (:func:`toolkit.contacts.foot_joints`); the contacts
+    One column per foot (:func:`motionlap.toolkit.contacts.foot_joints`); the contacts
     shaded are the ones the edit kept (detected on the whole original clip,
-    :func:`toolkit.contacts.detect_contacts`).
+    :func:`motionlap.toolkit.contacts.detect_contacts`).
 
     Parameters
     ----------
@@ -202,7 +202,7 @@ def plot_sweep(path: str, sweep: dict) -> None:
     ----------
     path : str
     sweep : dict
-        :func:`evaluation.paper.alpha_beta_sweep` (``alphas``, ``betas``,
+        :func:`motionlap.evaluation.paper.alpha_beta_sweep` (``alphas``, ``betas``,
         ``foot_skate``, ``acceleration_change`` as (A, B) nested lists,
         ``best``); the chosen cell is outlined in red.
     """

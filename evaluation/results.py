@@ -1,7 +1,7 @@
 """``DIR/results.md`` of ``motionlap evaluate``: the tables, the claims checked, plot links.
 
 :func:`results_markdown` assembles the document from the results of
-:mod:`evaluation.paper` (the edits through :func:`evaluation.compare.compare`,
+:mod:`motionlap.evaluation.paper` (the edits through :func:`motionlap.evaluation.compare.compare`,
 Table 1, the alpha/beta sweep); :func:`claims` checks the paper's qualitative
 claims against the measured numbers.
 """
@@ -11,7 +11,7 @@ import os
 
 import numpy as np
 
-from toolkit.solver import SolverSettings
+from motionlap.toolkit.solver import SolverSettings
 
 from .compare import markdown_table
 from .methods import (BASELINES, JUDGED, JUDGED_TOLERANCE, METHODS, NO_CONTACTS, OURS,
@@ -104,7 +104,7 @@ def judged_table(edits: dict) -> list[str]:
     Parameters
     ----------
     edits : dict name -> dict
-        Entries with a ``result`` (:func:`evaluation.compare.compare`).
+        Entries with a ``result`` (:func:`motionlap.evaluation.compare.compare`).
 
     Returns
     -------
@@ -211,7 +211,7 @@ def readme_table(edits: dict) -> list[str]:
     Parameters
     ----------
     edits : dict name -> dict
-        Entries with ``clip`` and a ``result`` (:func:`evaluation.compare.compare`).
+        Entries with ``clip`` and a ``result`` (:func:`motionlap.evaluation.compare.compare`).
 
     Returns
     -------
@@ -256,18 +256,18 @@ def results_markdown(edits: dict, table: list[dict], sweep: dict, elapsed: float
     Parameters
     ----------
     edits : dict name -> dict
-        :data:`evaluation.paper.EVALUATION_EDITS` entries with a ``result``
-        (:func:`evaluation.compare.compare`).
+        :data:`motionlap.evaluation.paper.EVALUATION_EDITS` entries with a ``result``
+        (:func:`motionlap.evaluation.compare.compare`).
     table : list of dict
-        :func:`evaluation.paper.table1`.
+        :func:`motionlap.evaluation.paper.table1`.
     sweep : dict
-        :func:`evaluation.paper.combine_sweeps`.
+        :func:`motionlap.evaluation.paper.combine_sweeps`.
     elapsed : float
         Seconds the whole evaluation took.
     quick : bool
         ``--quick`` was given.
     held_out : dict name -> dict, optional
-        :data:`evaluation.paper.HELD_OUT_EDITS` entries with a ``result`` and a
+        :data:`motionlap.evaluation.paper.HELD_OUT_EDITS` entries with a ``result`` and a
         ``folder`` (their plots' folder, relative to results.md).
 
     Returns
@@ -298,7 +298,7 @@ def _foot_sliding_claim(edits: dict) -> list[str]:
     Checked twice: as the edits run now (contacts kept: both weightings hold
     the feet, what is left is the slide between held frames) and with the
     contacts off (the paper's setting: nothing holds the feet but the
-    Laplacian), when :func:`evaluation.paper.without_contacts` was run.
+    Laplacian), when :func:`motionlap.evaluation.paper.without_contacts` was run.
     """
     s = {k: e["result"]["summary"] for k, e in edits.items()}
     if "walk_foot_placement" not in s:
@@ -413,7 +413,7 @@ def claims(edits: dict, table: list[dict]) -> list[str]:
     edits : dict name -> dict
         As :func:`results_markdown`.
     table : list of dict
-        :func:`evaluation.paper.table1`.
+        :func:`motionlap.evaluation.paper.table1`.
 
     Returns
     -------

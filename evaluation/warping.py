@@ -21,11 +21,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from toolkit.contacts import Contacts, detect_contacts
-from toolkit.edits import EditSpec, chunk_layout, edge_transform
-from toolkit.keeping import runs_to_keep, stances
-from toolkit.rotations import matrix_to_rotvec, rotvec_to_matrix
-from toolkit.skeleton import Motion
+from motionlap.toolkit.contacts import Contacts, detect_contacts
+from motionlap.toolkit.edits import EditSpec, chunk_layout, edge_transform
+from motionlap.toolkit.keeping import runs_to_keep, stances
+from motionlap.toolkit.rotations import matrix_to_rotvec, rotvec_to_matrix
+from motionlap.toolkit.skeleton import Motion
 
 from .measures import unedited_feet
 
@@ -357,7 +357,7 @@ def _root_layer(motion: Motion, spec: EditSpec, P: np.ndarray, edges, graph_fram
     """The root layer of :func:`motion_warping`: a blended rigid displacement of the root.
 
     Each whole-frame constraint keys the rigid motion it asks for
-    (:func:`toolkit.edits.edge_transform`), as ``p' = exp(r) (p - c) + c + t``
+    (:func:`motionlap.toolkit.edits.edge_transform`), as ``p' = exp(r) (p - c) + c + t``
     about the fixed pivot ``c`` of :func:`_root_pivot`; an unpinned chunk
     edge keys the identity at the held neighbour (``pads``). ``r`` and ``t``
     are blended over ``graph_frames`` with :func:`windowed_displacement`;
@@ -370,9 +370,9 @@ def _root_layer(motion: Motion, spec: EditSpec, P: np.ndarray, edges, graph_fram
     P : (F, J, 3) float
         Original positions.
     edges : (edge or None, edge or None)
-        From :func:`toolkit.edits.chunk_layout`.
+        From :func:`motionlap.toolkit.edits.chunk_layout`.
     graph_frames : (int, int)
-        ``(g0, g1)``, from :func:`toolkit.edits.chunk_layout`.
+        ``(g0, g1)``, from :func:`motionlap.toolkit.edits.chunk_layout`.
     whole_frames : list of int
         :func:`_whole_frames`.
     pads : list of int
@@ -537,10 +537,10 @@ def plant_targets(original: Motion, layered: Motion, P: np.ndarray, contacts: Co
                   sides: list[str], spec: EditSpec) -> dict[int, dict[int, np.ndarray]]:
     """Where the planted-foot IK holds the unedited feet: ``{frame: {joint: (3,) target}}``.
 
-    Every contact run (per foot joint, :class:`toolkit.contacts.Contacts`) of a
+    Every contact run (per foot joint, :class:`motionlap.toolkit.contacts.Contacts`) of a
     foot in ``sides``, clipped to the chunk, is held at its original place
     moved by the root layer's rigid motion at the middle frame of its stance
-    (the overlapping runs of one foot, :func:`toolkit.keeping.stances`), or at
+    (the overlapping runs of one foot, :func:`motionlap.toolkit.keeping.stances`), or at
     the first frame of the stance that a whole-frame constraint pins: one
     motion per stance, so the planted joints do not slide, nor pull apart,
     even where the root layer turns the body (a turn). Frames a whole-frame
@@ -657,9 +657,9 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
 
     Whole-frame constraints key zero on every IK channel; unpinned chunk
     edges key zero on everything at the neighbouring frame (the chunk stays
-    continuous with the untouched rest, :func:`toolkit.edits.chunk_layout`);
+    continuous with the untouched rest, :func:`motionlap.toolkit.edits.chunk_layout`);
     beyond a pinned edge the root layer holds its last displacement (the
-    frames beyond follow the edge rigidly, as :func:`toolkit.edits.apply_edits`
+    frames beyond follow the edge rigidly, as :func:`motionlap.toolkit.edits.apply_edits`
     does).
 
     Parameters
@@ -673,7 +673,7 @@ def motion_warping(motion: Motion, spec: EditSpec, window: float,
     reach_tolerance : float
     contacts : Contacts, optional
         Detected on the whole original clip (default
-        :func:`toolkit.contacts.detect_contacts`); the same as ours.
+        :func:`motionlap.toolkit.contacts.detect_contacts`); the same as ours.
     plant : bool
         Run the planted-foot layer.
     up : str

@@ -4,7 +4,7 @@ Run from the repository root (needs the skinning extra: manifold3d, trimesh)::
 
     python scripts/make_character.py [--clip data/walk.bvh] [--out data/walk_character.obj]
 
-The body is :func:`skinning.procedural.character_mesh` around the clip's rest
+The body is :func:`motionlap.skinning.procedural.character_mesh` around the clip's rest
 pose (CMU units, Y up); the skeleton file beside it
 (``walk_character_skeleton.json``) is that rest pose, so::
 
@@ -24,10 +24,10 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
-from skinning.mesh_io import check_for_tetgen, save_mesh  # noqa: E402
-from skinning.procedural import character_mesh, skeleton_json_doc  # noqa: E402
-from toolkit.atomic import write_text_atomic  # noqa: E402
-from toolkit.bvh import read_bvh  # noqa: E402
+from motionlap.skinning.mesh_io import check_for_tetgen, save_mesh  # noqa: E402
+from motionlap.skinning.procedural import character_mesh, skeleton_json_doc  # noqa: E402
+from motionlap.toolkit.atomic import write_text_atomic  # noqa: E402
+from motionlap.toolkit.bvh import read_bvh  # noqa: E402
 
 
 def main(argv=None) -> int:

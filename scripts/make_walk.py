@@ -8,7 +8,7 @@ It writes the walk of ``procedural_walk`` of ``scripts/walkgen.py`` (defaults:
 360 frames at 120 fps, 1.2 m/s, CMU-like skeleton in CMU units, Y up), reads
 the file back and prints what it measured: speed, foot heights and foot
 skate (how far each foot slides while planted, with the contacts of
-:func:`toolkit.contacts.detect_contacts`).
+:func:`motionlap.toolkit.contacts.detect_contacts`).
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
-from toolkit.bvh import read_bvh, write_bvh  # noqa: E402
-from toolkit.contacts import detect_contacts, foot_joints, joint_slides  # noqa: E402
+from motionlap.toolkit.bvh import read_bvh, write_bvh  # noqa: E402
+from motionlap.toolkit.contacts import detect_contacts, foot_joints, joint_slides  # noqa: E402
 from walkgen import CMU_UNIT_METRES, procedural_walk  # noqa: E402  (scripts/walkgen.py)
 
 

@@ -4,7 +4,7 @@ Run from the repository root (needs the skinning extra and matplotlib)::
 
     python scripts/render_skin_poses.py [--meshes ../shared/meshes] [--out out/skin_poses]
 
-For every pose of :func:`skinning.poses.standard_poses` (60-degree elbow
+For every pose of :func:`motionlap.skinning.poses.standard_poses` (60-degree elbow
 bends, arms forward, legs, spine) it writes one PNG: a row per method
 (artist-weight LBS reference, bbw, biharmonic, laplacian), front, side and an
 elbow close-up, shaded by the distance to the reference (mm). Matplotlib
@@ -22,11 +22,11 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
-from skinning.bind import METHODS, bind  # noqa: E402
-from skinning.mesh_io import load_mesh  # noqa: E402
-from skinning.poses import (artist_lbs, load_artist_weights, posed_motion,  # noqa: E402
-                            standard_poses)
-from toolkit.skeleton_json import read_skeleton_json  # noqa: E402
+from motionlap.skinning.bind import METHODS, bind  # noqa: E402
+from motionlap.skinning.mesh_io import load_mesh  # noqa: E402
+from motionlap.skinning.poses import (artist_lbs, load_artist_weights, posed_motion,  # noqa: E402
+                                      standard_poses)
+from motionlap.toolkit.skeleton_json import read_skeleton_json  # noqa: E402
 
 VIEWS = {"front": (np.eye(3), None),
          "side": (np.array([[0, 0, -1.0], [0, 1, 0], [1, 0, 0]]).T, None)}
@@ -83,7 +83,7 @@ def _subfaces(F, keep):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    from toolkit.paths import shared_dir
+    from motionlap.toolkit.paths import shared_dir
 
     ap.add_argument("--meshes", default=str(shared_dir() / "meshes"))
     ap.add_argument("--out", default=str(REPO_ROOT / "out" / "skin_poses"))

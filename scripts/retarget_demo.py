@@ -25,7 +25,7 @@ def render(meshes, out_png, width=1600, height=800):
     """meshes: list of (vertices (n,3), faces (m,3), colour); one offscreen picture."""
     import numpy as np
 
-    from viewer._open3d import import_open3d
+    from motionlap.viewer._open3d import import_open3d
 
     o3d = import_open3d()
     R = o3d.visualization.rendering
@@ -59,7 +59,7 @@ def render(meshes, out_png, width=1600, height=800):
 
 def main() -> int:
     p = argparse.ArgumentParser()
-    from toolkit.paths import shared_dir
+    from motionlap.toolkit.paths import shared_dir
 
     p.add_argument("--shared", default=str(shared_dir()))
     p.add_argument("--out", default=str(REPO / "out" / "retarget"))
@@ -68,7 +68,7 @@ def main() -> int:
     shared, out = Path(args.shared), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mocap, meshes = shared / "mocap", shared / "meshes"
-    from toolkit.cli import main as cli
+    from motionlap.toolkit.cli import main as cli
 
     people = {"adult": "mh_adult_male", "child": "mh_child"}
     jobs = [("walk_adult", ["cmu_02_01_walk.bvh"], ["adult"]),
@@ -85,8 +85,8 @@ def main() -> int:
         if cli(argv) != 0:
             return 1
     # side by side: the two walkers at a contact frame, and the pair
-    from skinning.live import LiveMesh
-    from toolkit.bvh import read_bvh
+    from motionlap.skinning.live import LiveMesh
+    from motionlap.toolkit.bvh import read_bvh
 
     shown = []
     colours = {"adult": (0.85, 0.62, 0.50), "child": (0.55, 0.70, 0.90)}
@@ -112,7 +112,7 @@ def main() -> int:
 
 
 def pair_origin(out):
-    from toolkit.bvh import read_bvh
+    from motionlap.toolkit.bvh import read_bvh
     P = read_bvh(out / "pair_0_child.bvh").positions()
     Q = read_bvh(out / "pair_1_adult.bvh").positions()
     f = min(138, len(P) - 1)

@@ -21,9 +21,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from toolkit.io import load_motion  # noqa: E402
-from toolkit.paths import BUNDLED_CLIP  # noqa: E402
-from viewer.xdisplay import virtual_display  # noqa: E402
+from motionlap.toolkit.io import load_motion  # noqa: E402
+from motionlap.toolkit.paths import BUNDLED_CLIP  # noqa: E402
+from motionlap.viewer.xdisplay import virtual_display  # noqa: E402
 
 
 def start_edits(path: Path, num_frames: int, frame: int) -> None:
@@ -67,7 +67,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             edits = Path(tmp) / "start.json"
             start_edits(edits, m.num_frames, frame)
-            view = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "view", args.clip,
+            view = subprocess.Popen([sys.executable, "-m", "motionlap", "view", args.clip,
                                      "--edits", str(edits),
                                      "--focus", f"RightFoot@{frame}", "--out", tmp,
                                      "--restore", "no", "--ghosts", "12"], env=env, cwd=REPO,

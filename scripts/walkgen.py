@@ -18,10 +18,11 @@ harmonics per cycle) that lets each stance knee bend at least as much as a
 normal stance knee-flexion curve: the bob follows from the legs. The spine
 turns against the pelvis and the arms swing against the legs.
 
-:func:`toolkit.metrics.foot_skate` measures how much feet slide near the floor, for this clip
+:func:`motionlap.toolkit.metrics.foot_skate` measures how much feet slide near the floor, for this
+clip
 or any other.
 
-Conventions are those of :mod:`toolkit.rotations`: column vectors, intrinsic
+Conventions are those of :mod:`motionlap.toolkit.rotations`: column vectors, intrinsic
 Euler angles in degrees in channel order.
 """
 from __future__ import annotations
@@ -30,8 +31,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from toolkit.rotations import axis_rotation, euler_to_matrix
-from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
+from motionlap.toolkit.rotations import axis_rotation, euler_to_matrix
+from motionlap.toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
 
 CMU_UNIT_METRES = 0.056444
 """Length of one CMU unit in metres (1/0.45 inch)."""
@@ -99,7 +100,7 @@ def cmu_like_skeleton() -> Skeleton:
     """The CMU MotionBuilder-friendly hierarchy with this project's own offsets.
 
     31 joints plus 7 End Sites (``<parent>_End``), named and ordered like
-    ``cmu_02_01_walk.bvh`` as :func:`toolkit.bvh.read_bvh` reads it. ``Hips``
+    ``cmu_02_01_walk.bvh`` as :func:`motionlap.toolkit.bvh.read_bvh` reads it. ``Hips``
     has the channels ``Xposition Yposition Zposition Zrotation Yrotation
     Xrotation``, every other joint ``Zrotation Yrotation Xrotation``. Offsets
     are in CMU units; the rest pose stands upright facing +Z (Y up, left

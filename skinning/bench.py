@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.bench import BenchSection
-from toolkit.errors import MotionlapError
-from toolkit.paths import SHARED_ENV, shared_dir
+from motionlap.toolkit.bench import BenchSection
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.paths import SHARED_ENV, shared_dir
 
 TARGETS = {"bbw_bind_s": 30.0, "biharmonic_bind_s": 10.0, "deform_frame_ms": 2.0,
            "cached_bind_s": 1.0, "laplacian_factor_s": 10.0, "laplacian_frame_ms": 50.0,
@@ -76,8 +76,8 @@ def combined_random_poses(skeleton, count: int = 20, degrees: float = 60.0, seed
     Motion
         Local rotations (count, J, 3, 3); ``positions()`` is (count, J, 3).
     """
-    from toolkit.rotations import axis_angle_to_matrix
-    from toolkit.skeleton_json import rest_motion
+    from motionlap.toolkit.rotations import axis_angle_to_matrix
+    from motionlap.toolkit.skeleton_json import rest_motion
 
     rng = np.random.default_rng(seed)
     motion = rest_motion(skeleton, count)
@@ -96,7 +96,7 @@ def _angle_text(degrees: float, exact: bool, **_) -> str:
 
 
 def artist_reference(V: np.ndarray, W: np.ndarray, motion, chunk: int = 5) -> np.ndarray:
-    """:func:`skinning.poses.artist_lbs` a few frames at a time: (F, n, 3) float.
+    """:func:`motionlap.skinning.poses.artist_lbs` a few frames at a time: (F, n, 3) float.
 
     It holds every joint's transform of every vertex at once, (F, J, n, 3):
     for 20 frames of the 13k body 250 MB, against 60 MB in chunks of 5.
@@ -105,7 +105,7 @@ def artist_reference(V: np.ndarray, W: np.ndarray, motion, chunk: int = 5) -> np
     ----------
     V : (n, 3) float
     W : (n, J) float
-        Artist weights (:func:`skinning.poses.load_artist_weights`).
+        Artist weights (:func:`motionlap.skinning.poses.load_artist_weights`).
     motion : Motion
     chunk : int
     """
@@ -119,7 +119,7 @@ def pose_errors(binding, skeleton, motion, reference: np.ndarray) -> dict:
 
     Parameters
     ----------
-    binding : skinning.bind.Binding
+    binding : motionlap.skinning.bind.Binding
     skeleton : Skeleton
     motion : Motion
         The poses; ``binding`` sees their joint positions, and for the
@@ -164,7 +164,7 @@ def run_skin_bench(quick: bool = False, progress: bool = True) -> dict:
     from .bind import METHODS, bind
     from .mesh_io import load_mesh
     from .poses import load_artist_weights, posed_motion, standard_poses
-    from toolkit.skeleton_json import read_skeleton_json
+    from motionlap.toolkit.skeleton_json import read_skeleton_json
 
     meshes = _meshes_dir()
     V, F = load_mesh(meshes / "mh_adult_male.obj")
@@ -240,6 +240,6 @@ SECTION = BenchSection("skinning", "also time binding and deformation on the Mak
                        "(skinning extra)", lambda quick, clip, log: run_skin_bench(quick))
 
 
-if __name__ == "__main__":  # python -m skinning.bench [--quick]
+if __name__ == "__main__":  # python -m motionlap.skinning.bench [--quick]
     import json
     print(json.dumps(run_skin_bench("--quick" in sys.argv), indent=1))

@@ -11,9 +11,9 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from toolkit.bench import BenchSection, median_time
-from toolkit.errors import MotionlapError
-from toolkit.paths import SHARED_ENV, shared_dir, shared_file
+from motionlap.toolkit.bench import BenchSection, median_time
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.paths import SHARED_ENV, shared_dir, shared_file
 
 AVATAR = ("characters", "valid_avatars", "AIAN_F_1_Casual.glb")
 WALK = ("mocap", "cmu_02_01_walk.bvh")
@@ -22,7 +22,7 @@ TARGETS = {"load_avatar_s": 0.3, "retarget_walk_s": 3.0}
 
 def run_characters_bench(quick: bool = False, log=print) -> dict:
     """Load and retarget times (seconds) on the shared characters."""
-    from .cli import retarget_files
+    from .files import retarget_files
     from .rig import load_rig
 
     avatar, walk = shared_file(*AVATAR), shared_file(*WALK)

@@ -6,7 +6,7 @@ Three methods, all driven by (F, J, 3) joint positions (the solver's output):
     Bounded biharmonic weights (Jacobson et al. 2011, "Bounded biharmonic
     weights for real-time deformation") on a tet mesh conforming to the bones,
     used for linear blend skinning. Bone rotations come from positions
-    (:func:`joint_transforms`, on :func:`toolkit.fitting.global_rotations`:
+    (:func:`joint_transforms`, on :func:`motionlap.toolkit.fitting.global_rotations`:
     swing onto the new bone direction, twist carried from a source motion
     when one is given).
 ``biharmonic``
@@ -38,11 +38,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from toolkit.errors import MissingDependency, MotionlapError
-from toolkit.factor import SparseLU, single_thread_blas
-from toolkit.fitting import global_rotations, zero_offsets
-from toolkit.paths import cache_dir as motionlap_cache_dir
-from toolkit.skeleton import Motion, Skeleton
+from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.factor import SparseLU, single_thread_blas
+from motionlap.toolkit.fitting import global_rotations, zero_offsets
+from motionlap.toolkit.paths import cache_dir as motionlap_cache_dir
+from motionlap.toolkit.skeleton import Motion, Skeleton
 
 METHODS = ("bbw", "biharmonic", "laplacian")
 CACHE_VERSION = 3
@@ -247,7 +247,7 @@ class Binding:
     # ------------------------------------------------------------------ disk
     def save(self, path: str) -> None:
         """Write the binding (npz) atomically."""
-        from toolkit.atomic import atomic_path
+        from motionlap.toolkit.atomic import atomic_path
         arrays = {"V": self.V, "F": self.F, "rest_joints": self.rest_joints,
                   "joint_weights": self.joint_weights}
         for k, v in self.data.items():
@@ -299,8 +299,8 @@ def joint_transforms(skeleton: Skeleton, positions: np.ndarray,
                      twist_source: Motion | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Rigid transform of every joint from rest to posed, from positions.
 
-    The rotations of :func:`toolkit.fitting.global_rotations` (the fit of
-    :func:`toolkit.fitting.motion_from_positions`: predict from the parent
+    The rotations of :func:`motionlap.toolkit.fitting.global_rotations` (the fit of
+    :func:`motionlap.toolkit.fitting.motion_from_positions`: predict from the parent
     and the source's local rotation, which carries the twist; swing onto the
     new bone direction, Kabsch where a joint drives several bones), with two
     choices of the skinning's own: without a twist source the source is the
@@ -778,7 +778,7 @@ def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "biharm
     params : dict, optional
         Overrides of :data:`DEFAULT_PARAMS` for the method.
     cache_dir : str, optional
-        Folder of cached bindings (default :func:`toolkit.paths.cache_dir`,
+        Folder of cached bindings (default :func:`motionlap.toolkit.paths.cache_dir`,
         ``~/.cache/motionlap``); ``False`` disables the cache.
     quiet : bool
         No progress on stderr.

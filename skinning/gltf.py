@@ -17,10 +17,10 @@ import struct
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.io import write_outputs
-from toolkit.rotations import matrix_to_quat
-from toolkit.skeleton import Motion, Skeleton
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.io import write_outputs
+from motionlap.toolkit.rotations import matrix_to_quat
+from motionlap.toolkit.skeleton import Motion, Skeleton
 
 FLOAT, USHORT, UINT = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -231,7 +231,7 @@ def write_glb(path: str | os.PathLike, V, F, joint_weights, motion: Motion) -> N
 
 
 def point_cache_payload(vertices: np.ndarray, F: np.ndarray, frame_time: float | None = None):
-    """The point cache as a :func:`toolkit.io.write_outputs` payload (writes an ``.npz``).
+    """The point cache as a :func:`motionlap.toolkit.io.write_outputs` payload (writes an ``.npz``).
 
     ``vertices`` (F,V,3) float32, ``faces`` (M,3) int32, uncompressed: float32
     keeps a 13k-vertex, 1000-frame clip near 160 MB; positions round to ~1e-7
@@ -256,7 +256,7 @@ def write_point_cache(path: str | os.PathLike, vertices: np.ndarray, F: np.ndarr
 def sequence_payloads(folder: str | os.PathLike, vertices: np.ndarray, F: np.ndarray,
                       fmt: str = "obj") -> list[tuple[str, object]]:
     """One mesh per frame, ``frame_00000.obj`` ...: ``(path, writer)`` outputs for
-    :func:`toolkit.io.write_outputs`, so the frames land with the command's other outputs,
+    :func:`motionlap.toolkit.io.write_outputs`, so the frames land with the command's other outputs,
     all or none; each writer exports its frame when called (memory: one frame at a time)."""
     from .mesh_io import mesh_writer
     if fmt not in ("obj", "ply"):

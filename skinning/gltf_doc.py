@@ -10,7 +10,7 @@ needs nothing more than the normalized-integer rule. Draco primitives
 (``KHR_draco_mesh_compression``) are decoded by :meth:`GltfDocument.draco_attributes`
 with ``DracoPy``.
 
-Every malformed file is a :class:`toolkit.errors.MotionlapError` naming the file
+Every malformed file is a :class:`motionlap.toolkit.errors.MotionlapError` naming the file
 and what is wrong (the JSON pointer of the bad element), never a traceback.
 Reference: the glTF 2.0 specification (Khronos), sections 3.6 (buffers,
 accessors) and 3.5 (nodes, transforms).
@@ -26,10 +26,10 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.inputs import check_regular_file
-from toolkit.jsonio import load_json_with_lines
-from toolkit.rotations import quat_to_matrix
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.inputs import check_regular_file
+from motionlap.toolkit.jsonio import load_json_with_lines
+from motionlap.toolkit.rotations import quat_to_matrix
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A

@@ -2,7 +2,7 @@
 
 The clip's skeleton is the file's rig (the joints of its skins; with no skin,
 the nodes the animation moves and their ancestors), at its rest pose
-(:mod:`skinning.rig`), in the scene's world frame (glTF: Y up). The
+(:mod:`motionlap.skinning.rig`), in the scene's world frame (glTF: Y up). The
 animation is sampled at its own key rate (the most common key interval of
 its samplers), LINEAR keys interpolated (rotations by slerp), STEP held,
 CUBICSPLINE keys taken at their values (the tangents are not used); each
@@ -15,10 +15,10 @@ import os
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.rotations import quat_slerp
-from toolkit.skeleton import (JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton,
-                              offsets_from_positions)
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.rotations import quat_slerp
+from motionlap.toolkit.skeleton import (JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton,
+                                        offsets_from_positions)
 
 from .gltf_doc import GltfDocument, quat_xyzw_to_matrix
 
@@ -38,7 +38,7 @@ def _pick(doc: GltfDocument, animation: str | None) -> dict:
     if animation is None:
         if len(anims) == 1:
             return anims[0]
-        raise doc.fail(f"has {len(anims)} animations: name one with FILE#NAME or --animation "
+        raise doc.fail(f"has {len(anims)} animations: name one with FILE#NAME or animation="
                        f"NAME ({', '.join(names[:20])}{'...' if len(names) > 20 else ''})")
     if animation in names:
         return anims[names.index(animation)]
@@ -118,7 +118,7 @@ def animation_world(rig, animation: str | None = None) -> tuple[np.ndarray, floa
 
     Parameters
     ----------
-    rig : skinning.rig.Rig
+    rig : motionlap.skinning.rig.Rig
     animation : str, optional
         The animation's name (needed when the file has several).
 

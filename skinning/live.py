@@ -13,9 +13,9 @@ import os
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.skeleton import Skeleton
-from toolkit.skeleton_json import read_skeleton_json
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.skeleton import Skeleton
+from motionlap.toolkit.skeleton_json import read_skeleton_json
 
 
 class LiveMesh:

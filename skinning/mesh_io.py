@@ -5,7 +5,7 @@ vertices would break the correspondence with per-vertex data (MakeHuman
 weights, point caches). TetGen aborts or crashes on open, non-manifold or
 self-intersecting surfaces, so :func:`check_closed_manifold` and
 :func:`find_self_intersections` run before it and raise a
-:class:`~toolkit.errors.MotionlapError` that says which defect, where, and
+:class:`~motionlap.toolkit.errors.MotionlapError` that says which defect, where, and
 how to repair it.
 """
 from __future__ import annotations
@@ -14,9 +14,9 @@ import os
 
 import numpy as np
 
-from toolkit.atomic import atomic_path
-from toolkit.errors import MissingDependency, MotionlapError
-from toolkit.inputs import MAX_CLIP_BYTES, check_regular_file, read_bytes
+from motionlap.toolkit.atomic import atomic_path
+from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.inputs import MAX_CLIP_BYTES, check_regular_file, read_bytes
 
 #: Largest mesh file read (bytes), as for clips.
 MAX_MESH_BYTES = MAX_CLIP_BYTES
@@ -24,7 +24,7 @@ MAX_MESH_BYTES = MAX_CLIP_BYTES
 MESH_FORMATS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 REPAIR_HINT = ("repair it first, e.g. with pymeshfix (`pymeshfix.MeshFix(v, f).repair()`) "
                "or manifold3d (`manifold3d.Manifold(mesh).as_original()`), or use "
-               "skinning.procedural for a generated watertight body")
+               "motionlap.skinning.procedural for a generated watertight body")
 
 
 def _trimesh():
@@ -124,7 +124,8 @@ def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray) -> None:
 
 
 def mesh_writer(V: np.ndarray, F: np.ndarray, fmt: str):
-    """A payload for :func:`toolkit.io.write_outputs`: writes the mesh as ``fmt`` when called
+    """A payload for :func:`motionlap.toolkit.io.write_outputs`: writes the mesh as ``fmt`` when
+    called
     with the open binary file (so a long sequence is not held in memory at once)."""
     trimesh = _trimesh()
 

@@ -13,10 +13,10 @@ import os
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.rotations import axis_angle_to_matrix
-from toolkit.skeleton import Motion, Skeleton
-from toolkit.skeleton_json import rest_motion
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.rotations import axis_angle_to_matrix
+from motionlap.toolkit.skeleton import Motion, Skeleton
+from motionlap.toolkit.skeleton_json import rest_motion
 
 FORWARD = np.array([0.0, 0.0, 1.0])   # MakeHuman bodies face +Z
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.errors import MissingDependency, MotionlapError
-from toolkit.skeleton import Skeleton
+from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.skeleton import Skeleton
 
 
 def _manifold3d():
@@ -112,10 +112,11 @@ def character_mesh(skeleton: Skeleton, thickness: float = 1.0,
 
 
 def skeleton_json_doc(skeleton: Skeleton, units: str = "file units", up_axis: str = "+Y") -> dict:
-    """The SKELETON.json document of a skeleton's rest pose (format: :mod:`toolkit.skeleton_json`).
+    """The SKELETON.json document of a skeleton's rest pose (format:
+    :mod:`motionlap.toolkit.skeleton_json`).
 
     End Sites (``<parent>_End`` joints) go to ``end_sites``; reading the
-    document back with :func:`toolkit.skeleton_json.read_skeleton_json` gives
+    document back with :func:`motionlap.toolkit.skeleton_json.read_skeleton_json` gives
     the same names, hierarchy and rest positions.
     """
     P = skeleton.rest_positions()

@@ -3,7 +3,7 @@
 :func:`load_rig` reads the joints of every skin (one rig when several skins
 share the joints), their node hierarchy, the rest pose, every skinned
 primitive (JOINTS_n/WEIGHTS_n as u8/u16/float, renormalised) and the meshes
-parented rigidly to joints. It names the human bones (:mod:`toolkit.humanoid`:
+parented rigidly to joints. It names the human bones (:mod:`motionlap.toolkit.humanoid`:
 the VRM humanoid extension first, then the naming schemes, then the structure)
 and finds the body's up, facing and left from them, never from a guess.
 
@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
+from motionlap.toolkit.errors import MotionlapError
 
 from .gltf_doc import GltfDocument
 
@@ -97,7 +97,7 @@ class Rig:
         Joints whose rest comes from the inverse bind matrices.
     skins : list of (skin index, (k,) int rig joints, (k, 4, 4) inverse bind matrices)
     primitives : list of Primitive
-    humanoid : toolkit.humanoid.HumanoidMap
+    humanoid : motionlap.toolkit.humanoid.HumanoidMap
     up, forward, left : (3,) float
         The body's frame in the world frame at rest.
     pose_kind : str
@@ -476,7 +476,7 @@ def load_rig(path: str | os.PathLike, require_legs: bool = True, humanoid: bool 
     rig.primitives = _primitives(doc, per_skin, index, scene)
     if not humanoid:
         return rig
-    from toolkit.humanoid import body_frame, humanoid_map, rest_pose_kind
+    from motionlap.toolkit.humanoid import body_frame, humanoid_map, rest_pose_kind
 
     P = rig.rest_positions()
     rig.humanoid = humanoid_map(names, parents, positions=P, vrm_bones=_vrm_bones(doc, index))
@@ -485,7 +485,7 @@ def load_rig(path: str | os.PathLike, require_legs: bool = True, humanoid: bool 
     missing = [b for b in legs if b not in rig.humanoid.bones]
     if require_legs and missing:
         raise doc.fail(f"no humanoid legs: cannot find {', '.join(missing)} among the "
-                       f"{len(names)} joints (give a joint map with --map)")
+                       f"{len(names)} joints (give a joint map: mapping=, --map)")
     try:
         rig.up, rig.forward, rig.left = body_frame(P, rig.humanoid)
     except MotionlapError as e:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.jsonio import dumps
+from motionlap.toolkit.jsonio import dumps
 
 
 def describe(path: str, as_json: bool = False) -> str:

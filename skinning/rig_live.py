@@ -2,16 +2,16 @@
 
 The viewer (the layer above) shows the character of ``motionlap view CLIP
 --character CHARACTER.glb`` while the clip is edited, the way
-:class:`skinning.live.LiveMesh` shows a bound OBJ: ``LiveRig(path,
+:class:`motionlap.skinning.live.LiveMesh` shows a bound OBJ: ``LiveRig(path,
 clip_skeleton, motion).deform(P, frame=f)`` with ``P`` the (J, 3) joint
 positions of one frame in the *clip's* joint order. The clip must be on the
-character's joints (:func:`skinning.rig_retarget.attach_motion`: a glTF
+character's joints (:func:`motionlap.skinning.rig_retarget.attach_motion`: a glTF
 animation of that character, or a BVH written by ``motionlap retarget --to``).
 
 From positions to the rig's joint transforms, as
-:func:`skinning.rig_retarget.rig_world_transforms` does for a whole Motion:
+:func:`motionlap.skinning.rig_retarget.rig_world_transforms` does for a whole Motion:
 each clip joint's world rotation (relative to its rest) is fitted by
-:func:`toolkit.fitting.global_rotations`, the source clip's rotation at that
+:func:`motionlap.toolkit.fitting.global_rotations`, the source clip's rotation at that
 frame predicting it (so the twist of a limb and the joints with no bone below
 them, a head or a hand, follow the clip), then turned onto the rig's rest
 transform. Blend skinning uses the file's own weights (:meth:`Rig.deform`),
@@ -34,10 +34,10 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.fitting import global_rotations, zero_offsets
-from toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
-                              offsets_from_positions)
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.fitting import global_rotations, zero_offsets
+from motionlap.toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
+                                        offsets_from_positions)
 
 from .rig import Rig, load_rig
 from .rig_retarget import RigDrive, SolveSkeleton, attach_motion
@@ -101,7 +101,7 @@ def _sub_skeleton(skeleton: Skeleton, keep: np.ndarray) -> Skeleton:
 def attach_clip(rig: Rig, skeleton: Skeleton) -> tuple[SolveSkeleton, np.ndarray, list[str]]:
     """How a clip on the rig's joints drives it, extra clip joints left out.
 
-    :func:`~skinning.rig_retarget.attach_motion` wants every joint of the clip
+    :func:`~motionlap.skinning.rig_retarget.attach_motion` wants every joint of the clip
     in the rig; a glTF animation file may carry a few more than the character
     it animates (KayKit's ``handslot.l/r`` prop slots). Those are left out
     (they move nothing of the character) when the rest match without them.
@@ -286,7 +286,7 @@ class LiveRig:
         Returns
         -------
         (J_rig, 4, 4) float
-            As :func:`skinning.rig_retarget.rig_world_transforms` gives for one
+            As :func:`motionlap.skinning.rig_retarget.rig_world_transforms` gives for one
             frame (a clip joint's rotation on its rest, the other joints
             carried by the nearest clip joint above them).
         """

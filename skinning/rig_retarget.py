@@ -1,8 +1,8 @@
 """Retargeting onto a rigged glTF/VRM character, and its animation back on the rig's nodes.
 
-The retargeting core (:mod:`toolkit.retarget`) works on a :class:`Skeleton`
+The retargeting core (:mod:`motionlap.toolkit.retarget`) works on a :class:`Skeleton`
 whose rest pose is its zero rotations, facing the source's way. A rig gives
-one through its human bones (:mod:`toolkit.humanoid`): the *solve skeleton*
+one through its human bones (:mod:`motionlap.toolkit.humanoid`): the *solve skeleton*
 has a joint per human bone that both the clip and the rig have, in the
 human-bone hierarchy (hips, spine..., upper leg, lower leg, foot, toes; a
 foot that the rig keeps as an IK node outside the leg still hangs from its
@@ -17,7 +17,7 @@ transform is the solved rotation applied to its rest transform turned by
 nearest solved joint above it (fingers with the hand, a spine joint the clip
 lacks with the one below), the joints between the rig's root and the hips
 with the hips, the root and what hangs from it alone stay at rest (turned by
-``C``). :func:`skinning.rig_write.rig_glb_bytes` writes those as the nodes'
+``C``). :func:`motionlap.skinning.rig_write.rig_glb_bytes` writes those as the nodes'
 own local transforms.
 """
 from __future__ import annotations
@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toolkit.errors import MotionlapError
-from toolkit.humanoid import CORE_NAMES, body_frame, skeleton_map
-from toolkit.rotations import swing_rotation
-from toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
-                              offsets_from_positions, up_vector)
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.humanoid import CORE_NAMES, body_frame, skeleton_map
+from motionlap.toolkit.rotations import swing_rotation
+from motionlap.toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
+                                        offsets_from_positions, up_vector)
 
 from .rig import Rig
 
@@ -58,7 +58,7 @@ class SolveSkeleton:
     Attributes
     ----------
     skeleton : Skeleton
-        Names from :data:`toolkit.humanoid.CORE_NAMES` (End Sites ``<name>_End``).
+        Names from :data:`motionlap.toolkit.humanoid.CORE_NAMES` (End Sites ``<name>_End``).
     rig_joints : (K,) int
         The rig joint of every solve joint.
     mapping : dict
@@ -150,7 +150,7 @@ def solve_skeleton(rig: Rig, source: Skeleton, mapping: dict | None = None,
     su, sf, _ = body_frame(source.rest_positions(), src_map)
     if abs(float(su @ up_vector(up_axis))) < 0.9:
         raise MotionlapError(f"the clip's body stands along {np.round(su, 2).tolist()}, not "
-                             f"its up axis {up_axis}: pass --up")
+                             f"its up axis {up_axis}: give its up axis (up=, --up)")
     turn = upright_frame(su, sf) @ upright_frame(rig.up, rig.forward).T
     used = [b for b in SOLVED_BONES if b in bones and (b in src_bones or b in overrides)]
     if "hips" not in used:
@@ -311,7 +311,7 @@ def attach_motion(rig: Rig, skeleton: Skeleton) -> SolveSkeleton:
     MotionlapError
         Fewer than 3 joints match, or the rest poses differ beyond a turn.
     """
-    from toolkit.rotations import kabsch
+    from motionlap.toolkit.rotations import kabsch
 
     lookup = {n.replace(" ", "_"): j for j, n in enumerate(rig.names)}
     lookup.update({n: j for j, n in enumerate(rig.names)})

@@ -24,7 +24,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from toolkit.rotations import matrix_to_quat
+from motionlap.toolkit.rotations import matrix_to_quat
 
 from .gltf_doc import GltfDocument
 from .rig import Rig

@@ -2,8 +2,8 @@
 
 The package is installed on first use into ``<cache>/node`` (default
 ``~/.cache/motionlap/node``, or ``$MOTIONLAP_NODE_CACHE``) with the ordinary
-npm client; node runs it. ``python -m skinning.validator --install`` does
-only the installation (for CI set-up); ``python -m skinning.validator X.glb``
+npm client; node runs it. ``python -m motionlap.skinning.validator --install`` does
+only the installation (for CI set-up); ``python -m motionlap.skinning.validator X.glb``
 prints the report summary and exits 1 on errors.
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ import shutil
 import subprocess
 import sys
 
-from toolkit.paths import cache_dir
+from motionlap.toolkit.paths import cache_dir
 
 PACKAGE = "gltf-validator"
 
@@ -29,7 +29,8 @@ validator.validateBytes(data, {maxIssues: 200}).then(
 
 
 def node_cache_dir() -> str:
-    """``$MOTIONLAP_NODE_CACHE``, else ``<cache>/node`` (:func:`toolkit.paths.cache_dir`)."""
+    """``$MOTIONLAP_NODE_CACHE``, else ``<cache>/node``
+    (:func:`motionlap.toolkit.paths.cache_dir`)."""
     return os.environ.get("MOTIONLAP_NODE_CACHE") or os.fspath(cache_dir("node"))
 
 

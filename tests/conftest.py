@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from toolkit.paths import BUNDLED_CLIP, REPO_ROOT, SHARED_ENV, shared_dir as shared_location
+from motionlap.toolkit.paths import (BUNDLED_CLIP, REPO_ROOT, SHARED_ENV, shared_dir as
+                                     shared_location)
 
 SHARED_FIXTURES = {"shared_dir", "mocap_dir", "meshes_dir", "cmu_clip", "characters_dir"}
 

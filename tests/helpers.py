@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.paths import REPO_ROOT
+from motionlap.toolkit.paths import REPO_ROOT
 
 
 def load_script(name: str):
@@ -45,7 +45,7 @@ def write_json(path: Path, doc) -> Path:
 def check_retargeted(result, source, target, tolerance: float) -> None:
     """A one-character retarget: converged, same frames, and the written rotations
     reproduce the solved positions (within ``tolerance``) with the target's bone lengths."""
-    from toolkit.metrics import relative_distance_error
+    from motionlap.toolkit.metrics import relative_distance_error
 
     assert result.report["rde"] <= 1e-4
     motion = result.motions[0]
@@ -70,12 +70,12 @@ def check_contacts(report_char: dict, slack: float) -> None:
 
 
 def validator_or_skip():
-    """:mod:`skinning.validator`, installed; skip without node/npm, fail so in CI."""
+    """:mod:`motionlap.skinning.validator`, installed; skip without node/npm, fail so in CI."""
     import os
 
     import pytest
 
-    from skinning import validator
+    from motionlap.skinning import validator
     reason = validator.tools_available()
     required = os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1" or os.environ.get("CI")
     if reason:

@@ -2,9 +2,10 @@
 
 ``toolkit`` (the core) names no module of ``skinning``, ``viewer`` or
 ``evaluation``, not even inside a function; ``skinning`` and ``evaluation``
-import ``toolkit`` only; ``viewer`` imports ``toolkit`` and ``skinning``. No
-two modules import each other, directly or around a loop. The command line is
-assembled from the layers' entry points.
+import ``toolkit`` only; ``viewer`` imports ``toolkit`` and ``skinning``; the
+API (``motionlap/``) may call them all and none calls it. Every layer is
+imported as ``motionlap.<layer>``. No two modules import each other, directly
+or around a loop. The command line is assembled from the layers' entry points.
 """
 from __future__ import annotations
 
@@ -15,10 +16,13 @@ from pathlib import Path
 
 import pytest
 
-from toolkit.paths import REPO_ROOT
+from motionlap.toolkit.paths import REPO_ROOT
 
 LAYERS = {"toolkit": set(), "skinning": {"toolkit"}, "evaluation": {"toolkit"},
           "viewer": {"toolkit", "skinning"}, "batch": {"toolkit", "skinning", "viewer"}}
+# motionlap/ (the public API) sits on top: it may call every layer, no layer calls it
+API = "motionlap"
+LAYERS[API] = set(LAYERS) - {API}
 # what the core may import beyond the standard library: numpy, scipy, optional speed-ups
 CORE_THIRD_PARTY = {"numpy", "scipy", "threadpoolctl"}
 COMMANDS = ("info", "edit", "bench", "demo", "view", "render", "compare", "evaluate", "skin",
@@ -26,9 +30,19 @@ COMMANDS = ("info", "edit", "bench", "demo", "view", "render", "compare", "evalu
 
 
 def module_name(path: Path) -> str:
+    """The installed name of a file of the checkout: ``toolkit/io.py`` is
+    ``motionlap.toolkit.io``."""
     rel = path.relative_to(REPO_ROOT).with_suffix("")
     parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
-    return ".".join(parts)
+    return ".".join(parts if parts[0] == "motionlap" else ("motionlap", *parts))
+
+
+def layer_of(name: str) -> str | None:
+    """``toolkit`` of ``motionlap.toolkit.io``; None for a module outside the layers."""
+    parts = name.split(".")
+    if parts[0] != "motionlap":
+        return None
+    return parts[1] if len(parts) > 1 and parts[1] in LAYERS else API
 
 
 def imports_of(path: Path, module: str | None = None) -> set[str]:
@@ -67,19 +81,38 @@ def project_modules() -> dict[str, set[str]]:
 def test_layers_import_one_way():
     bad = []
     for mod, imported in project_modules().items():
-        layer = mod.split(".")[0]
+        layer = layer_of(mod)
         for name in imported:
-            top = name.split(".")[0]
-            if top in LAYERS and top != layer and top not in LAYERS[layer]:
+            top = layer_of(name)
+            if top is not None and top != layer and top not in LAYERS[layer]:
                 bad.append(f"{mod} imports {name}")
+    assert not bad, bad
+
+
+def test_the_layers_are_imported_by_their_one_name():
+    """``motionlap.toolkit``, never ``toolkit``: run from the checkout, the bare name is
+    the same files loaded a second time (two copies of every class)."""
+    files = [p for p in REPO_ROOT.rglob("*.py")
+             if not {".venv", ".git", "build"} & set(p.relative_to(REPO_ROOT).parts)]
+    bad = [f"{p.relative_to(REPO_ROOT)} imports {name}" for p in files
+           for name in imports_of(p, "motionlap.x") if name.split(".")[0] in set(LAYERS) - {API}]
+    assert not bad, bad
+
+
+def test_only_the_command_line_imports_a_cli_module():
+    """A layer's ``cli.py`` holds its commands; what they call lives in the library."""
+    bad = [f"{mod} imports {name}" for mod, imported in project_modules().items()
+           if not mod.endswith((".cli", ".__main__")) for name in imported
+           if layer_of(name) and name.rsplit(".", 1)[-1] == "cli"]
     assert not bad, bad
 
 
 def test_core_needs_only_numpy_and_scipy():
     stdlib = set(sys.stdlib_module_names)
     bad = [f"{mod} imports {name}" for mod, imported in project_modules().items()
-           if mod.split(".")[0] == "toolkit" for name in imported
-           if name.split(".")[0] not in stdlib | CORE_THIRD_PARTY | {"toolkit"}]
+           if layer_of(mod) == "toolkit" for name in imported
+           if name.split(".")[0] not in stdlib | CORE_THIRD_PARTY
+           and layer_of(name) != "toolkit" and name != "motionlap"]
     assert not bad, bad
 
 
@@ -113,10 +146,11 @@ def test_the_reader_sees_imports_inside_functions_and_relative_ones(tmp_path):
                    "from .graph import laplacian\n"
                    "from . import io\n"
                    "def f():\n"
-                   "    from viewer.app import EditorWindow\n"
-                   "    import skinning.bind as b\n")
-    found = imports_of(src, "toolkit.mod")
-    assert {"numpy", "toolkit.graph", "toolkit.io", "viewer.app", "skinning.bind"} <= found
+                   "    from motionlap.viewer.app import EditorWindow\n"
+                   "    import motionlap.skinning.bind as b\n")
+    found = imports_of(src, "motionlap.toolkit.mod")
+    assert {"numpy", "motionlap.toolkit.graph", "motionlap.toolkit.io", "motionlap.viewer.app",
+            "motionlap.skinning.bind"} <= found
 
 
 def test_flake8_is_clean():
@@ -129,7 +163,7 @@ def test_flake8_is_clean():
 
 @pytest.mark.parametrize("command", COMMANDS)
 def test_help_lists_every_layers_command(command):
-    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "--help"], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "motionlap", "--help"], capture_output=True,
                        text=True, cwd=REPO_ROOT)
     assert r.returncode == 0, r.stderr
     listed = {line.split()[0] for line in r.stdout.splitlines()

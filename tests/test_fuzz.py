@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from toolkit.bvh import bvh_text, read_bvh
-from toolkit.cli import main
+from motionlap.toolkit.bvh import bvh_text, read_bvh
+from motionlap.toolkit.cli import main
 
 CASES = int(os.environ.get("MOTIONLAP_FUZZ_CASES", "80"))
 SEED = int(os.environ.get("MOTIONLAP_FUZZ_SEED", "1"))
@@ -253,7 +253,7 @@ def test_fuzz_edits_reader(small_clip, tmp_path):
 
 
 def test_fuzz_skeleton_reader(small_clip, tmp_path):
-    from toolkit.paths import DATA_DIR
+    from motionlap.toolkit.paths import DATA_DIR
 
     rng = random.Random(SEED + 2)
     doc = json.loads((DATA_DIR / "walk_character_skeleton.json").read_text())
@@ -275,8 +275,8 @@ def test_fuzz_skeleton_reader(small_clip, tmp_path):
 
 def mesh_contract(path: Path) -> str | None:
     """The mesh reader's contract on one file: a mesh, or one clear error."""
-    from skinning.mesh_io import load_mesh
-    from toolkit.errors import MotionlapError
+    from motionlap.skinning.mesh_io import load_mesh
+    from motionlap.toolkit.errors import MotionlapError
 
     try:
         with time_limit(CASE_SECONDS):
@@ -290,7 +290,7 @@ def mesh_contract(path: Path) -> str | None:
 
 def test_fuzz_obj_reader(tmp_path):
     pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
-    from toolkit.paths import DATA_DIR
+    from motionlap.toolkit.paths import DATA_DIR
 
     rng = random.Random(SEED + 3)
     lines = (DATA_DIR / "walk_character.obj").read_text().split("\n")

@@ -5,9 +5,9 @@ import sys
 
 import numpy as np
 
-from toolkit.bvh import read_bvh
-from toolkit.cli import main
-from toolkit.contacts import detect_contacts, foot_joints
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.contacts import detect_contacts, foot_joints
 from helpers import REPO_ROOT, walkgen
 
 CMU_UNIT_METRES = walkgen.CMU_UNIT_METRES

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from toolkit.paths import REPO_ROOT
+from motionlap.toolkit.paths import REPO_ROOT
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -24,13 +24,17 @@ def test_pyproject_declares_cli_packages_and_extras():
     meta = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     project = meta["project"]
     assert project["name"] == "motionlap"
-    assert project["scripts"] == {"motionlap": "toolkit.cli:main"}
+    assert project["scripts"] == {"motionlap": "motionlap.toolkit.cli:main"}
     assert set(project["dependencies"]) == {"numpy>=1.24", "scipy>=1.10"}
 
     packages = meta["tool"]["setuptools"]["packages"]
-    assert set(packages) == {"toolkit", "skinning", "viewer", "evaluation", "batch"}
+    folders = meta["tool"]["setuptools"]["package-dir"]
+    assert all(p == "motionlap" or p.startswith("motionlap.") for p in packages), packages
+    assert set(packages) == set(folders), "every package mapped to its folder"
+    assert set(folders.values()) >= {"motionlap", "toolkit", "skinning", "viewer", "evaluation",
+                                     "batch"}
     for package in packages:
-        assert (REPO_ROOT / package / "__init__.py").is_file(), package
+        assert (REPO_ROOT / folders[package] / "__init__.py").is_file(), package
 
     extras = {name: set(reqs) for name, reqs in project["optional-dependencies"].items()}
     for name, expected in EXTRAS.items():

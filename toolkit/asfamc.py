@@ -6,20 +6,20 @@ holds one trial: a header (``:FULLY-SPECIFIED``, ``:DEGREES``...), then per
 frame its number alone on a line and one line per bone with its ``dof``
 values, in the ``.asf``'s ``dof`` order (the root's in its ``order``).
 
-How the skeleton becomes a :class:`~toolkit.skeleton.Motion`
-------------------------------------------------------------
+How the skeleton becomes a :class:`~motionlap.toolkit.skeleton.Motion`
+----------------------------------------------------------------------
 * **Joints are bone endpoints.** Joint 0 is ``root``. Every ASF bone gives one
   joint named after the bone (``lfemur``, ``ltibia``...) placed at the bone's
   *start* (its parent's end), and every leaf bone one End Site at its end
-  (:func:`~toolkit.skeleton.end_site_name`: ``ltoes_End``). So ``lfemur`` is
+  (:func:`~motionlap.toolkit.skeleton.end_site_name`: ``ltoes_End``). So ``lfemur`` is
   the hip, ``ltibia`` the knee, ``ltoes_End`` the tip of the toes: the same
   places as the CMU BVH conversions' ``LeftUpLeg``, ``LeftLeg``... The rest
   offset of a joint is its parent bone's ``direction * length`` (world frame),
   zero for the root's children (bones start at the root); the root's offset
   is ``:root position`` (kept for writing; the AMC's translation replaces it).
   Joints are in depth-first order, children in ``:hierarchy`` order.
-* **Channels.** The root gets :data:`~toolkit.skeleton.ROOT_CHANNELS`, every
-  other joint that is not an End Site :data:`~toolkit.skeleton.JOINT_CHANNELS`,
+* **Channels.** The root gets :data:`~motionlap.toolkit.skeleton.ROOT_CHANNELS`, every
+  other joint that is not an End Site :data:`~motionlap.toolkit.skeleton.JOINT_CHANNELS`,
   bones without ``dof`` included (at zero rotation): a local rotation ``C M
   C^-1`` is not, in general, expressible in the bone's own ``dof`` axes, and
   an edit may turn a bone the file held still.
@@ -47,7 +47,7 @@ How the skeleton becomes a :class:`~toolkit.skeleton.Motion`
   angles, unwrapped over time), so a written BVH keeps continuous curves.
 
 Hostile input is refused where it is read, with the file and line (limits in
-:mod:`toolkit.inputs`): regular UTF-8 files of at most ``MAX_CLIP_BYTES``,
+:mod:`motionlap.toolkit.inputs`): regular UTF-8 files of at most ``MAX_CLIP_BYTES``,
 ASCII numbers of magnitude at most ``MAX_ABS_VALUE``, at most ``MAX_JOINTS``
 joints and ``MAX_CHILDREN`` children per joint, an acyclic hierarchy where
 every bone hangs from ``root``, every bone with ``dof`` exactly once per
@@ -824,7 +824,7 @@ def read_amc(path: str | os.PathLike, asf: str | os.PathLike | None = None) -> M
         guess = asf_for(path)
         if not guess.is_file():
             raise MotionlapError(f"no skeleton file {guess} beside the clip (the subject's .asf "
-                                 "is looked for there): pass --asf FILE", path)
+                                 "is looked for there): give the .asf (asf=, --asf FILE)", path)
         asf = guess
     skel = read_asf(asf)
     lines = _Lines(path, _read_text(path, "an AMC motion file"))

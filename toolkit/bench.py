@@ -203,7 +203,7 @@ def _time_add_vertex(ed, verts: np.ndarray, targets: np.ndarray, vertex: int):
 
 
 def bench_bvh_load(path: Path, repeats: int) -> dict:
-    """Median time to read a BVH file with :func:`toolkit.bvh.read_bvh` (warm cache)."""
+    """Median time to read a BVH file with :func:`motionlap.toolkit.bvh.read_bvh` (warm cache)."""
     from .bvh import read_bvh
 
     read_bvh(path)
@@ -230,7 +230,7 @@ def bench_edits_parse(motion, constraints: int = 100_000) -> dict:
 
 
 def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict]:
-    """One edit the way ``motionlap edit`` runs it (:func:`toolkit.edits.apply_edits`):
+    """One edit the way ``motionlap edit`` runs it (:func:`motionlap.toolkit.edits.apply_edits`):
     the median of its report's ``timings.solve_s`` (the alternation, everything it keeps
     included), and what it did (iterations, converged, the factorization, the whole edit)."""
     from .edits import apply_edits, parse_edits
@@ -291,9 +291,9 @@ def bench_default_edit(motion, frames: int, repeats: int) -> dict:
 
 def bench_many_joints(motion, repeats: int, log) -> dict:
     """The default edit on a rig with many joints per frame (face, fingers, toes; the
-    still ones carried, :func:`toolkit.graph.carried_joints`): the whole clip, and a
+    still ones carried, :func:`motionlap.toolkit.graph.carried_joints`): the whole clip, and a
     4,000-frame tiling of it when its band fits the memory cap
-    (:data:`toolkit.solver.BAND_BYTES_MAX`; otherwise said, not run)."""
+    (:data:`motionlap.toolkit.solver.BAND_BYTES_MAX`; otherwise said, not run)."""
     from .solver import BAND_BYTES_MAX
 
     out = {"joints": int(motion.skeleton.num_joints)}

@@ -7,7 +7,7 @@ exponents. The motion section is parsed in one vectorised pass; errors name
 the file, the line and what was expected.
 
 Hostile input is refused where it is read, with its line (limits in
-:mod:`toolkit.inputs`): a regular UTF-8 file (a BOM is dropped) of at most
+:mod:`motionlap.toolkit.inputs`): a regular UTF-8 file (a BOM is dropped) of at most
 ``MAX_CLIP_BYTES``; ASCII numbers of magnitude at most ``MAX_ABS_VALUE``
 (offsets and channel values); a frame time in ``[MIN_FRAME_TIME,
 MAX_FRAME_TIME]`` seconds; each channel at most once per joint; at most

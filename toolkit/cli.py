@@ -1,6 +1,6 @@
 """The ``motionlap`` command line, assembled from the layers' plug-ins.
 
-The root parser knows only the core's commands (:mod:`toolkit.commands`).
+The root parser knows only the core's commands (:mod:`motionlap.toolkit.commands`).
 Every other layer contributes its own through the ``motionlap.commands``
 entry-point group of ``pyproject.toml`` (the way pytest and flake8 find
 plug-ins): each entry is a function ``register(subparsers)`` that adds its

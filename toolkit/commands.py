@@ -2,13 +2,14 @@
 
 Each command is a plain function of the parsed arguments (``cmd_*``) over a
 library call that other layers and batch jobs can use directly
-(:func:`clip_info`, :func:`run_edit`). :func:`register` adds them to the
-root parser (:mod:`toolkit.cli`).
+(:func:`clip_info`, :func:`edit_motion`, :func:`edit_files`). :func:`register` adds them to the
+root parser (:mod:`motionlap.toolkit.cli`).
 """
 from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,6 +24,7 @@ def clip_info(motion, path: str, up: str = "+Y") -> dict:
     """What ``motionlap info`` prints: frames, joints, channels, graph size, feet."""
     from .contacts import foot_joints
     from .graph import carry_plan, skeleton_graph
+    from .metrics import pose_jumps
 
     sk = motion.skeleton
     orders = sorted({sk.rotation_order(j) for j in range(sk.num_joints) if sk.rotation_order(j)})
@@ -49,6 +51,7 @@ def clip_info(motion, path: str, up: str = "+Y") -> dict:
         "graph_vertices": g.num_vertices * motion.num_frames,
         "merged_zero_offset_joints": merged,
         "feet": {k: [sk.names[j] for j in v] for k, v in foot_joints(sk).items()},
+        "pose_jumps": pose_jumps(P, sk.height(up)).tolist(),
         "joint_names": sk.names,
     }
 
@@ -95,6 +98,10 @@ def cmd_info(args) -> int:
           f"{', '.join(info['merged_zero_offset_joints']) or '-'}"
           + (f"; {info['carried_joints']} still joints carried with their moving parent"
              if info["carried_joints"] else ""))
+    for f in info["pose_jumps"]:
+        why = ("frame 0 is another pose, a calibration T-pose?; edit and compare from frame 1"
+               if f == 0 else "a cut between takes?")
+        print(f"  note: the pose jumps from frame {f} to {f + 1} ({why})")
     depth = sk.depths()
     for j in range(sk.num_joints):
         ch = " ".join(c[:4] for c in sk.channels[j])
@@ -104,33 +111,63 @@ def cmd_info(args) -> int:
 
 
 # ---------------------------------------------------------------------- edit
-def run_edit(clip: str, edits: str | dict, up: str = "+Y", scale: float = 1.0, **options):
-    """Load, edit, fit rotations: returns (motion, spec, outcome, written, report).
+@dataclass
+class Edited:
+    """A clip after an edit (what :func:`edit_motion` returns).
+
+    Attributes
+    ----------
+    motion : Motion
+        The edited clip: the source's skeleton, rotations fitted to the
+        edited positions (the frames the edit did not change are the
+        source's own).
+    report : dict
+        What ``motionlap edit --report`` writes: targets met, RDE, what was
+        kept (contacts, ground, objects), timings.
+    outcome : EditOutcome
+        The solve itself: ``positions`` and ``original`` (F, J, 3) float, the chunk,
+        the contacts held.
+    source : Motion
+        The clip before the edit.
+    """
+
+    motion: object
+    report: dict
+    outcome: object
+    source: object
+
+
+def edit_motion(motion, edits: str | os.PathLike | dict, up: str = "+Y",
+                name: str | None = None) -> Edited:
+    """Edit a clip with an EDITS.json document: solve, then fit rotations.
 
     Parameters
     ----------
-    clip : path
-    edits : path or dict
-        An EDITS.json file or an already parsed document.
+    motion : Motion
+    edits : str, PathLike or dict
+        An EDITS.json file or the document itself (``{"constraints": [...],
+        ...}``); errors name the file and line, or the document's key.
     up : str
         Up axis of the clip: contacts, the ground, the foot metrics of the report.
-    scale : float
-        Lengths multiplied on reading (EDITS offsets are then in the new units).
-    **options
-        Clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
+    name : str, optional
+        The clip's name in the report (``"clip"``).
+
+    Returns
+    -------
+    Edited
     """
     from .edits import apply_edits, parse_edits
     from .fitting import motion_from_positions
     from .report import edit_report
 
-    motion = load_motion(clip, scale, **options)
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
     outcome = apply_edits(motion, spec, up=up)
     changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
     written = motion_from_positions(motion, outcome.positions, changed)
     report = edit_report(motion, outcome, written, up)
-    report["clip"] = os.fspath(clip)
-    return motion, spec, outcome, written, report
+    if name is not None:
+        report["clip"] = name
+    return Edited(written, report, outcome, motion)
 
 
 def edit_files(clip: str, edits: str, output: str, report: str | None = None,
@@ -143,27 +180,36 @@ def edit_files(clip: str, edits: str, output: str, report: str | None = None,
     clip, edits : str
         The clip and its EDITS.json.
     output : str
-        The edited clip (a format of :data:`toolkit.io.WRITERS`).
+        The edited clip (a format of :data:`motionlap.toolkit.io.WRITERS`).
     report, positions : str, optional
         Also write REPORT.json, and the edited positions (.npz), here.
-    up, scale
-        As :func:`run_edit`.
+    up : str
+        As :func:`edit_motion`.
+    scale : float
+        Lengths multiplied on reading (EDITS offsets are then in the new units).
+    **options
+        Clip options (``asf=``, ``animation=``: :data:`motionlap.toolkit.io.CLIP_OPTIONS`).
     """
     check_outputs([(output, "-o"), (report, "--report"), (positions, "--positions")],
                   [clip, edits])
     if not os.path.exists(edits):
         raise MotionlapError("no such file", edits)
-    motion, spec, outcome, written, result = run_edit(clip, edits, up, scale, **options)
-    outputs = [(output, written)]
+    done = edit_motion(load_motion(clip, scale, **options), edits, up, os.fspath(clip))
+    outputs = [(output, done.motion)]
     if report:
-        outputs.append((report, dumps(result)))
+        outputs.append((report, dumps(done.report)))
     if positions:
-        outputs.append((positions, {
-            "positions": outcome.positions, "original": outcome.original,
-            "joint_names": np.array(motion.skeleton.names), "frame_time": motion.frame_time,
-            "chunk": np.array(outcome.chunk)}))
+        outputs.append((positions, positions_payload(done)))
     write_outputs(outputs)
-    return result
+    return done.report
+
+
+def positions_payload(done: Edited) -> dict:
+    """``--positions``: the edited and original positions (.npz arrays)."""
+    out = done.outcome
+    return {"positions": out.positions, "original": out.original,
+            "joint_names": np.array(done.source.skeleton.names),
+            "frame_time": done.source.frame_time, "chunk": np.array(out.chunk)}
 
 
 def cmd_edit(args) -> int:

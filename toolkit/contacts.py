@@ -34,7 +34,7 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
 
     CMU's names first (:data:`_FOOT_PATTERNS`); a skeleton named otherwise
     (Mixamo, KayKit's ``foot.l``, a glTF rig...) through its human bones
-    (:func:`toolkit.humanoid.humanoid_map`: the foot, the toes, and the toes'
+    (:func:`motionlap.toolkit.humanoid.humanoid_map`: the foot, the toes, and the toes'
     End Site or leaf child).
 
     Returns
@@ -283,8 +283,8 @@ def detect_contacts(positions: np.ndarray, skeleton: Skeleton, frame_time: float
 
     Examples
     --------
-    >>> from toolkit.bvh import read_bvh
-    >>> from toolkit.paths import BUNDLED_CLIP
+    >>> from motionlap.toolkit.bvh import read_bvh
+    >>> from motionlap.toolkit.paths import BUNDLED_CLIP
     >>> m = read_bvh(BUNDLED_CLIP)
     >>> c = detect_contacts(m.positions(), m.skeleton, m.frame_time)
     >>> [m.skeleton.names[j] for j in c.joints][:2]

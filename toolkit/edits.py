@@ -26,7 +26,7 @@ clip indices. Unknown keys, joints, frames out of range and bad numbers are
 errors naming the file and line.
 
 Every number has a stated range (:data:`LIMITS`; lengths, positions and
-degrees: magnitude at most :data:`~toolkit.inputs.MAX_ABS_VALUE`), so no
+degrees: magnitude at most :data:`~motionlap.toolkit.inputs.MAX_ABS_VALUE`), so no
 setting can overflow the solver.
 """
 from __future__ import annotations
@@ -241,9 +241,7 @@ class _Reader:
         try:
             return self.skeleton.index(value)
         except KeyError:
-            names = ", ".join(self.skeleton.names[:8])
-            self.fail(obj, where, f"unknown joint {value[:60]!r} (the skeleton has {names}, ...; "
-                      "`motionlap info` lists them)")
+            self.fail(obj, where, self.skeleton.unknown_joint(value))
 
     def object_name(self, obj, where, value, objects: dict, within=None) -> str:
         """The name of one of ``objects`` (EDITS.json ``objects``)."""
@@ -265,7 +263,8 @@ class _Reader:
 def read_edits_document(source: str | os.PathLike | dict) -> tuple[str, dict]:
     """The path (for errors) and the JSON document of an EDITS.json file, not yet checked.
 
-    Objects in the document remember their line (:func:`toolkit.jsonio.load_json_with_lines`);
+    Objects in the document remember their line
+    (:func:`motionlap.toolkit.jsonio.load_json_with_lines`);
     a dict is returned as it is, named ``<edits>``. :func:`parse_edits` checks it.
     """
     if isinstance(source, dict):
@@ -538,6 +537,13 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
                     objects, to_objects, avoid)
 
 
+def load_edits_document(path, skeleton, num_frames):
+    """An EDITS.json as a dict, checked against the clip (errors name the file and line)."""
+    name, doc = read_edits_document(path)
+    parse_edits(doc, skeleton, num_frames, path=name)
+    return doc
+
+
 @dataclass
 class EditOutcome:
     """Result of applying an EditSpec to a Motion."""
@@ -714,7 +720,7 @@ class EditSession:
       a weight ``10 x position``, so the chunk stays continuous with the
       unedited rest.
 
-    What the edit keeps (:mod:`toolkit.keeping`): with ``"contacts":
+    What the edit keeps (:mod:`motionlap.toolkit.keeping`): with ``"contacts":
     "keep"`` every contact run of a foot joint in the chunk (detected once on
     the whole clip) is held; the ground and ``avoid`` are inequalities and
     object ``distances`` equalities, solved by an active set that is kept
@@ -893,7 +899,7 @@ class EditSession:
         return self._contacts_built
 
     def _contact_arrays(self, kept, g0: int, P: np.ndarray):
-        """The rows of :func:`toolkit.keeping.contact_rows` on this editor's vertices."""
+        """The rows of :func:`motionlap.toolkit.keeping.contact_rows` on this editor's vertices."""
         editor = self.editor
         vj, Jg = editor.graph.joint_vertex, editor.Jg
         w = editor.settings.contact_weight

@@ -5,7 +5,7 @@ holds distances between joints and objects (equalities); the paper's "distance
 constraints between several points of the skeleton or environmental objects"
 (Le Naour et al. 2013, sec. 5). Each shape answers two questions about
 points: where is my nearest surface point, and how far inside me is this
-point. :mod:`toolkit.keeping` turns the answers into position rows of the
+point. :mod:`motionlap.toolkit.keeping` turns the answers into position rows of the
 solver.
 
 Units are the clip's (after ``--scale``).

@@ -1000,7 +1000,7 @@ def humanoid_map(names, parents, positions=None, vrm_bones=None) -> HumanoidMap:
 
 
 def skeleton_map(skeleton, vrm_bones=None) -> HumanoidMap:
-    """:func:`humanoid_map` of a :class:`toolkit.skeleton.Skeleton` at its rest pose."""
+    """:func:`humanoid_map` of a :class:`motionlap.toolkit.skeleton.Skeleton` at its rest pose."""
     return humanoid_map(skeleton.names, skeleton.parents, skeleton.rest_positions(), vrm_bones)
 
 

@@ -19,17 +19,17 @@ from .atomic import atomic_path
 from .errors import MotionlapError
 from .skeleton import Motion
 
-#: extension -> "module:function(path, **options) -> Motion"; the layers above add
+#: extension -> ``"module:function(path, **options) -> Motion"``; the layers above add
 #: theirs through the ``motionlap.readers`` entry points (name: the extension without
 #: its dot), so a glTF clip is read by the skinning layer without the core naming it
-READERS = {".bvh": "toolkit.bvh:read_bvh", ".amc": "toolkit.asfamc:read_amc"}
+READERS = {".bvh": "motionlap.toolkit.bvh:read_bvh", ".amc": "motionlap.toolkit.asfamc:read_amc"}
 READER_GROUP = "motionlap.readers"
 #: what the readers accept beyond the path (``--asf``, ``--animation``), by option name
 CLIP_OPTIONS = {"asf": "the .asf skeleton of an .amc clip (default: the subject's .asf "
                        "beside it, 11_01.amc -> 11.asf)",
                 "animation": "the animation to read from a glTF clip (or CLIP.glb#NAME)"}
 #: extension -> "module:function(motion) -> str" (the file's text)
-WRITERS = {".bvh": "toolkit.bvh:bvh_text"}
+WRITERS = {".bvh": "motionlap.toolkit.bvh:bvh_text"}
 
 
 def readers() -> dict:
@@ -92,7 +92,7 @@ def load_motion(path: str | os.PathLike, scale: float = 1.0, **options) -> Motio
     from .inputs import MAX_ABS_VALUE, check_regular_file
 
     if not (np.isfinite(scale) and 1 / MAX_ABS_VALUE <= scale <= MAX_ABS_VALUE):
-        raise MotionlapError(f"--scale must be a number from {1 / MAX_ABS_VALUE:g} to "
+        raise MotionlapError(f"scale must be a number from {1 / MAX_ABS_VALUE:g} to "
                              f"{MAX_ABS_VALUE:g}, got {scale}")
     path, fragment = split_fragment(os.fspath(path))
     options = {k: v for k, v in options.items() if v is not None}
@@ -103,7 +103,7 @@ def load_motion(path: str | os.PathLike, scale: float = 1.0, **options) -> Motio
     accepted = inspect.signature(reader).parameters
     for name in options:
         if name not in accepted:
-            raise MotionlapError(f"--{name} does not apply to "
+            raise MotionlapError(f"{name} does not apply to "
                                  f"{os.path.splitext(path)[1] or 'these'} files", path)
     motion = reader(path, **options)
     if scale == 1.0:
@@ -111,7 +111,7 @@ def load_motion(path: str | os.PathLike, scale: float = 1.0, **options) -> Motio
     scaled = motion.scaled(scale)
     largest = float(np.abs(scaled.translations).max(initial=0.0))
     if largest > MAX_ABS_VALUE:
-        raise MotionlapError(f"--scale {scale:g} makes lengths of {largest:.3g}: expected at "
+        raise MotionlapError(f"scale {scale:g} makes lengths of {largest:.3g}: expected at "
                              f"most {MAX_ABS_VALUE:g} (is the scale inverted?)", path)
     return scaled
 
@@ -232,7 +232,7 @@ def check_outputs(outputs: list[tuple[str | None, str]],
     Each output (None: not asked for) must be a non-empty file name not
     ending in a path separator, not a folder, in an existing folder that is
     writable, with a name short enough for its temporary file
-    (:func:`toolkit.atomic.temporary_name_bytes`, at most 255 bytes); and it
+    (:func:`motionlap.toolkit.atomic.temporary_name_bytes`, at most 255 bytes); and it
     must not be an input or another output: compared by resolved path, and by
     device and inode when the file exists (symbolic and hard links).
 

@@ -6,7 +6,7 @@ package writes goes through :func:`dumps` (numpy scalars and arrays as plain
 numbers and lists, never NaN or Infinity).
 
 Reading is linear in the document: one scan of its brackets outside strings
-(refusing nesting deeper than :data:`~toolkit.inputs.MAX_JSON_DEPTH` before
+(refusing nesting deeper than :data:`~motionlap.toolkit.inputs.MAX_JSON_DEPTH` before
 the parser could recurse) finds where each object starts; the C parser then
 builds the objects, and the k-th object it completes is the one closed by
 the k-th ``}`` of the scan. Integers of more than :data:`MAX_INT_DIGITS`

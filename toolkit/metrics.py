@@ -60,7 +60,7 @@ def acceleration_change(original: np.ndarray, edited: np.ndarray, frame_time: fl
 
 
 def acceleration_magnitude(positions: np.ndarray, frame_time: float) -> np.ndarray:
-    """|second difference| / dt^2 per frame and joint: (F, J) float (zero at the ends)."""
+    """The second difference's norm / dt^2 per frame and joint: (F, J) float (zero at the ends)."""
     out = np.zeros(positions.shape[:2])
     if positions.shape[0] >= 3:
         out[1:-1] = np.linalg.norm(np.diff(positions, 2, axis=0), axis=2) / frame_time ** 2
@@ -74,7 +74,7 @@ def foot_skate(original: np.ndarray, edited: np.ndarray, skeleton: Skeleton, fra
 
     A foot's skate is the sum over its joints (ankle, toe, toe tip) of each
     joint's horizontal travel over its own contact frames
-    (:func:`toolkit.contacts.joint_slides`).
+    (:func:`motionlap.toolkit.contacts.joint_slides`).
 
     Parameters
     ----------
@@ -83,7 +83,7 @@ def foot_skate(original: np.ndarray, edited: np.ndarray, skeleton: Skeleton, fra
     frame_time : float
     up_axis : str
     contacts : Contacts, optional
-        Detected on ``original`` (default: :func:`toolkit.contacts.detect_contacts`).
+        Detected on ``original`` (default: :func:`motionlap.toolkit.contacts.detect_contacts`).
 
     Returns
     -------
@@ -121,3 +121,40 @@ def pose_distortion(original: np.ndarray, edited: np.ndarray, height: float) -> 
     aligned = np.einsum("fab,fjb->fja", R, e)
     # a root-only skeleton has no height: its one joint cannot be distorted
     return np.sqrt(np.mean(np.sum((aligned - o) ** 2, axis=2), axis=1)) / max(height, 1e-12)
+
+
+#: A step between two frames is a jump when a joint moves this much of the height...
+JUMP_HEIGHT_FRACTION = 0.2
+#: ... and this many times the clip's median step.
+JUMP_MEDIAN_FACTOR = 10.0
+
+
+def pose_jumps(positions: np.ndarray, height: float) -> np.ndarray:
+    """Frames after which the pose jumps: not motion, a cut (CMU's T-pose frame 0).
+
+    Parameters
+    ----------
+    positions : (F, J, 3) float
+    height : float
+        The skeleton's height, the unit of :data:`JUMP_HEIGHT_FRACTION`.
+
+    Returns
+    -------
+    (k,) int
+        Each ``f`` where some joint moves from frame ``f`` to ``f + 1`` more
+        than :data:`JUMP_HEIGHT_FRACTION` of the height and more than
+        :data:`JUMP_MEDIAN_FACTOR` times the median step over the clip.
+
+    Examples
+    --------
+    >>> P = np.zeros((5, 2, 3)); P[:, :, 0] = np.arange(5)[:, None] * 0.01
+    >>> P[0] += 0.5
+    >>> pose_jumps(P, 1.0).tolist()
+    [0]
+    """
+    P = np.asarray(positions, dtype=np.float64)
+    if len(P) < 2:
+        return np.zeros(0, dtype=np.int64)
+    step = np.sqrt((np.diff(P, axis=0) ** 2).sum(axis=2)).max(axis=1)
+    return np.flatnonzero((step > JUMP_HEIGHT_FRACTION * height)
+                          & (step > JUMP_MEDIAN_FACTOR * np.median(step)))

@@ -224,7 +224,7 @@ def _contact_rows(ch: Character, start_P: np.ndarray, up: np.ndarray, up_axis: s
     Each foot joint (ankle, toe, toe tip) with a source joint is held over
     its source joint's contact runs: horizontally it moves as the source joint
     did, scaled, about its own mean place in the start over the whole stance
-    (the overlapping runs of one foot, :func:`toolkit.contacts.stances`: one
+    (the overlapping runs of one foot, :func:`motionlap.toolkit.contacts.stances`: one
     window for the ankle and the toe of a step, so their targets keep the
     target's own foot shape); vertically it sits at its own rest height above
     the target's ground plus the source joint's rise, scaled (a toe of

@@ -1,6 +1,6 @@
 """The data model: :class:`Skeleton` (a hierarchy at rest) and :class:`Motion`.
 
-Conventions: see :mod:`toolkit.rotations` (column vectors, intrinsic Euler
+Conventions: see :mod:`motionlap.toolkit.rotations` (column vectors, intrinsic Euler
 angles in degrees in channel order, scalar-first quaternions). Lengths are in
 the file's units; the up axis is explicit (``up_axis``), never guessed.
 End Sites are joints of their own (no channels), named ``<parent>_End``.
@@ -134,6 +134,29 @@ class Skeleton:
                     if (side + alt).lower() in lowered:
                         return lowered[(side + alt).lower()]
         raise KeyError(name)
+
+    def unknown_joint(self, name: str) -> str:
+        """What to say of a joint name the skeleton lacks: the closest names, or some of its own.
+
+        >>> from motionlap.toolkit.bvh import read_bvh
+        >>> from motionlap.toolkit.paths import BUNDLED_CLIP
+        >>> read_bvh(BUNDLED_CLIP).skeleton.unknown_joint("RightFot")
+        "unknown joint 'RightFot': did you mean 'RightFoot'?"
+        """
+        import difflib
+
+        lowered = {n.lower(): n for n in self.names}
+        score = {n: difflib.SequenceMatcher(None, name.lower(), n).ratio() for n in lowered}
+        best = max(score.values(), default=0.0)
+        # the names as close as the closest (a typo has one answer, a side two)
+        close = [lowered[n] for n in sorted(score, key=score.get, reverse=True)[:3]
+                 if score[n] >= max(0.6, best - 0.02)]
+        if close:
+            return (f"unknown joint {name[:60]!r}: did you mean "
+                    f"{' or '.join(repr(c) for c in close)}?")
+        return (f"unknown joint {name[:60]!r} (the skeleton has "
+                f"{', '.join(self.names[:8])}{', ...' if self.num_joints > 8 else ''}; "
+                "`motionlap info` lists them)")
 
     def children(self, j: int) -> np.ndarray:
         """Indices of the direct children of joint ``j``."""

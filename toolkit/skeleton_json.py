@@ -4,8 +4,8 @@
 "position": [x, y, z]}, ...], "end_sites": [{"parent": name, "position": [...]}]}``;
 other keys are allowed and ignored. Joints come in any order that lists a
 parent before its children. Positions are at most
-:data:`~toolkit.inputs.MAX_ABS_VALUE` in magnitude, at most
-:data:`~toolkit.inputs.MAX_JOINTS` joints, and the rest pose must have a
+:data:`~motionlap.toolkit.inputs.MAX_ABS_VALUE` in magnitude, at most
+:data:`~motionlap.toolkit.inputs.MAX_JOINTS` joints, and the rest pose must have a
 height along ``up_axis`` (a retarget scales by it).
 """
 from __future__ import annotations

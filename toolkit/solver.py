@@ -57,7 +57,7 @@ class SolverSettings:
         ``w_d > w_u``: bone lengths win over unreachable targets).
     contact_weight : float
         The weight of the rows that keep foot contacts, the ground and
-        objects (:mod:`toolkit.keeping`): more ``U`` rows, firmer than a
+        objects (:mod:`motionlap.toolkit.keeping`): more ``U`` rows, firmer than a
         target so a planted foot does not creep.
     alpha, beta : float
         Gaussian temporal weights ``1 + alpha exp(-beta d^2/dmax^2)``.
@@ -295,12 +295,12 @@ class MotionLaplacianEditor:
         Extra Laplacian edges between global vertices (interactions, 6.2).
     carried : Carried, optional
         Joints given back rigidly with a moving joint instead of solved
-        (:func:`toolkit.graph.carried_joints`).
+        (:func:`motionlap.toolkit.graph.carried_joints`).
 
     Examples
     --------
-    >>> from toolkit.bvh import read_bvh
-    >>> from toolkit.paths import BUNDLED_CLIP
+    >>> from motionlap.toolkit.bvh import read_bvh
+    >>> from motionlap.toolkit.paths import BUNDLED_CLIP
     >>> m = read_bvh(BUNDLED_CLIP).slice(0, 60)
     >>> ed = MotionLaplacianEditor(m.skeleton, m.positions())
     >>> verts = [ed.vertex(0, "Hips"), ed.vertex(59, "Hips"), ed.vertex(30, "RightFoot")]

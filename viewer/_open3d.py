@@ -9,7 +9,7 @@ import re
 import sys
 import tempfile
 
-from toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.errors import MissingDependency, MotionlapError
 
 VULKAN_ICD_DIRS = ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")
 

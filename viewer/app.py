@@ -29,9 +29,9 @@ import time
 
 import numpy as np
 
-from toolkit.atomic import write_text_atomic
-from toolkit.contacts import foot_joints
-from toolkit.jsonio import dumps
+from motionlap.toolkit.atomic import write_text_atomic
+from motionlap.toolkit.contacts import foot_joints
+from motionlap.toolkit.jsonio import dumps
 
 from . import drawing
 from . import scene as sc
@@ -102,7 +102,7 @@ class EditorWindow:
 
     Parameters
     ----------
-    session : viewer.session.ViewerSession
+    session : motionlap.viewer.session.ViewerSession
     focus : (int, str), optional
         ``(frame, joint)``: open there, the camera centred on that vertex.
     ghost_every : int
@@ -110,12 +110,12 @@ class EditorWindow:
     mesh : object, optional
         Something with ``deform(positions (J,3)) -> (V,3)`` and ``faces``
         (the skinning layer), drawn at the current frame.
-    character : skinning.rig_live.LiveRig, optional
+    character : motionlap.skinning.rig_live.LiveRig, optional
         A rigged glTF character on the clip's joints, drawn textured at the
         current frame (:meth:`_draw_character`).
     width, height : int, optional
         Window size in pixels; by default the renderer's
-        (:func:`viewer.scene.window_size`: 560x350 on a software renderer,
+        (:func:`motionlap.viewer.scene.window_size`: 560x350 on a software renderer,
         1280x800 on a GPU). One side alone keeps the default's aspect.
     offer_restore : dict, optional
         An autosaved EDITS document to offer back in a dialog.
@@ -123,7 +123,7 @@ class EditorWindow:
         Write playback and drag timings (JSON) to this path, then quit.
     verbose : bool
         Let Open3D and Filament print their start-up log (hidden until the
-        first tick otherwise, :class:`viewer._open3d.NativeLog`).
+        first tick otherwise, :class:`motionlap.viewer._open3d.NativeLog`).
     """
 
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
@@ -215,7 +215,7 @@ class EditorWindow:
         presented under 1 frame/s at 1280x800 through lavapipe, without them
         about 8 (Vulkan) and 13 (OpenGL), counted by Mesa
         (``motionlap bench --viewer``). Everything is drawn unlit (the mesh is
-        shaded per vertex, :func:`viewer.scene.headlight_colors`), so no lights.
+        shaded per vertex, :func:`motionlap.viewer.scene.headlight_colors`), so no lights.
         """
         scene = self.widget.scene
         view = scene.view
@@ -610,7 +610,7 @@ class EditorWindow:
 
         Drawn unlit like everything else (no light passes for a software
         renderer to pay), shaded from the camera in its vertex colours
-        (:func:`viewer.drawing.character_geometries`). The geometries are made
+        (:func:`motionlap.viewer.drawing.character_geometries`). The geometries are made
         once; a frame rewrites only their vertex positions and colours
         (``update_geometry``): a geometry added afresh would upload its
         triangles, texture coordinates and texture again every frame.

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.bench import LONG_CLIP, MANY_JOINTS_CLIP, BenchSection
-from toolkit.paths import shared_file
+from motionlap.toolkit.bench import LONG_CLIP, MANY_JOINTS_CLIP, BenchSection
+from motionlap.toolkit.paths import shared_file
 
 from .xdisplay import virtual_display
 
@@ -52,7 +52,7 @@ def _bench_once(clip: Path, frames: str, size, env: dict, tmp: str, name: str) -
     counts = Path(tmp) / name
     counts.mkdir()
     flags = [] if size is None else ["--size", f"{size[0]}x{size[1]}"]
-    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", os.fspath(clip), "--frames",
+    r = subprocess.run([sys.executable, "-m", "motionlap", "view", os.fspath(clip), "--frames",
                         frames, "--restore", "no", *flags, "--out", tmp,
                         "--bench-json", os.fspath(out)],
                        env=_mesa_counters(env, counts), capture_output=True, text=True,

@@ -13,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.commands import SCALE_HELP, run_edit
-from toolkit.contacts import detect_contacts
-from toolkit.errors import MotionlapError
-from toolkit.io import (add_clip_options, check_output_folder, check_outputs, clip_options,
-                        load_motion, write_outputs)
-from toolkit.jsonio import dumps
-from toolkit.paths import BUNDLED_CLIP, DATA_DIR
+from motionlap.toolkit.commands import SCALE_HELP, edit_motion
+from motionlap.toolkit.contacts import detect_contacts
+from motionlap.toolkit.edits import load_edits_document
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.io import (add_clip_options, check_output_folder, check_outputs,
+                                  clip_options, load_motion, write_outputs)
+from motionlap.toolkit.jsonio import dumps
+from motionlap.toolkit.paths import BUNDLED_CLIP, DATA_DIR
 
 
 def parse_focus(text: str, skeleton, num_frames: int) -> tuple[int, str]:
@@ -38,7 +39,7 @@ def parse_focus(text: str, skeleton, num_frames: int) -> tuple[int, str]:
     try:
         j = skeleton.index(joint)
     except KeyError:
-        raise MotionlapError(f"--focus: unknown joint {joint!r}") from None
+        raise MotionlapError(f"--focus: {skeleton.unknown_joint(joint)}") from None
     return f, skeleton.names[j]
 
 
@@ -57,7 +58,7 @@ def parse_frames(text: str | None, num_frames: int):
 
 def parse_size(text: str | None, width: int | None, height: int | None):
     """``--size WxH`` or ``--width``/``--height``: ``(width, height)``, None where not given
-    (the window then takes its renderer's default, :func:`viewer.scene.window_size`)."""
+    (the window then takes its renderer's default, :func:`motionlap.viewer.scene.window_size`)."""
     if text is None:
         return width, height
     if width is not None or height is not None:
@@ -71,22 +72,13 @@ def parse_size(text: str | None, width: int | None, height: int | None):
     return w, h
 
 
-def load_edits_document(path, skeleton, num_frames):
-    """An EDITS.json as a dict, checked against the clip (errors name the file and line)."""
-    from toolkit.edits import parse_edits, read_edits_document
-
-    name, doc = read_edits_document(path)
-    parse_edits(doc, skeleton, num_frames, path=name)
-    return doc
-
-
 def _mesh_for_view(args, motion):
     if not args.mesh:
         return None
     if not args.skeleton:
         raise MotionlapError("--mesh needs --skeleton (the mesh's rest pose, SKELETON.json)")
     try:
-        from skinning.live import LiveMesh
+        from motionlap.skinning.live import LiveMesh
     except ImportError as e:
         raise MotionlapError(f"--mesh needs the skinning extra ({e}): "
                              "pip install 'motionlap[skinning]'") from None
@@ -97,7 +89,7 @@ def _character_for_view(args, motion):
     """``--character``: the rigged glTF character the clip moves (:class:`LiveRig`), or None."""
     if not args.character:
         return None
-    from skinning.rig_live import LiveRig
+    from motionlap.skinning.rig_live import LiveRig
 
     from .drawing import decode_image
 
@@ -106,7 +98,7 @@ def _character_for_view(args, motion):
 
 def check_view_outputs(clip: str, edits: str | None, out: str | None) -> None:
     """The output rule for ``view``: ``--out`` a folder (made when missing) and the session's
-    files in it (:func:`viewer.session.output_paths`) neither the clip nor ``--edits``.
+    files in it (:func:`motionlap.viewer.session.output_paths`) neither the clip nor ``--edits``.
 
     ``--edits NAME.edits.json`` is the session's own save, reopened to go on
     editing: saving (Ctrl+S) writes it again, as asked.
@@ -158,35 +150,9 @@ def run_view(args) -> int:
     return 0
 
 
-def render_file(clip: str, output: str, edits: str | None = None, width: int = 1280,
-                height: int = 720, ghosts: int = 15, frame: int | None = None,
-                scale: float = 1.0, verbose: bool = False, character: str | None = None,
-                **options) -> None:
-    """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit.
-
-    ``character``: a rigged glTF character on the clip's joints, drawn textured.
-    ``options``: the clip options (``asf=``, ``animation=``: :data:`toolkit.io.CLIP_OPTIONS`).
-    """
-    from .render import render_clip
-
-    check_outputs([(output, "-o")], [clip, edits, character])
-    ext = os.path.splitext(output)[1].lower()
-    if ext not in (".png", ".mp4"):
-        raise MotionlapError("expected an output ending in .png or .mp4", output)
-    motion = load_motion(clip, scale, **options)
-    document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
-    live = None
-    if character:
-        from skinning.rig_live import LiveRig
-
-        from .drawing import decode_image
-
-        live = LiveRig(character, motion.skeleton, motion, decode=decode_image)
-    render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
-                frame=frame, verbose=verbose, character=live)
-
-
 def run_render(args) -> int:
+    from .render import render_file
+
     render_file(args.clip, args.output, args.edits, args.width, args.height, args.ghosts,
                 args.frame, args.scale, args.verbose, args.character, **clip_options(args))
     print(f"wrote {args.output}")
@@ -219,13 +185,13 @@ def demo_edits(motion) -> dict:
 def _demo_extras(clip: str, out: Path, stem: str, edits: dict, bvh_path: Path,
                  verbose: bool = False) -> list[str]:
     """With the upper layers' extras installed: the skinned character (.glb) and a render."""
-    from toolkit.errors import MissingDependency
+    from motionlap.toolkit.errors import MissingDependency
 
     made = []
     character = DATA_DIR / f"{stem}_character.obj"
     skeleton = DATA_DIR / f"{stem}_character_skeleton.json"
     if character.exists() and skeleton.exists():
-        from skinning.cli import skin
+        from motionlap.skinning.files import skin
 
         glb = out / f"{stem}.edited.glb"
         try:
@@ -258,7 +224,8 @@ def cmd_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     motion = load_motion(clip)
     edits = demo_edits(motion)
-    _, _, outcome, written, report = run_edit(clip, edits)
+    done = edit_motion(motion, edits, name=os.fspath(clip))
+    written, report = done.motion, done.report
     write_outputs([
         (os.fspath(out / f"{stem}.edits.json"), dumps(edits)),
         (os.fspath(out / f"{stem}.edited.bvh"), written),

@@ -1,8 +1,10 @@
-"""Open3D objects for the arrays of :mod:`viewer.scene`: line sets, point clouds, materials.
+"""Open3D objects for the arrays of :mod:`motionlap.viewer.scene`: line sets, point clouds,
+materials.
 
-One spelling for the window (:mod:`viewer.app`) and the offscreen renderer
-(:mod:`viewer.render`). ``o3d`` is the module :func:`viewer._open3d.import_open3d`
-returned: Open3D is imported only when something is drawn.
+One spelling for the window (:mod:`motionlap.viewer.app`) and the offscreen renderer
+(:mod:`motionlap.viewer.render`). ``o3d`` is the module
+:func:`motionlap.viewer._open3d.import_open3d` returned: Open3D is imported only when
+something is drawn.
 """
 from __future__ import annotations
 
@@ -58,7 +60,7 @@ def sphere_mesh(o3d, center, radius: float, color, resolution: int = 12):
 
 
 def object_geometries(o3d, shape, marker_radius: float) -> list[tuple[str, object, str]]:
-    """What draws one object of the world (:mod:`toolkit.environment`).
+    """What draws one object of the world (:mod:`motionlap.toolkit.environment`).
 
     A point is a small solid sphere of ``marker_radius``; a box its 12 edges;
     a sphere a globe wireframe (see-through: the body it keeps away stays
@@ -70,7 +72,7 @@ def object_geometries(o3d, shape, marker_radius: float) -> list[tuple[str, objec
     list of (suffix, geometry, kind)
         ``kind`` is ``"edges"`` (a LineSet) or ``"solid"`` (a TriangleMesh).
     """
-    from toolkit.environment import Box, Point, Sphere
+    from motionlap.toolkit.environment import Box, Point, Sphere
 
     from . import scene as sc
 
@@ -114,21 +116,22 @@ def contact_clouds(o3d, vertices, contacts, planted, joint_vertex, chunk, contro
     ----------
     vertices : (F, Jg, 3) float
         The whole clip's (edited) graph vertices.
-    contacts : toolkit.contacts.Contacts or None
+    contacts : motionlap.toolkit.contacts.Contacts or None
     planted : list of PlantedRun
-        The runs the edit holds (``EditOutcome.planted``): drawn :data:`~viewer.scene.KEPT`.
+        The runs the edit holds (``EditOutcome.planted``): drawn
+        :data:`~motionlap.viewer.scene.KEPT`.
     joint_vertex : (J,) int
         Graph vertex of each joint.
     chunk : (int, int)
     controls : (c, 3) float, optional
         The control points: no marker within :data:`CONTROL_CLEARANCE` body heights
-        hides them (:func:`viewer.scene.contact_markers`).
+        hides them (:func:`motionlap.viewer.scene.contact_markers`).
     body_height : float
 
     Returns
     -------
     (PointCloud or None, PointCloud or None)
-        The contact frames not held (:data:`~viewer.scene.CONTACT`), the held ones.
+        The contact frames not held (:data:`~motionlap.viewer.scene.CONTACT`), the held ones.
     """
     from . import scene as sc
 
@@ -155,7 +158,8 @@ def world_objects(o3d, objects: dict, body_height: float) -> list[tuple[str, obj
 
 # ------------------------------------------------------------- a rigged character
 def character_groups(parts) -> list[list[int]]:
-    """Parts of a character (:class:`skinning.rig_live.RigPart`) drawn as one geometry each
+    """Parts of a character (:class:`motionlap.skinning.rig_live.RigPart`) drawn as one geometry
+    each
     group: those of one material (the same texture and colour).
 
     Fewer geometries are fewer uploads a frame (a VALID avatar's 8 primitives
@@ -197,7 +201,7 @@ def textured_mesh(o3d, vertices, triangles, colors, uv=None):
     vertices : (n, 3) float
     triangles : (m, 3) int
     colors : (n, 3) float
-        Multiply the texture (shading, :func:`viewer.scene.headlight_colors`).
+        Multiply the texture (shading, :func:`motionlap.viewer.scene.headlight_colors`).
     uv : (n, 2) float, optional
         Open3D's convention (:func:`open3d_uv`).
     """
@@ -234,7 +238,7 @@ def texture_material(o3d, rendering, image=None):
 def decode_image(data: bytes, mime: str):
     """PNG or JPEG bytes as (H, W, C) uint8 through Open3D's own readers, or None.
 
-    The texture decoder of last resort (:class:`skinning.rig_live.LiveRig` tries
+    The texture decoder of last resort (:class:`motionlap.skinning.rig_live.LiveRig` tries
     Pillow first): Open3D reads images from files only, so through a temporary one.
     """
     import os
@@ -267,14 +271,14 @@ def character_geometries(o3d, rendering, parts, verts, normals, view,
     """The geometries of a rigged character posed by ``verts``, one per material.
 
     Unlit (no light passes for a software renderer to pay): the shading from
-    the camera (:func:`viewer.scene.headlight_colors`) is in the vertex
+    the camera (:func:`motionlap.viewer.scene.headlight_colors`) is in the vertex
     colours, which the unlit material multiplies with the texture.
 
     Parameters
     ----------
-    parts : list of skinning.rig_live.RigPart
+    parts : list of motionlap.skinning.rig_live.RigPart
     verts, normals : list of (n, 3) float
-        Per part (:meth:`skinning.rig_live.LiveRig.deform` with ``normals=True``).
+        Per part (:meth:`motionlap.skinning.rig_live.LiveRig.deform` with ``normals=True``).
     view : (4, 4) float
         The camera's view matrix.
 

@@ -5,7 +5,7 @@ motion (grey) and of the edited one (green) along the chunk, the control
 points (fixed blue, moving red) and the highlighted frame drawn strong. The
 MP4 plays the edited clip with the original beside it, ghosts and
 trajectories fixed in the background. Both show what the edit keeps, as the
-window does (:mod:`viewer.drawing`): the ground grid, the feet's contact
+window does (:mod:`motionlap.viewer.drawing`): the ground grid, the feet's contact
 frames on their trajectories (the held ones magenta) and the objects.
 """
 from __future__ import annotations
@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toolkit.atomic import atomic_path
-from toolkit.errors import MotionlapError
+from motionlap.toolkit.atomic import atomic_path
+from motionlap.toolkit.errors import MotionlapError
 
 from . import drawing
 from . import scene as sc
@@ -69,9 +69,9 @@ class _Drawer:
             self._replace(name, geometry, kind)
 
     def character(self, live, positions, frame):
-        """A rigged character (:class:`skinning.rig_live.LiveRig`) posed by ``positions``
+        """A rigged character (:class:`motionlap.skinning.rig_live.LiveRig`) posed by ``positions``
         (J, 3) of clip frame ``frame``: made once, then only its vertices rewritten (as the
-        window does, :meth:`viewer.app.EditorWindow._draw_character`)."""
+        window does, :meth:`motionlap.viewer.app.EditorWindow._draw_character`)."""
         o3d = self.o3d
         R = o3d.visualization.rendering
         verts, normals = live.deform(positions, frame=frame, normals=True)
@@ -108,7 +108,7 @@ class _Drawer:
 
     def depth(self) -> np.ndarray:
         """The depth buffer: (height, width) float in [0, 1] (1: nothing drawn there);
-        ``2 * depth - 1`` is the NDC depth :func:`viewer.scene.unproject` takes."""
+        ``2 * depth - 1`` is the NDC depth :func:`motionlap.viewer.scene.unproject` takes."""
         return np.asarray(self.renderer.render_to_depth_image())
 
     def camera_matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -126,14 +126,14 @@ class _Solved:
     chunk: tuple[int, int]
     controls: list                  # (position (3,), moving) per control vertex
     ground: float | None            # the ground kept (the clip's floor without an edit)
-    contacts: object                # toolkit.contacts.Contacts
+    contacts: object                # motionlap.toolkit.contacts.Contacts
     planted: list = field(default_factory=list)
     objects: dict = field(default_factory=dict)
 
 
 def _solve(motion, edits) -> _Solved:
-    from toolkit.contacts import detect_contacts, floor_height
-    from toolkit.edits import apply_edits, parse_edits
+    from motionlap.toolkit.contacts import detect_contacts, floor_height
+    from motionlap.toolkit.edits import apply_edits, parse_edits
 
     if edits is None:
         # the clip alone: its floor (an edit's default ground) and its contacts, none held
@@ -158,12 +158,12 @@ class ChunkPicture:
     ``solved`` holds the edit (positions, the ground, the contacts and planted
     runs, the objects); ``drawer.image()``, ``drawer.depth()`` and
     ``drawer.camera_matrices()`` give the picture, its depth and its camera,
-    to find on it where a world point was drawn (:func:`viewer.scene.project`).
+    to find on it where a world point was drawn (:func:`motionlap.viewer.scene.project`).
     """
 
     def __init__(self, motion, edits, width, height, ghost_every, verbose=False,
                  character=None):
-        from toolkit.graph import skeleton_graph
+        from motionlap.toolkit.graph import skeleton_graph
 
         solved = _solve(motion, edits)
         self.solved = solved
@@ -217,7 +217,7 @@ class ChunkPicture:
         try:
             import imageio_ffmpeg
         except ImportError:
-            from toolkit.errors import MissingDependency
+            from motionlap.toolkit.errors import MissingDependency
             raise MissingDependency("imageio-ffmpeg", "viewer", "MP4 output") from None
         a, b = self.chunk
         fps = 1.0 / self.motion.frame_time
@@ -254,8 +254,9 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
     frame : int, optional
         PNG: the frame drawn strong (default: the middle of the chunk).
     verbose : bool
-        Let Open3D and Filament print their start-up log (:class:`viewer._open3d.NativeLog`).
-    character : skinning.rig_live.LiveRig, optional
+        Let Open3D and Filament print their start-up log
+        (:class:`motionlap.viewer._open3d.NativeLog`).
+    character : motionlap.skinning.rig_live.LiveRig, optional
         A rigged character on the clip's joints, drawn textured at the frames shown.
     """
     sc.check_size(width, height)
@@ -268,3 +269,33 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
         picture.write_png(output, frame)
     else:
         picture.write_mp4(output)
+
+
+def render_file(clip: str, output: str, edits: str | None = None, width: int = 1280,
+                height: int = 720, ghosts: int = 15, frame: int | None = None,
+                scale: float = 1.0, verbose: bool = False, character: str | None = None,
+                **options) -> None:
+    """``motionlap render`` as a function: a before/after PNG or an MP4 of a clip's edit.
+
+    ``character``: a rigged glTF character on the clip's joints, drawn textured.
+    ``options``: the clip options (``asf=``, ``animation=``:
+    :data:`motionlap.toolkit.io.CLIP_OPTIONS`).
+    """
+    from motionlap.toolkit.edits import load_edits_document
+    from motionlap.toolkit.io import check_outputs, load_motion
+
+    check_outputs([(output, "-o")], [clip, edits, character])
+    ext = os.path.splitext(output)[1].lower()
+    if ext not in (".png", ".mp4"):
+        raise MotionlapError("expected an output ending in .png or .mp4", output)
+    motion = load_motion(clip, scale, **options)
+    document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
+    live = None
+    if character:
+        from motionlap.skinning.rig_live import LiveRig
+
+        from .drawing import decode_image
+
+        live = LiveRig(character, motion.skeleton, motion, decode=decode_image)
+    render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
+                frame=frame, verbose=verbose, character=live)

@@ -575,7 +575,8 @@ def renderer_text(name: str | None, software: bool, size: tuple[int, int], asked
 
 
 def kept_text(outcome) -> str:
-    """The panel's lines about what an edit kept (an :class:`toolkit.edits.EditOutcome`)."""
+    """The panel's lines about what an edit kept (an
+    :class:`motionlap.toolkit.edits.EditOutcome`)."""
     if outcome.contact_mode == "keep":
         line = f"contacts kept: {len(outcome.planted)} runs held"
         if outcome.released:
@@ -597,7 +598,7 @@ def kept_text(outcome) -> str:
 
 def check_size(width: int, height: int, what: str = "the picture") -> None:
     """Refuse a window or picture size Filament cannot draw, before it sees it."""
-    from toolkit.errors import MotionlapError
+    from motionlap.toolkit.errors import MotionlapError
 
     for name, v in (("--width", width), ("--height", height)):
         if isinstance(v, bool) or not isinstance(v, int) or not MIN_SIZE <= v <= MAX_SIZE:
@@ -607,7 +608,7 @@ def check_size(width: int, height: int, what: str = "the picture") -> None:
 
 def check_ghosts(every: int) -> None:
     """A ghost skeleton every ``every`` frames: a whole number >= 1."""
-    from toolkit.errors import MotionlapError
+    from motionlap.toolkit.errors import MotionlapError
 
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise MotionlapError(f"--ghosts: expected a whole number of frames >= 1, found {every}")

@@ -4,7 +4,7 @@ Constraints are kept as EDITS.json entries (the format ``motionlap edit``
 replays), and so is what the edit keeps besides them: the foot contacts, the
 ground, the objects of the world, ``avoid`` and the distances (to joints and
 to objects). Every change re-solves through one
-:class:`toolkit.edits.EditSession` that stays alive, so a drag is
+:class:`motionlap.toolkit.edits.EditSession` that stays alive, so a drag is
 back-substitution. Undo/redo keep snapshots of the constraints and of the
 world keys; every committed change is autosaved.
 """
@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from toolkit.atomic import write_text_atomic
-from toolkit.edits import EditSession, parse_edits
-from toolkit.io import write_outputs
-from toolkit.jsonio import dumps
-from toolkit.skeleton import Motion
-from toolkit.solver import SolverSettings
+from motionlap.toolkit.atomic import write_text_atomic
+from motionlap.toolkit.edits import EditSession, parse_edits
+from motionlap.toolkit.io import write_outputs
+from motionlap.toolkit.jsonio import dumps
+from motionlap.toolkit.skeleton import Motion
+from motionlap.toolkit.solver import SolverSettings
 
 # the settings a session starts with (the solver's defaults); "tolerance" only when given
 #: Iterations of the alternation after the first solve while a vertex is dragged: none, one
@@ -31,7 +31,7 @@ from toolkit.solver import SolverSettings
 #: target correction, the ground's rows); the release solves fully.
 PREVIEW_ITERATIONS = 0
 DEFAULT_SETTINGS = {k: v for k, v in SolverSettings().edits_json().items() if k != "tolerance"}
-# what an edit keeps besides its constraints, with EDITS.json's defaults (toolkit.edits)
+# what an edit keeps besides its constraints, with EDITS.json's defaults (motionlap.toolkit.edits)
 DEFAULT_WORLD = {"contacts": "keep", "ground": True, "objects": [], "avoid": []}
 
 
@@ -133,7 +133,7 @@ class ViewerSession:
 
     @property
     def spec(self):
-        """The :class:`toolkit.edits.EditSpec` of the last solve (objects parsed, ...)."""
+        """The :class:`motionlap.toolkit.edits.EditSpec` of the last solve (objects parsed, ...)."""
         return self.session.spec
 
     @property
@@ -143,7 +143,7 @@ class ViewerSession:
     def solve(self, fresh: bool = False, preview: bool = False):
         """Re-solve with the current constraints; returns the EditOutcome.
 
-        The live :class:`~toolkit.edits.EditSession` starts each solve where the
+        The live :class:`~motionlap.toolkit.edits.EditSession` starts each solve where the
         last one ended (the bone-length dual, the active set, the target
         correction), which makes a drag fast, and may end a little elsewhere
         than a solve from the beginning (0.16 CMU units were seen after turning
@@ -302,7 +302,7 @@ class ViewerSession:
         little elsewhere (a quarter of a CMU unit was seen). The session goes
         on from the fresh solve, so the window shows what was saved.
         """
-        from toolkit.fitting import motion_from_positions
+        from motionlap.toolkit.fitting import motion_from_positions
 
         self.solve(fresh=True)
         out = self.outcome

@@ -16,10 +16,10 @@ import pytest
 
 pytest.importorskip("distributed", reason="the batch extra (distributed) is not installed")
 
-from toolkit.bvh import read_bvh  # noqa: E402
-from toolkit.cli import main  # noqa: E402
-from toolkit.metrics import relative_distance_error  # noqa: E402
-from toolkit.skeleton_json import read_skeleton_json  # noqa: E402
+from motionlap.toolkit.bvh import read_bvh  # noqa: E402
+from motionlap.toolkit.cli import main  # noqa: E402
+from motionlap.toolkit.metrics import relative_distance_error  # noqa: E402
+from motionlap.toolkit.skeleton_json import read_skeleton_json  # noqa: E402
 
 CMU_TO_M = "0.056444"
 TARGETS = ("mh_child_skeleton.json", "mh_adult_male_skeleton.json")
@@ -201,7 +201,7 @@ def test_scheduler_with_a_worker_killed_mid_run(dask_cluster, mocap_dir, meshes_
     address, workers = dask_cluster
     clips = [mocap_dir / c for c in QUICK_CLIPS]
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "toolkit.cli",
+    cmd = [sys.executable, "-m", "motionlap",
            *batch_args(clips, meshes_dir, out, "--scheduler", address),
            *(["--ship-inputs"] if ship else [])]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -234,7 +234,7 @@ def test_mixed_jobs_with_shipped_inputs(bundled_walk, tmp_path):
     """edit, skin and render jobs from a JOBS.json, the files sent with the jobs."""
     pytest.importorskip("igl", reason="the skin job needs the skinning extra")
     pytest.importorskip("open3d", reason="the render job needs the viewer extra")
-    from toolkit.paths import DATA_DIR
+    from motionlap.toolkit.paths import DATA_DIR
 
     edits = tmp_path / "lift.json"
     edits.write_text(json.dumps({"constraints": [
@@ -264,7 +264,7 @@ def test_mixed_jobs_with_shipped_inputs(bundled_walk, tmp_path):
 
 
 def test_a_character_target_writes_its_glb_beside_the_bvh(tmp_path):
-    from batch.jobs import retarget_job
+    from motionlap.batch.jobs import retarget_job
 
     job = retarget_job("clips/walk.bvh", "chars/Robot.glb", str(tmp_path))
     assert job["outputs"] == {"bvh": str(tmp_path / "Robot" / "walk.bvh"),

@@ -1,6 +1,6 @@
 """Evaluation (issue 6): compare against the baselines on real CMU clips.
 
-The edits are those of ``motionlap evaluate`` (``evaluation.paper.EVALUATION_EDITS``),
+The edits are those of ``motionlap evaluate`` (``motionlap.evaluation.paper.EVALUATION_EDITS``),
 on the clips of ../shared/mocap (never copied); ours keeps the foot contacts (the
 default), and so do the baselines (tests/layer_evaluation/test_fairness.py). Bounds
 used below:
@@ -18,16 +18,16 @@ import numpy as np
 import pytest
 
 from helpers import write_json
-from evaluation.baselines import apply_edits_with
-from evaluation.warping import motion_warping, windowed_displacement
-from evaluation.measures import METRICS, edit_metrics
-from evaluation.methods import BASELINES, METHODS, TARGET_BOUND
-from evaluation.paper import EVALUATION_EDITS, resolve_pivots
-from toolkit.bvh import read_bvh
-from toolkit.cli import main
-from toolkit.edits import parse_edits
-from toolkit.metrics import bone_pairs
-from toolkit.solver import MotionLaplacianEditor
+from motionlap.evaluation.baselines import apply_edits_with
+from motionlap.evaluation.warping import motion_warping, windowed_displacement
+from motionlap.evaluation.measures import METRICS, edit_metrics
+from motionlap.evaluation.methods import BASELINES, METHODS, TARGET_BOUND
+from motionlap.evaluation.paper import EVALUATION_EDITS, resolve_pivots
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.edits import parse_edits
+from motionlap.toolkit.metrics import bone_pairs
+from motionlap.toolkit.solver import MotionLaplacianEditor
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

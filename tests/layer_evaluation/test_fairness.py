@@ -5,23 +5,23 @@
 * motion warping's planted-foot IK holds the unedited feet at the same places
   (with no turn: where they were), and they do not slide, also under a turn;
 * keeping contacts is what stops ours from sliding the unedited foot;
-* :func:`evaluation.methods.judged` flags a loss beyond 2 % and only then.
+* :func:`motionlap.evaluation.methods.judged` flags a loss beyond 2 % and only then.
 
 Real clips come from ../shared through the fixtures (skipped without it).
 """
 import numpy as np
 import pytest
 
-from evaluation.baselines import PerFrameSpatialEditor, apply_edits_with
-from evaluation.measures import edit_metrics, original_foot_skate, unedited_feet
-from evaluation.methods import (BASELINES, METHODS, NO_CONTACTS, OURS, TARGET_BOUND, judged,
-                                laplacian_editor, run_methods)
-from evaluation.paper import EVALUATION_EDITS, resolve_pivots
-from evaluation.warping import motion_warping, plant_targets
-from toolkit.bvh import read_bvh
-from toolkit.contacts import detect_contacts
-from toolkit.edits import apply_edits, parse_edits
-from toolkit.paths import BUNDLED_CLIP
+from motionlap.evaluation.baselines import PerFrameSpatialEditor, apply_edits_with
+from motionlap.evaluation.measures import edit_metrics, original_foot_skate, unedited_feet
+from motionlap.evaluation.methods import (BASELINES, METHODS, NO_CONTACTS, OURS, TARGET_BOUND,
+                                          judged, laplacian_editor, run_methods)
+from motionlap.evaluation.paper import EVALUATION_EDITS, resolve_pivots
+from motionlap.evaluation.warping import motion_warping, plant_targets
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.contacts import detect_contacts
+from motionlap.toolkit.edits import apply_edits, parse_edits
+from motionlap.toolkit.paths import BUNDLED_CLIP
 
 EDITORS = {
     "laplacian3dt": ({}, laplacian_editor),
@@ -173,9 +173,9 @@ def test_judged_flags_losses_beyond_the_tolerance_only():
 
 
 def test_body_acceleration_change_takes_a_rigid_turn_out_and_nothing_else():
-    from evaluation.measures import body_acceleration_change
-    from toolkit.metrics import acceleration_change
-    from toolkit.rotations import axis_angle_to_matrix
+    from motionlap.evaluation.measures import body_acceleration_change
+    from motionlap.toolkit.metrics import acceleration_change
+    from motionlap.toolkit.rotations import axis_angle_to_matrix
 
     m = read_bvh(BUNDLED_CLIP)
     P = m.positions()

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from toolkit.paths import REPO_ROOT
+from motionlap.toolkit.paths import REPO_ROOT
 
 MANNY = "kaykit_manny"
 
@@ -75,7 +75,7 @@ CASES = {
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "toolkit.cli", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "motionlap", *map(str, args)],
                           capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
 
 

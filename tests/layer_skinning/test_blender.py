@@ -4,7 +4,7 @@
 (``bpy``, 370 MB: not a project dependency): it imports a .glb with Blender's
 glTF importer (default options), plays one of its animations and writes every
 pose bone's world position at some frames, in glTF axes. These tests compare
-that with :func:`skinning.gltf_motion.read_gltf_motion` at the same frames
+that with :func:`motionlap.skinning.gltf_motion.read_gltf_motion` at the same frames
 (frame ``k`` at ``k * frame_time`` seconds): every joint Blender and the file
 both have within 1 mm (0.001 in the scene's world units, metres by glTF's
 convention, with the file's scale nodes applied on both sides).
@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skinning.gltf_doc import GltfDocument
-from skinning.gltf_motion import animation_names, read_gltf_motion
-from skinning.rig import load_rig
-from toolkit.paths import REPO_ROOT
+from motionlap.skinning.gltf_doc import GltfDocument
+from motionlap.skinning.gltf_motion import animation_names, read_gltf_motion
+from motionlap.skinning.rig import load_rig
+from motionlap.toolkit.paths import REPO_ROOT
 
 BLENDER_ENV = "MOTIONLAP_BLENDER_PYTHON"
 SCRIPT = REPO_ROOT / "scripts" / "blender_joints.py"
@@ -228,7 +228,7 @@ def test_blender_plays_our_retargeted_walk(bpy_python, characters_dir, cmu_clip,
     """A CMU walk retargeted onto the character: Blender's armature joints at three frames
     within 1 mm of the file's (the VALID avatars written with --decompress, which Blender
     needs: it has no EXT_meshopt_compression)."""
-    from skinning.cli import retarget_files
+    from motionlap.skinning.files import retarget_files
 
     path = characters_dir / rel
     out = tmp_path / "walk.glb"

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 from helpers import validator_or_skip
-from skinning.cli import retarget_files
-from skinning.gltf_motion import animation_world
-from skinning.rig import load_rig
-from toolkit.contacts import detect_contacts
-from toolkit.io import load_motion
-from toolkit.retarget import joint_contact_metrics
+from motionlap.skinning.files import retarget_files
+from motionlap.skinning.gltf_motion import animation_world
+from motionlap.skinning.rig import load_rig
+from motionlap.toolkit.contacts import detect_contacts
+from motionlap.toolkit.io import load_motion
+from motionlap.toolkit.retarget import joint_contact_metrics
 
 CMU_TO_METRES = 0.056444
 CHARACTERS = ["kaykit_manny/manny_med_mod.gltf", "kaykit_manny/Med_General_anim.glb",
@@ -218,7 +218,7 @@ def test_a_matrix_joint_becomes_the_same_trs(characters_dir, cmu_clip, tmp_path)
     """A joint node given by ``matrix`` must be TRS once animated: the same static pose."""
     import shutil
 
-    from skinning.gltf_doc import GltfDocument
+    from motionlap.skinning.gltf_doc import GltfDocument
 
     for f in (characters_dir / "kaykit_manny").iterdir():
         shutil.copy(f, tmp_path / f.name)

@@ -7,11 +7,11 @@ import subprocess
 import sys
 
 
-from toolkit.paths import REPO_ROOT
+from motionlap.toolkit.paths import REPO_ROOT
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "toolkit.cli", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "motionlap", *map(str, args)],
                           capture_output=True, text=True, cwd=REPO_ROOT, timeout=600)
 
 

@@ -8,8 +8,8 @@ import struct
 import numpy as np
 import pytest
 
-from skinning.gltf_doc import GltfDocument, quat_xyzw_to_matrix
-from toolkit.errors import MotionlapError
+from motionlap.skinning.gltf_doc import GltfDocument, quat_xyzw_to_matrix
+from motionlap.toolkit.errors import MotionlapError
 
 
 def glb(doc: dict, binary: bytes) -> bytes:
@@ -135,7 +135,7 @@ def test_truncated_glb(tmp_path):
 def test_draco_primitives_decode(tmp_path):
     """A KHR_draco_mesh_compression primitive (positions and triangles) read by the rig."""
     DracoPy = pytest.importorskip("DracoPy")
-    from skinning.rig import load_rig
+    from motionlap.skinning.rig import load_rig
 
     rng = np.random.default_rng(1)
     V = rng.random((30, 3)).astype(np.float32)

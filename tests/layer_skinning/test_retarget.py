@@ -4,10 +4,10 @@ import json
 import pytest
 
 from helpers import check_contacts, check_retargeted
-from toolkit.bvh import read_bvh
-from skinning.cli import load_target_skeleton
-from toolkit.cli import main
-from toolkit.retarget import Character, joint_map, retarget
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.skinning.files import load_target_skeleton
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.retarget import Character, joint_map, retarget
 
 CMU_TO_M = 0.056444
 SLACK = 0.01  # metres

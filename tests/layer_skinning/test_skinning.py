@@ -17,18 +17,19 @@ import pytest
 igl = pytest.importorskip("igl", reason="the skinning extra (libigl) is not installed")
 pytest.importorskip("trimesh", reason="the skinning extra (trimesh) is not installed")
 
-from skinning.bench import (COMBINED_SETS, artist_reference,  # noqa: E402
-                            combined_random_poses)
-from skinning.bind import DEFAULT_PARAMS, METHODS, Binding, bind, binding_key  # noqa: E402
-from skinning.gltf import top4_weights  # noqa: E402
-from skinning.mesh_io import load_mesh, save_mesh  # noqa: E402
-from skinning.poses import (artist_lbs, load_artist_weights, posed_motion,  # noqa: E402
-                            standard_poses)
-from toolkit.bvh import read_bvh, write_bvh  # noqa: E402
-from toolkit.cli import main as cli_main  # noqa: E402
-from toolkit.errors import MotionlapError  # noqa: E402
-from toolkit.rotations import axis_angle_to_matrix, quat_to_matrix  # noqa: E402
-from toolkit.skeleton_json import read_skeleton_json, rest_motion  # noqa: E402
+from motionlap.skinning.bench import (COMBINED_SETS, artist_reference,  # noqa: E402
+                                      combined_random_poses)
+from motionlap.skinning.bind import (DEFAULT_PARAMS, METHODS, Binding, bind,  # noqa: E402
+                                     binding_key)
+from motionlap.skinning.gltf import top4_weights  # noqa: E402
+from motionlap.skinning.mesh_io import load_mesh, save_mesh  # noqa: E402
+from motionlap.skinning.poses import (artist_lbs, load_artist_weights, posed_motion,  # noqa: E402
+                                      standard_poses)
+from motionlap.toolkit.bvh import read_bvh, write_bvh  # noqa: E402
+from motionlap.toolkit.cli import main as cli_main  # noqa: E402
+from motionlap.toolkit.errors import MotionlapError  # noqa: E402
+from motionlap.toolkit.rotations import axis_angle_to_matrix, quat_to_matrix  # noqa: E402
+from motionlap.toolkit.skeleton_json import read_skeleton_json, rest_motion  # noqa: E402
 
 ADULT = "mh_adult_male.obj"
 ADULT_6K = "mh_adult_male_6k.obj"
@@ -169,9 +170,10 @@ def _random_pose_motion(skeleton, frames=5, degrees=40.0, seed=3):
 
 
 def test_joint_transforms_is_the_fit_of_motion_from_positions(meshes_dir):
-    """Skinning's bone transforms and the BVH writer's rotations are one fit (toolkit.fitting)."""
-    from skinning.bind import joint_transforms
-    from toolkit.fitting import motion_from_positions
+    """Skinning's bone transforms and the BVH writer's rotations are one fit
+    (motionlap.toolkit.fitting)."""
+    from motionlap.skinning.bind import joint_transforms
+    from motionlap.toolkit.fitting import motion_from_positions
     skeleton, _ = read_skeleton_json(meshes_dir / ADULT_SKELETON)
     source = _random_pose_motion(skeleton)
     rest = skeleton.rest_positions()
@@ -291,7 +293,7 @@ def exported(meshes_dir, adult_clip, tmp_path_factory, bind_cache):
 def test_point_cache_matches_in_memory(meshes_dir, adult_clip, exported, bind_cache, method):
     V, F = load_mesh(meshes_dir / ADULT_6K)
     skeleton, _ = read_skeleton_json(meshes_dir / ADULT_SKELETON)
-    from skinning.cli import motion_on_skeleton
+    from motionlap.skinning.files import motion_on_skeleton
     motion = motion_on_skeleton(read_bvh(adult_clip), skeleton, "clip", "skeleton")
     expected = bind(V, F, skeleton, method, cache_dir=bind_cache, quiet=True).deform(
         motion.positions(), skeleton, twist_source=motion)
@@ -373,7 +375,7 @@ def test_glb_animation_reproduces_bbw_cache(meshes_dir, exported):
 
 
 def _validator_or_skip():
-    from skinning import validator
+    from motionlap.skinning import validator
     reason = validator.tools_available()
     if reason:
         if os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1" or os.environ.get("CI"):
@@ -448,9 +450,9 @@ def test_glb_reads_back_in_vertex_order(meshes_dir, exported):
 
 
 def test_live_mesh_follows_clip_joint_order(meshes_dir, adult_clip, bind_cache):
-    """skinning.live.LiveMesh (used by the viewer): positions in the clip's order."""
-    from skinning.live import LiveMesh
-    from skinning.cli import motion_on_skeleton
+    """motionlap.skinning.live.LiveMesh (used by the viewer): positions in the clip's order."""
+    from motionlap.skinning.live import LiveMesh
+    from motionlap.skinning.files import motion_on_skeleton
     clip = read_bvh(adult_clip)
     live = LiveMesh(meshes_dir / ADULT_6K, meshes_dir / ADULT_SKELETON, clip.skeleton,
                     cache_dir=bind_cache, quiet=True)
@@ -459,7 +461,7 @@ def test_live_mesh_follows_clip_joint_order(meshes_dir, adult_clip, bind_cache):
     expected = live.binding.deform(on_skeleton.positions()[6], skeleton)
     np.testing.assert_allclose(live.deform(clip.positions()[6]), expected, atol=1e-9)
     assert live.faces.shape[1] == 3
-    from toolkit.skeleton import Skeleton
+    from motionlap.toolkit.skeleton import Skeleton
     sk = clip.skeleton
     renamed = Skeleton([n.replace("LeftHand", "LeftPalm") for n in sk.names], sk.parents,
                        sk.offsets, sk.channels, sk.end_site)

@@ -9,12 +9,13 @@ import pytest
 igl = pytest.importorskip("igl", reason="the skinning extra (libigl) is not installed")
 pytest.importorskip("manifold3d", reason="the skinning extra (manifold3d) is not installed")
 
-from skinning.bind import bind  # noqa: E402
-from skinning.mesh_io import check_for_tetgen, load_mesh  # noqa: E402
-from skinning.procedural import bone_radii, character_mesh, skeleton_json_doc  # noqa: E402
-from toolkit.bvh import read_bvh  # noqa: E402
-from toolkit.paths import DATA_DIR  # noqa: E402
-from toolkit.skeleton_json import read_skeleton_json  # noqa: E402
+from motionlap.skinning.bind import bind  # noqa: E402
+from motionlap.skinning.mesh_io import check_for_tetgen, load_mesh  # noqa: E402
+from motionlap.skinning.procedural import (bone_radii, character_mesh,  # noqa: E402
+                                           skeleton_json_doc)
+from motionlap.toolkit.bvh import read_bvh  # noqa: E402
+from motionlap.toolkit.paths import DATA_DIR  # noqa: E402
+from motionlap.toolkit.skeleton_json import read_skeleton_json  # noqa: E402
 
 
 def _inside(V, F, points):

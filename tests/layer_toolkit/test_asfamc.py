@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from toolkit.asfamc import DEFAULT_FRAME_TIME, asf_for, read_amc
-from toolkit.bvh import bvh_text, read_bvh
-from toolkit.errors import MotionlapError
-from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS
+from motionlap.toolkit.asfamc import DEFAULT_FRAME_TIME, asf_for, read_amc
+from motionlap.toolkit.bvh import bvh_text, read_bvh
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS
 
 BVH_01_01 = "cmu_01_01_playground_forward_jumps_turn.bvh"
 
@@ -212,7 +212,7 @@ def test_asf_beside_the_clip_is_found(asfamc, tmp_path):
     (tmp_path / "11.asf").unlink()
     with pytest.raises(MotionlapError) as e:
         read_amc(tmp_path / "11_01.amc")
-    assert str(tmp_path / "11.asf") in e.value.message and "pass --asf FILE" in e.value.message
+    assert str(tmp_path / "11.asf") in e.value.message and "(asf=, --asf FILE)" in e.value.message
     assert e.value.path == str(tmp_path / "11_01.amc")
 
 
@@ -527,7 +527,7 @@ def test_missing_asf_names_the_file_it_looked_for(tmp_path):
         read_amc(amc)
     assert e.value.path == str(amc) and e.value.line is None
     assert str(tmp_path / "86.asf") in e.value.message
-    assert "pass --asf FILE" in e.value.message
+    assert "(asf=, --asf FILE)" in e.value.message
     # given explicitly but absent: the reader says so about that file
     with pytest.raises(MotionlapError) as e:
         read_amc(amc, asf=tmp_path / "nope.asf")

@@ -3,7 +3,7 @@ import stat
 
 import pytest
 
-from toolkit.atomic import atomic_path, write_text_atomic
+from motionlap.toolkit.atomic import atomic_path, write_text_atomic
 
 
 def test_failure_keeps_the_previous_file_and_leaves_no_temp(tmp_path):

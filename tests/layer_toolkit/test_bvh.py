@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from helpers import bvhio_positions
-from toolkit.bvh import bvh_text, read_bvh, write_bvh
-from toolkit.errors import MotionlapError
+from motionlap.toolkit.bvh import bvh_text, read_bvh, write_bvh
+from motionlap.toolkit.errors import MotionlapError
 
 ALL_CLIPS = [
     "cmu_01_01_playground_forward_jumps_turn.bvh", "cmu_02_01_walk.bvh", "cmu_02_03_run_jog.bvh",
@@ -158,7 +158,7 @@ def test_bad_input_names_file_and_line(bundled_walk, tmp_path, case):
 
 def test_cli_bad_file_exit_2_no_traceback(bundled_walk, tmp_path):
     path, _ = _corrupt(bundled_walk, tmp_path, lambda lines: lines[:-30])
-    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "info", str(path)],
+    r = subprocess.run([sys.executable, "-m", "motionlap", "info", str(path)],
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and str(path) in r.stderr
@@ -183,8 +183,8 @@ def test_exponents_tabs_and_glued_braces(tmp_path):
 def test_a_skeleton_not_in_depth_first_order_is_written_as_listed():
     """A glTF rig's joints come by depth (1, 2 under 0, then 3 under 1, 4 under 2, 5 under 3):
     the channel columns must follow the hierarchy as written, not the joint order."""
-    from toolkit.rotations import euler_to_matrix
-    from toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
+    from motionlap.toolkit.rotations import euler_to_matrix
+    from motionlap.toolkit.skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton
 
     sk = Skeleton(["root", "a", "b", "a2", "b2", "a3"], np.array([-1, 0, 0, 1, 2, 3]),
                   np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 1, 0],
@@ -198,3 +198,14 @@ def test_a_skeleton_not_in_depth_first_order_is_written_as_listed():
     back = read_bvh("x.bvh", text=bvh_text(m))
     idx = [back.skeleton.names.index(n) for n in sk.names]
     np.testing.assert_allclose(back.positions()[:, idx], m.positions(), atol=1e-5)
+
+
+def test_info_notes_a_calibration_frame_and_not_a_clean_clip(cmu_clip, bundled_walk, capsys):
+    """CMU's frame 0 is a T-pose half the height away from frame 1: info says so."""
+    from motionlap.toolkit.cli import main
+
+    assert main(["info", str(cmu_clip("cmu_02_01_walk.bvh"))]) == 0
+    out = capsys.readouterr().out
+    assert "the pose jumps from frame 0 to 1" in out and "calibration T-pose" in out
+    assert main(["info", str(bundled_walk), "--json"]) == 0
+    assert '"pose_jumps": []' in capsys.readouterr().out

@@ -1,13 +1,14 @@
-"""Foot contacts (toolkit.contacts): which joints are feet, when they are planted, the ground,
+"""Foot contacts (motionlap.toolkit.contacts): which joints are feet, when they are planted, the
+ground,
 the runs of contact frames and how far a planted foot slides."""
 import numpy as np
 import pytest
 
-from toolkit.bvh import read_bvh
-from toolkit.contacts import (contact_runs, detect_contacts, foot_joints, ground_height,
-                              joint_slides, leg_length, lowest_height)
-from toolkit.metrics import foot_skate
-from toolkit.rotations import axis_angle_to_matrix
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.contacts import (contact_runs, detect_contacts, foot_joints, ground_height,
+                                        joint_slides, leg_length, lowest_height)
+from motionlap.toolkit.metrics import foot_skate
+from motionlap.toolkit.rotations import axis_angle_to_matrix
 
 
 def check_contacts_of_a_walk(m, P):

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from helpers import bvhio_positions, write_json
-from toolkit.bvh import read_bvh, write_bvh
-from toolkit.cli import main
-from toolkit.commands import run_edit
-from toolkit.edits import apply_edits, parse_edits
-from toolkit.fitting import motion_from_positions
-from toolkit.rotations import axis_angle_to_matrix
-from toolkit.skeleton import Motion
+from motionlap.toolkit.bvh import read_bvh, write_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.commands import edit_motion
+from motionlap.toolkit.edits import apply_edits, parse_edits
+from motionlap.toolkit.fitting import motion_from_positions
+from motionlap.toolkit.io import load_motion
+from motionlap.toolkit.rotations import axis_angle_to_matrix
+from motionlap.toolkit.skeleton import Motion
 
 WALKS = ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh", "cmu_131_02_start_walk_stop.bvh"]
 
@@ -102,7 +103,7 @@ def turn_edit(a, rotation):
 def check_turn_distortion(path, start):
     dist = {}
     for mode in ("none", "slerp", "fit"):
-        *_, report = run_edit(path, turn_edit(start, mode))
+        report = edit_motion(load_motion(path), turn_edit(start, mode)).report
         dist[mode] = report["metrics"]["pose_distortion_mean"]
         if mode != "none":
             assert report["rde"] <= 1e-4
@@ -154,7 +155,7 @@ def test_cli_edit_writes_positions_npz(bundled_walk, tmp_path):
     m = read_bvh(path)
     doc = foot_edit(m.num_frames, m.skeleton.height(), 80)
     npz = tmp_path / "p.npz"
-    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "edit", str(path), "--edits",
+    r = subprocess.run([sys.executable, "-m", "motionlap", "edit", str(path), "--edits",
                         str(write_json(tmp_path / "e.json", doc)), "-o", str(tmp_path / "o.bvh"),
                         "--positions", str(npz)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

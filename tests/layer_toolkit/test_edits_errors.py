@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from toolkit.bvh import read_bvh
+from motionlap.toolkit.bvh import read_bvh
 
 GOOD = {"frames": [1, 100], "constraints": [
     {"frames": [1, 1], "fixed": True},
@@ -16,14 +16,15 @@ GOOD = {"frames": [1, 100], "constraints": [
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "toolkit.cli", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "motionlap", *map(str, args)],
                           capture_output=True, text=True)
 
 
 CASES = {
     # name: (text of EDITS.json, expected line, words that must be in the message)
     "unknown_joint": ('{\n "constraints": [\n  {"joint": "RightFot", "frame": 5,\n'
-                      '   "offset": [0, 1, 0]}\n ]\n}\n', 3, ["RightFot", "unknown joint"]),
+                      '   "offset": [0, 1, 0]}\n ]\n}\n', 3,
+                      ["unknown joint 'RightFot': did you mean 'RightFoot'"]),
     "frame_out_of_range": ('{"constraints": [\n {"joint": "RightFoot",\n "frame": 100000, '
                            '"offset": [0, 1, 0]}]}', 2, ["100000", "out of range"]),
     "unknown_key": ('{\n"constraints": [],\n"weigths": {}\n}', 1, ["weigths", "unknown key"]),
@@ -87,7 +88,7 @@ def test_missing_output_folder_is_an_error(bundled_walk, tmp_path):
 
 
 def test_good_edits_roundtrip_through_to_json(bundled_walk):
-    from toolkit.edits import parse_edits
+    from motionlap.toolkit.edits import parse_edits
 
     m = read_bvh(bundled_walk)
     doc = {"frames": [1, 150], "weights": {"position": 5.0}, "temporal": {"alpha": 4, "beta": 2},
@@ -186,8 +187,8 @@ SECTION_CASES = {
 
 @pytest.mark.parametrize("case", sorted(SECTION_CASES))
 def test_every_section_names_its_line(bundled_walk, tmp_path, case):
-    from toolkit.edits import parse_edits
-    from toolkit.errors import MotionlapError
+    from motionlap.toolkit.edits import parse_edits
+    from motionlap.toolkit.errors import MotionlapError
 
     text, line, words = SECTION_CASES[case]
     m = read_bvh(bundled_walk)

@@ -12,15 +12,15 @@ import time
 import numpy as np
 import pytest
 
-from toolkit.bvh import read_bvh
-from toolkit.cli import main
-from toolkit.edits import parse_edits
-from toolkit.errors import MotionlapError
-from toolkit.graph import MAX_BRACED_CHILDREN, skeleton_graph
-from toolkit.inputs import MAX_CHILDREN
-from toolkit.jsonio import dumps, load_json_with_lines
-from toolkit.skeleton_json import read_skeleton_json
-from toolkit.solver import MotionLaplacianEditor
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.edits import parse_edits
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.graph import MAX_BRACED_CHILDREN, skeleton_graph
+from motionlap.toolkit.inputs import MAX_CHILDREN
+from motionlap.toolkit.jsonio import dumps, load_json_with_lines
+from motionlap.toolkit.skeleton_json import read_skeleton_json
+from motionlap.toolkit.solver import MotionLaplacianEditor
 
 ROOT_CH = "CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"
 JOINT_CH = "CHANNELS 3 Zrotation Yrotation Xrotation"
@@ -141,8 +141,8 @@ def test_bvh_deep_hierarchy_reads_edits_and_writes(tmp_path, capsys):
 
 
 def test_bvh_more_joints_than_the_limit_is_refused(tmp_path, capsys, monkeypatch):
-    import toolkit.bvh
-    monkeypatch.setattr(toolkit.bvh, "MAX_JOINTS", 50)
+    import motionlap.toolkit.bvh
+    monkeypatch.setattr(motionlap.toolkit.bvh, "MAX_JOINTS", 50)
     clip = write(tmp_path, "long.bvh", chain_bvh(n_joints=60, frames=1))
     refused(capsys, ["info", clip], clip, words=["more than 50 joints"])
 
@@ -192,12 +192,12 @@ def test_a_device_or_folder_is_refused(tmp_path, capsys, bundled_walk):
 
 
 def test_a_file_beyond_the_size_limit_is_refused(tmp_path, capsys, monkeypatch):
-    import toolkit.bvh
-    import toolkit.inputs
+    import motionlap.toolkit.bvh
+    import motionlap.toolkit.inputs
     clip = write(tmp_path, "big.bvh", chain_bvh(frames=200))
-    monkeypatch.setattr(toolkit.inputs.check_regular_file, "__defaults__", (1000,))
+    monkeypatch.setattr(motionlap.toolkit.inputs.check_regular_file, "__defaults__", (1000,))
     refused(capsys, ["info", clip], clip, words=["at most 1000"])
-    monkeypatch.setattr(toolkit.bvh, "MAX_CLIP_BYTES", 1000)
+    monkeypatch.setattr(motionlap.toolkit.bvh, "MAX_CLIP_BYTES", 1000)
     with pytest.raises(MotionlapError, match="at most 1000"):
         read_bvh(clip)
 
@@ -382,7 +382,7 @@ def test_braces_are_capped_and_wide_joints_refused(tmp_path, capsys, bundled_wal
 
 def test_obj_vertex_with_two_numbers(tmp_path):
     pytest.importorskip("trimesh")
-    from skinning.mesh_io import load_mesh
+    from motionlap.skinning.mesh_io import load_mesh
     obj = write(tmp_path, "m.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n")
     with pytest.raises(MotionlapError) as e:
         load_mesh(obj)
@@ -390,9 +390,9 @@ def test_obj_vertex_with_two_numbers(tmp_path):
 
 
 @pytest.mark.parametrize("scale, message", [
-    ("1e300", "--scale must be a number from 1e-06 to 1e+06"),
-    ("1e5", "--scale 100000 makes lengths of"),
-    ("-1", "--scale must be a number from"),
+    ("1e300", "scale must be a number from 1e-06 to 1e+06"),
+    ("1e5", "scale 100000 makes lengths of"),
+    ("-1", "scale must be a number from"),
 ])
 def test_scale_out_of_range_is_refused(bundled_walk, capsys, scale, message):
     assert main(["info", str(bundled_walk), "--scale", scale]) == 2
@@ -401,7 +401,7 @@ def test_scale_out_of_range_is_refused(bundled_walk, capsys, scale, message):
 
 
 def test_root_only_pose_distortion_is_finite():
-    from toolkit.metrics import pose_distortion
+    from motionlap.toolkit.metrics import pose_distortion
 
     P = np.zeros((3, 1, 3))
     assert np.array_equal(pose_distortion(P, P + 1.0, 0.0), np.zeros(3))
@@ -421,7 +421,7 @@ def test_a_flat_bvh_target_is_refused(tmp_path, capsys, bundled_walk):
 def test_repeated_whole_clip_pins_cost_what_one_does(bundled_walk, tmp_path, capsys):
     """2,000 whole-clip `fixed` constraints took 68 s and 3.1 GB: repeats merge (weights in
     quadrature), and more rows than the limit allows is refused with the file."""
-    from toolkit.edits import MAX_ROWS_PER_VERTEX
+    from motionlap.toolkit.edits import MAX_ROWS_PER_VERTEX
 
     F = read_bvh(bundled_walk).num_frames
     same = write(tmp_path, "same.json", json.dumps(
@@ -443,7 +443,7 @@ def test_retarget_and_skin_blame_the_right_file(tmp_path, capsys, bundled_walk):
     """An unknown joint in --map names the map; clips of different lengths name the odd one;
     a zero-frame motion for `skin` names the motion (each was a message without a file or
     a traceback)."""
-    from toolkit.paths import DATA_DIR
+    from motionlap.toolkit.paths import DATA_DIR
 
     skeleton = DATA_DIR / "walk_character_skeleton.json"
     bad_map = write(tmp_path, "map.json", '{"Hips": "Nope"}')

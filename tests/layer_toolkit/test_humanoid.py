@@ -1,4 +1,4 @@
-"""Which joint is which human bone (toolkit.humanoid): every naming scheme on a synthetic
+"""Which joint is which human bone (motionlap.toolkit.humanoid): every naming scheme on a synthetic
 body, chain validation, the VRM map's precedence, the structural fallback on unnamed rigs in
 any orientation, the body's frame and T/A rest poses; then every shared CMU clip, the CMU ASF
 skeletons and every shared rigged character."""
@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toolkit.bvh import read_bvh
-from toolkit.errors import MotionlapError
-from toolkit.humanoid import (CORE_NAMES, HUMAN_BONES, REQUIRED_BONES, HumanoidMap, body_frame,
-                              detect_scheme, humanoid_map, pair_joints, parse_name,
-                              rest_pose_kind, skeleton_map, structural_bones)
-from toolkit.skeleton import Skeleton
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.humanoid import (CORE_NAMES, HUMAN_BONES, REQUIRED_BONES, HumanoidMap,
+                                        body_frame, detect_scheme, humanoid_map, pair_joints,
+                                        parse_name, rest_pose_kind, skeleton_map, structural_bones)
+from motionlap.toolkit.skeleton import Skeleton
 
 # --------------------------------------------------------------------------- a synthetic body
 

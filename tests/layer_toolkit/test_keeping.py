@@ -1,4 +1,5 @@
-"""What an edit keeps (toolkit.keeping, toolkit.environment): planted feet, the ground, objects.
+"""What an edit keeps (motionlap.toolkit.keeping, motionlap.toolkit.environment): planted feet, the
+ground, objects.
 
 The judged properties of the contacts issue, on real CMU clips through the command line and
 read back from the written BVH by an independent reader (bvhio): single-joint edits with nothing
@@ -11,11 +12,11 @@ import numpy as np
 import pytest
 
 from helpers import bvhio_positions, write_json
-from toolkit.bvh import read_bvh
-from toolkit.cli import main
-from toolkit.contacts import ContactSettings, contact_runs, detect_contacts, floor_height
-from toolkit.edits import apply_edits, parse_edits
-from toolkit.environment import Box, Ground, Point, Sphere, outside_targets
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.contacts import ContactSettings, contact_runs, detect_contacts, floor_height
+from motionlap.toolkit.edits import apply_edits, parse_edits
+from motionlap.toolkit.environment import Box, Ground, Point, Sphere, outside_targets
 
 CM = 0.01 / 0.056444     # CMU units
 MM = 0.1 * CM
@@ -253,7 +254,7 @@ def test_a_drag_ends_where_a_fresh_solve_of_the_saved_edit_does(bundled_walk):
                                              "offset": [0.0, 0.02 * h, 0.01 * h * k]}]},
                            m.skeleton, m.num_frames)
 
-    from toolkit.edits import EditSession
+    from motionlap.toolkit.edits import EditSession
     session = EditSession(m, lift(0))
     session.solve()
     for k in range(1, 8):
@@ -268,7 +269,7 @@ def test_a_drag_reuses_the_contact_rows_and_gets_the_rows_a_fresh_edit_gets(bund
     """The rows of a session that moved a foot (inside its stance, then in its swing) equal
     the rows a new session builds for the same document: the cached shape carried by the new
     displacement is no other edit."""
-    from toolkit.edits import EditSession
+    from motionlap.toolkit.edits import EditSession
 
     m = read_bvh(bundled_walk)
     c = detect_contacts(m.positions(), m.skeleton, m.frame_time)

@@ -1,12 +1,12 @@
-"""The edit metrics (toolkit.metrics) on the bundled walk: what they see, what they
+"""The edit metrics (motionlap.toolkit.metrics) on the bundled walk: what they see, what they
 ignore."""
 import numpy as np
 import pytest
 
-from toolkit.bvh import read_bvh
-from toolkit.metrics import (acceleration_change, bone_pairs, foot_skate, pose_distortion,
-                             relative_distance_error)
-from toolkit.rotations import axis_angle_to_matrix
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.metrics import (acceleration_change, bone_pairs, foot_skate, pose_distortion,
+                                       relative_distance_error)
+from motionlap.toolkit.rotations import axis_angle_to_matrix
 
 
 @pytest.fixture(scope="module")

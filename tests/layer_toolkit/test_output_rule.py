@@ -1,4 +1,4 @@
-"""The output rule (toolkit.io.check_outputs), through every command that writes files.
+"""The output rule (motionlap.toolkit.io.check_outputs), through every command that writes files.
 
 A refused output: exit status 2, one line on stderr starting ``motionlap: ``,
 no traceback, the inputs' bytes unchanged and nothing new in the folder.
@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toolkit.cli import main
-from toolkit.errors import MotionlapError
-from toolkit.io import check_output_folder, check_outputs, write_outputs
-from toolkit.paths import DATA_DIR
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.io import check_output_folder, check_outputs, write_outputs
+from motionlap.toolkit.paths import DATA_DIR
 
 IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 
@@ -267,12 +267,12 @@ def test_an_error_of_the_machine_is_one_line(bundled_walk, capsys, monkeypatch):
     """An OSError no reader caught (a full disk in a plot writer...): one line, exit 2."""
     import errno
 
-    import toolkit.commands
+    import motionlap.toolkit.commands
 
     def full_disk(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", "/out/plot.png")
 
-    monkeypatch.setattr(toolkit.commands, "clip_info", full_disk)
+    monkeypatch.setattr(motionlap.toolkit.commands, "clip_info", full_disk)
     assert main(["info", str(bundled_walk)]) == 2
     err = capsys.readouterr().err
     assert err == "motionlap: /out/plot.png: No space left on device\n"

@@ -1,4 +1,5 @@
-"""Retargeting (toolkit.retarget) without ../shared: the bundled walk onto other proportions.
+"""Retargeting (motionlap.toolkit.retarget) without ../shared: the bundled walk onto other
+proportions.
 
 The thresholds are those of tests/layer_skinning/test_retarget.py (CMU clips onto the
 MakeHuman skeletons, in metres), converted to CMU units: the targets here are in the
@@ -7,9 +8,9 @@ walk's units.
 import pytest
 
 from helpers import check_contacts, check_retargeted, walkgen
-from toolkit.bvh import read_bvh
-from toolkit.retarget import Character, retarget
-from toolkit.skeleton import Motion, Skeleton
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.retarget import Character, retarget
+from motionlap.toolkit.skeleton import Motion, Skeleton
 
 METRE = 1 / walkgen.CMU_UNIT_METRES  # in CMU units
 SLACK = 0.01 * METRE

@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from toolkit.rotations import (axis_angle_to_matrix, euler_to_matrix, kabsch, matrix_to_euler,
-                               matrix_to_quat, matrix_to_rotvec, quat_slerp, quat_to_matrix,
-                               rotvec_to_matrix, swing_rotation)
+from motionlap.toolkit.rotations import (axis_angle_to_matrix, euler_to_matrix, kabsch,
+                                         matrix_to_euler, matrix_to_quat, matrix_to_rotvec,
+                                         quat_slerp, quat_to_matrix, rotvec_to_matrix,
+                                         swing_rotation)
 
 ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 RANDOM = Rotation.random(500, random_state=7).as_matrix()

@@ -14,9 +14,10 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra.numpy import arrays  # noqa: E402
 
-from toolkit.bvh import bvh_text, motion_from_channels, motion_to_channels, read_bvh  # noqa: E402
-from toolkit.edits import parse_edits  # noqa: E402
-from toolkit.paths import BUNDLED_CLIP  # noqa: E402
+from motionlap.toolkit.bvh import (bvh_text, motion_from_channels, motion_to_channels,  # noqa: E402
+                                   read_bvh)
+from motionlap.toolkit.edits import parse_edits  # noqa: E402
+from motionlap.toolkit.paths import BUNDLED_CLIP  # noqa: E402
 
 WALK = read_bvh(BUNDLED_CLIP).slice(0, 4)
 C = WALK.source_channels.shape[1]

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from helpers import walkgen, write_json
-from toolkit.bvh import read_bvh
-from toolkit.errors import MotionlapError
-from toolkit.skeleton import ZERO_OFFSET_FRACTION, Skeleton, end_site_name
-from toolkit.skeleton_json import read_skeleton_json
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.skeleton import ZERO_OFFSET_FRACTION, Skeleton, end_site_name
+from motionlap.toolkit.skeleton_json import read_skeleton_json
 
 
 def tree(parents, offsets=None):

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from toolkit.bvh import read_bvh
-from toolkit.factor import BandedCholesky, LowRankUpdated, SparseLU, factorize
-from toolkit.graph import skeleton_graph, temporal_weights
-from toolkit.solver import MotionLaplacianEditor, SolverSettings
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.factor import BandedCholesky, LowRankUpdated, SparseLU, factorize
+from motionlap.toolkit.graph import skeleton_graph, temporal_weights
+from motionlap.toolkit.solver import MotionLaplacianEditor, SolverSettings
 
 
 @pytest.fixture(scope="module")
@@ -212,7 +212,7 @@ def test_distance_constraint_is_met(walk):
 def test_axis_factors_solve_each_axis_with_its_own_rows():
     """Rows on one axis (a height row) are a low-rank update of the factor the axes share,
     and more than a few are a factor of their own: both solve each axis's system exactly."""
-    from toolkit.factor import AxisFactors
+    from motionlap.toolkit.factor import AxisFactors
 
     rng = np.random.default_rng(0)
     n = 60
@@ -236,7 +236,7 @@ def test_axis_factors_solve_each_axis_with_its_own_rows():
 
 
 def test_anderson_mixing_converges_faster_than_the_plain_iteration():
-    from toolkit.solver import AndersonMixing
+    from motionlap.toolkit.solver import AndersonMixing
 
     rng = np.random.default_rng(2)
     Q, _ = np.linalg.qr(rng.normal(size=(40, 40)))

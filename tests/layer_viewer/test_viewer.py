@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from viewer.xdisplay import virtual_display
-from toolkit.bvh import read_bvh
-from toolkit.cli import main
+from motionlap.viewer.xdisplay import virtual_display
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
 
 pytest.importorskip("open3d", reason="the viewer extra (open3d) is not installed")
 NEEDED = ("Xvfb", "xdotool", "import")
@@ -72,7 +72,7 @@ class Viewer:
         self.display = display
         env = {**os.environ, "DISPLAY": display}
         flags = [] if size is None else ["--width", str(size[0]), "--height", str(size[1])]
-        cmd = [sys.executable, "-m", "toolkit.cli", "view", str(clip), "--out", str(out),
+        cmd = [sys.executable, "-m", "motionlap", "view", str(clip), "--out", str(out),
                *flags, *extra]
         for attempt in range(3):
             self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
@@ -235,8 +235,8 @@ def test_window_size_keep_contacts_toggle_and_the_world_on_screen(display, cmu_c
                                                                   monkeypatch):
     """No size given: the renderer's (560x350 on llvmpipe); a click on "keep contacts"
     re-solves without them (no held contact drawn), K brings them back; each is saved."""
-    from viewer import scene as sc
-    from viewer._open3d import detect_renderer
+    from motionlap.viewer import scene as sc
+    from motionlap.viewer._open3d import detect_renderer
 
     clip = cmu_clip(CLIP)
     edits = tmp_path / "world.json"
@@ -273,7 +273,7 @@ def test_window_size_keep_contacts_toggle_and_the_world_on_screen(display, cmu_c
 @needs_x
 def test_virtual_display_never_runs_on_a_server_started_by_someone_else(display, monkeypatch):
     """Two test sessions picking the same free number at once: the loser moves on."""
-    import viewer.xdisplay as xd
+    import motionlap.viewer.xdisplay as xd
 
     taken = int(display[1:])           # served by the module's Xvfb, as if it had just won
     real = xd.free_display
@@ -288,7 +288,7 @@ def test_virtual_display_never_runs_on_a_server_started_by_someone_else(display,
 
 def test_no_display_is_a_clear_error(cmu_clip):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", str(cmu_clip(CLIP))],
+    r = subprocess.run([sys.executable, "-m", "motionlap", "view", str(cmu_clip(CLIP))],
                        env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "xvfb" in r.stderr and "Traceback" not in r.stderr
@@ -298,11 +298,11 @@ def test_no_opengl_driver_is_a_clear_error_or_falls_back_to_vulkan(display, cmu_
                                                                    monkeypatch):
     import open3d
 
-    import viewer._open3d as o
+    import motionlap.viewer._open3d as o
 
     broken = {**os.environ, "DISPLAY": display, "LIBGL_DRIVERS_PATH": "/nonexistent",
               o.BACKEND_ENV: "opengl"}
-    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "view", str(cmu_clip(CLIP))],
+    r = subprocess.run([sys.executable, "-m", "motionlap", "view", str(cmu_clip(CLIP))],
                        env=broken, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "libgl1-mesa-dri" in r.stderr and "Traceback" not in r.stderr
@@ -317,7 +317,7 @@ def test_no_opengl_driver_is_a_clear_error_or_falls_back_to_vulkan(display, cmu_
 
 
 def test_no_vulkan_driver_is_a_clear_error(cmu_clip, tmp_path, monkeypatch, capsys):
-    import viewer._open3d as o
+    import motionlap.viewer._open3d as o
 
     monkeypatch.setattr(o, "VULKAN_ICD_DIRS", (str(tmp_path),))
     monkeypatch.delenv("VK_ICD_FILENAMES", raising=False)
@@ -370,7 +370,7 @@ def colour(img, rgb, tol=6):
 
 def drawn_at(picture, mask):
     """World points (n, 3) drawn on the pixels of ``mask``, from the depth buffer."""
-    from viewer import scene as sc
+    from motionlap.viewer import scene as sc
 
     depth = picture.drawer.depth()
     view, proj = picture.drawer.camera_matrices()
@@ -382,8 +382,8 @@ def drawn_at(picture, mask):
 
 def test_render_draws_the_ground_the_kept_contacts_and_the_objects(cmu_clip):
     """Every ground, object and held-contact pixel is where that thing is in the world."""
-    from viewer import scene as sc
-    from viewer.render import ChunkPicture
+    from motionlap.viewer import scene as sc
+    from motionlap.viewer.render import ChunkPicture
 
     motion = read_bvh(cmu_clip(CLIP))
     height = motion.skeleton.height()

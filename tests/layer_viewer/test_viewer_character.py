@@ -1,8 +1,8 @@
 """``motionlap view CLIP --character CHARACTER.glb``: a rigged glTF character, textured,
 deformed live from the edit.
 
-:class:`skinning.rig_live.LiveRig` against the rig's own skinning
-(:meth:`skinning.rig.Rig.deform`) and against a glTF animation sampled here
+:class:`motionlap.skinning.rig_live.LiveRig` against the rig's own skinning
+(:meth:`motionlap.skinning.rig.Rig.deform`) and against a glTF animation sampled here
 from the file's nodes; then the real window under Xvfb (the fixtures and
 helpers of ``test_viewer.py``): the character's texture on screen where its
 mesh projects, following the frame, a drag and the saved edit; ``M`` hides it.
@@ -13,12 +13,12 @@ import time
 import numpy as np
 import pytest
 
-from skinning.gltf_doc import quat_xyzw_to_matrix
-from skinning.rig import load_rig
-from skinning.rig_live import LiveRig
-from toolkit.cli import main
-from toolkit.errors import MotionlapError
-from toolkit.io import load_motion
+from motionlap.skinning.gltf_doc import quat_xyzw_to_matrix
+from motionlap.skinning.rig import load_rig
+from motionlap.skinning.rig_live import LiveRig
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.io import load_motion
 
 MANNY = ("kaykit_manny", "manny_med_mod.gltf")
 MANNY_ANIMS = ("kaykit_manny", "Med_General_anim.glb")
@@ -115,7 +115,7 @@ def test_a_frame_of_a_gltf_animation_is_the_rig_skinned_by_that_animations_pose(
         characters_dir, where, anims, animation):
     """The clip read from the file, posed by LiveRig from its joint positions (and its own
     rotations as the prediction), against the file's nodes animated to that key here."""
-    from skinning.gltf_doc import GltfDocument
+    from motionlap.skinning.gltf_doc import GltfDocument
 
     path = character(characters_dir, where)
     source = character(characters_dir, anims)
@@ -137,7 +137,7 @@ def test_a_frame_of_a_gltf_animation_is_the_rig_skinned_by_that_animations_pose(
 
 def test_positions_alone_put_every_joint_there_and_its_bones_along_the_clips(characters_dir):
     """Without the source rotations each joint is turned so its rest bones point where the
-    clip's do (the fit of toolkit.fitting), and sits at the clip's position."""
+    clip's do (the fit of motionlap.toolkit.fitting), and sits at the clip's position."""
     path = character(characters_dir, CESIUM)
     motion = load_motion(f"{path}#animation3")
     live = LiveRig(path, motion.skeleton, quiet=True)
@@ -187,7 +187,7 @@ def test_parts_carry_the_textures_and_uv_of_every_primitive(characters_dir):
                         (("valid_avatars", "AIAN_F_1_Casual.glb"), None)):
         path = character(characters_dir, where)
         if anim is None:     # no animation: the character's rest pose as a one-frame clip
-            from skinning.gltf_motion import _motion_from_world
+            from motionlap.skinning.gltf_motion import _motion_from_world
 
             rig = load_rig(path, require_legs=False, humanoid=False)
             skeleton = _motion_from_world(rig, rig.rest_world[None], 1 / 30).skeleton
@@ -219,10 +219,10 @@ def test_a_texture_that_cannot_be_decoded_falls_back_to_the_base_colour_once(
 
 
 def test_without_pillow_png_and_jpeg_textures_are_read_by_open3d(characters_dir, monkeypatch):
-    """The viewer's decoder of last resort (:func:`viewer.drawing.decode_image`)."""
+    """The viewer's decoder of last resort (:func:`motionlap.viewer.drawing.decode_image`)."""
     import sys
 
-    from viewer.drawing import decode_image
+    from motionlap.viewer.drawing import decode_image
 
     monkeypatch.setitem(sys.modules, "PIL", None)       # import PIL fails
     for where, clip in ((MANNY, f"{character(characters_dir, MANNY_ANIMS)}#Rig_Medium|Idle_A"),
@@ -234,7 +234,7 @@ def test_without_pillow_png_and_jpeg_textures_are_read_by_open3d(characters_dir,
 
 
 def test_view_hands_the_character_to_the_window(characters_dir, tmp_path, monkeypatch):
-    import viewer.app
+    import motionlap.viewer.app
 
     made = []
 
@@ -245,7 +245,7 @@ def test_view_hands_the_character_to_the_window(characters_dir, tmp_path, monkey
         def run(self):
             pass
 
-    monkeypatch.setattr(viewer.app, "EditorWindow", FakeWindow)
+    monkeypatch.setattr(motionlap.viewer.app, "EditorWindow", FakeWindow)
     clip = f"{character(characters_dir, MANNY_ANIMS)}#{THROW}"
     assert main(["view", clip, "--character", str(character(characters_dir, MANNY)),
                  "--out", str(tmp_path), "--restore", "no"]) == 0
@@ -278,7 +278,7 @@ def display():
     """A virtual screen of the window test's own (as test_viewer.py's), answering before the
     window opens: a server that did not come up in the full suite once made the window fail
     with "Failed to open display"."""
-    from viewer.xdisplay import display_answers, virtual_display
+    from motionlap.viewer.xdisplay import display_answers, virtual_display
 
     if MISSING:
         pytest.skip(f"missing {MISSING}")
@@ -304,7 +304,7 @@ def projected_mask(live, positions, frame, view, shape, radius=2, samples=12):
     """Window pixels (h, w) the character's triangles cover, projected with the saved camera,
     grown by ``radius`` pixels: each triangle is sampled on a barycentric grid
     (``samples`` per edge; Manny's triangles are under 40 pixels across here)."""
-    from viewer import scene as sc
+    from motionlap.viewer import scene as sc
 
     verts = live.deform(positions, frame=frame)
     k = np.arange(samples + 1)
@@ -376,7 +376,7 @@ def test_the_character_is_drawn_textured_where_it_is_and_moves_with_frames_and_d
     assert c["joint"] == "hand.r" and c["frame"] == frame and np.linalg.norm(c["offset"]) > 0.1, \
         log
     # the mesh on screen is the edit's: its texture where the edited pose projects
-    from viewer.session import ViewerSession
+    from motionlap.viewer.session import ViewerSession
 
     edited = ViewerSession(clip, motion, edits, out_dir=tmp_path).outcome.positions[frame]
     there = projected_mask(live, edited, frame, view, saved.shape[:2])

@@ -6,13 +6,13 @@ import types
 import numpy as np
 import pytest
 
-from toolkit.cli import main
-from toolkit.io import load_motion
-from viewer._open3d import NativeLog
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.io import load_motion
+from motionlap.viewer._open3d import NativeLog
 
 
 class FakeWindow:
-    """Stands in for viewer.app.EditorWindow: keeps what ``motionlap view`` gave it."""
+    """Stands in for motionlap.viewer.app.EditorWindow: keeps what ``motionlap view`` gave it."""
 
     made = []
 
@@ -26,10 +26,10 @@ class FakeWindow:
 
 @pytest.fixture
 def fake_window(monkeypatch):
-    import viewer.app
+    import motionlap.viewer.app
 
     FakeWindow.made = []
-    monkeypatch.setattr(viewer.app, "EditorWindow", FakeWindow)
+    monkeypatch.setattr(motionlap.viewer.app, "EditorWindow", FakeWindow)
     return FakeWindow.made
 
 
@@ -48,10 +48,10 @@ def test_view_scale_and_verbose_reach_the_session_and_the_window(bundled_walk, t
 
 
 def test_render_scale_and_verbose_reach_the_renderer(bundled_walk, tmp_path, monkeypatch):
-    import viewer.render
+    import motionlap.viewer.render
 
     calls = []
-    monkeypatch.setattr(viewer.render, "render_clip",
+    monkeypatch.setattr(motionlap.viewer.render, "render_clip",
                         lambda motion, edits, output, **kw: calls.append((motion, kw)))
     out = os.fspath(tmp_path / "r.png")
     assert main(["render", str(bundled_walk), "-o", out, "--scale", "2"]) == 0
@@ -136,7 +136,7 @@ def test_view_refuses_a_window_it_cannot_open(bundled_walk, tmp_path, capsys):
 def test_view_on_a_display_nobody_serves_is_a_clear_error(bundled_walk, tmp_path, capsys,
                                                           monkeypatch):
     """A window on a dead display never appeared and its loop spun forever."""
-    from viewer.xdisplay import free_display
+    from motionlap.viewer.xdisplay import free_display
 
     monkeypatch.setenv("DISPLAY", f":{free_display(200)}")
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

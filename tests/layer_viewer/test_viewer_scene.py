@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from toolkit.bvh import read_bvh
-from toolkit.errors import MotionlapError
-from viewer import scene as sc
-from viewer._open3d import BACKEND_ENV, window_backend
-from viewer.app import presented_rows
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.viewer import scene as sc
+from motionlap.viewer._open3d import BACKEND_ENV, window_backend
+from motionlap.viewer.app import presented_rows
 
 
 def chord_errors(paths, keep):

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from toolkit.bvh import read_bvh
-from toolkit.cli import main
-from toolkit.edits import apply_edits, parse_edits
-from viewer.session import ViewerSession
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.edits import apply_edits, parse_edits
+from motionlap.viewer.session import ViewerSession
 
 CLIP = "cmu_02_01_walk.bvh"
 CHUNK = (60, 180)

@@ -5,10 +5,10 @@ import types
 import numpy as np
 import pytest
 
-import viewer._open3d as o
-from toolkit.errors import MotionlapError
-from viewer import scene as sc
-from viewer.cli import parse_size
+import motionlap.viewer._open3d as o
+from motionlap.toolkit.errors import MotionlapError
+from motionlap.viewer import scene as sc
+from motionlap.viewer.cli import parse_size
 
 
 def test_ground_grid_lies_at_the_height_and_covers_the_points():
