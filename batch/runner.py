@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from motionlap.toolkit.atomic import remove_stale_temporaries, write_text_atomic
-from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.errors import MotionlapError, optional_import
 from motionlap.toolkit import io
 from motionlap.toolkit.io import write_outputs
 from motionlap.toolkit.jsonio import dumps
@@ -36,15 +36,8 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 
 
 def _distributed():
-    try:
-        import distributed
-    except ImportError:
-        raise MissingDependency("distributed", "batch", "motionlap batch") from None
-    try:
-        import tqdm  # noqa: F401  (the progress bar)
-    except ImportError:
-        raise MissingDependency("tqdm", "batch", "motionlap batch") from None
-    return distributed
+    optional_import("tqdm", "motionlap batch")   # the progress bar
+    return optional_import("distributed", "motionlap batch")
 
 
 @contextlib.contextmanager

@@ -14,7 +14,7 @@ import numpy as np
 from motionlap.toolkit.atomic import atomic_path
 from motionlap.toolkit.contacts import contact_runs, detect_contacts, foot_joints
 from motionlap.toolkit.edits import EditOutcome
-from motionlap.toolkit.errors import MissingDependency
+from motionlap.toolkit.errors import optional_import
 from motionlap.toolkit.metrics import acceleration_magnitude
 from motionlap.toolkit.skeleton import Motion, up_vector
 
@@ -22,10 +22,7 @@ from .methods import MethodRun
 
 
 def _pyplot():
-    try:
-        import matplotlib
-    except ImportError:
-        raise MissingDependency("matplotlib", "eval", "plotting") from None
+    matplotlib = optional_import("matplotlib", "plotting")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

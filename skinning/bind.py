@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.errors import MotionlapError, optional_import
 from motionlap.toolkit.factor import SparseLU, single_thread_blas
 from motionlap.toolkit.fitting import global_rotations, zero_offsets
 from motionlap.toolkit.paths import cache_dir as motionlap_cache_dir
@@ -65,20 +65,11 @@ DATA_KEYS = {"bbw": ("lbs_matrix", "bone_weights"),
 
 
 def _igl():
-    try:
-        import igl
-    except ImportError:
-        raise MissingDependency("libigl", "skinning", "binding a mesh") from None
-    return igl
+    return optional_import("igl", "binding a mesh")
 
 
 def _tetgen():
-    try:
-        import igl.copyleft.tetgen as tetgen
-    except ImportError:
-        raise MissingDependency("libigl", "skinning", "tet meshing (igl.copyleft.tetgen)") \
-            from None
-    return tetgen
+    return optional_import("igl.copyleft.tetgen", "tet meshing (igl.copyleft.tetgen)")
 
 
 # ---------------------------------------------------------------- skeleton graph

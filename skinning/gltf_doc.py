@@ -26,7 +26,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.errors import MissingDependency, MotionlapError, optional_import
 from motionlap.toolkit.inputs import check_regular_file
 from motionlap.toolkit.jsonio import load_json_with_lines
 from motionlap.toolkit.rotations import quat_to_matrix
@@ -398,10 +398,9 @@ class GltfDocument:
 
     def _meshopt_view(self, i: int, ext: dict) -> bytes:
         try:
-            import meshopt
-        except ImportError:
-            raise self.fail("uses EXT_meshopt_compression: install the decoder with "
-                            "pip install 'motionlap[gltf]' (meshopt)") from None
+            meshopt = optional_import("meshopt", "EXT_meshopt_compression")
+        except MissingDependency as e:
+            raise self.fail(f"uses {e.message}") from None
         buf = self.buffer(int(ext.get("buffer", -1)))
         start, length = int(ext.get("byteOffset", 0)), int(ext.get("byteLength", -1))
         count, stride = int(ext.get("count", -1)), int(ext.get("byteStride", -1))
@@ -493,10 +492,9 @@ class GltfDocument:
         """Attributes and ``"indices"`` of a ``KHR_draco_mesh_compression`` primitive."""
         ext = primitive["extensions"]["KHR_draco_mesh_compression"]
         try:
-            import DracoPy
-        except ImportError:
-            raise self.fail(f"{where} uses KHR_draco_mesh_compression: install the decoder "
-                            "with pip install DracoPy") from None
+            DracoPy = optional_import("DracoPy", "KHR_draco_mesh_compression")
+        except MissingDependency as e:
+            raise self.fail(f"{where} uses {e.message}") from None
         try:
             mesh = DracoPy.decode(self.view(ext["bufferView"]))
         except Exception as e:   # DracoPy raises its own types on corrupt data

@@ -15,7 +15,7 @@ import os
 import numpy as np
 
 from motionlap.toolkit.atomic import atomic_path
-from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.errors import MotionlapError, optional_import
 from motionlap.toolkit.inputs import MAX_CLIP_BYTES, check_regular_file, read_bytes
 
 #: Largest mesh file read (bytes), as for clips.
@@ -28,11 +28,7 @@ REPAIR_HINT = ("repair it first, e.g. with pymeshfix (`pymeshfix.MeshFix(v, f).r
 
 
 def _trimesh():
-    try:
-        import trimesh
-    except ImportError:
-        raise MissingDependency("trimesh", "skinning", "mesh input/output") from None
-    return trimesh
+    return optional_import("trimesh", "mesh input/output")
 
 
 def _mesh_format(path) -> tuple[str, str]:

@@ -11,16 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from motionlap.toolkit.errors import MissingDependency, MotionlapError
+from motionlap.toolkit.errors import MotionlapError, optional_import
 from motionlap.toolkit.skeleton import Skeleton
 
 
 def _manifold3d():
-    try:
-        import manifold3d
-    except ImportError:
-        raise MissingDependency("manifold3d", "skinning", "the procedural character") from None
-    return manifold3d
+    return optional_import("manifold3d", "the procedural character")
 
 
 def bone_radii(skeleton: Skeleton, thickness: float = 1.0) -> np.ndarray:

@@ -34,7 +34,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.errors import MissingDependency, MotionlapError, optional_import
 from motionlap.toolkit.fitting import global_rotations, zero_offsets
 from motionlap.toolkit.skeleton import (JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton,
                                         offsets_from_positions)
@@ -518,11 +518,10 @@ class LiveRig:
             self._say(f"the texture of {material!r} cannot be read ({e.message}): its base "
                       "colour instead")
             return None
-        why = "Pillow is not installed (pip install pillow)"
         try:
-            from PIL import Image
-        except ImportError:
-            Image = None
+            Image = optional_import("PIL.Image", "decoding textures")
+        except MissingDependency as e:
+            Image, why = None, e.message
         if Image is not None:
             try:
                 with Image.open(io.BytesIO(data)) as im:

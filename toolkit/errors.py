@@ -5,6 +5,7 @@ line and exits with status 2; library users catch it like any exception.
 """
 from __future__ import annotations
 
+import importlib
 import os
 
 
@@ -44,3 +45,42 @@ class MissingDependency(MotionlapError):
         super().__init__(
             f"{feature} needs the Python package '{package}': "
             f"pip install 'motionlap[{extra}]'")
+
+
+#: The extra that brings each optional package, by the name it is imported as.
+EXTRA_OF = {"open3d": "viewer", "imageio_ffmpeg": "viewer", "PIL": "viewer",
+            "igl": "skinning", "trimesh": "skinning", "manifold3d": "skinning",
+            "meshopt": "gltf", "DracoPy": "gltf", "distributed": "batch", "tqdm": "batch",
+            "matplotlib": "eval", "bvhio": "bench"}
+#: pip's name where it is not the import name.
+PACKAGE_OF = {"igl": "libigl", "PIL": "pillow", "imageio_ffmpeg": "imageio-ffmpeg"}
+
+
+def optional_import(module: str, feature: str):
+    """Import an optional package (an extra), or say in one line what to install.
+
+    The one way every layer imports its extras, inside the function that
+    needs them, so the modules import without them.
+
+    Parameters
+    ----------
+    module : str
+        The import name (``"igl"``, ``"igl.copyleft.tetgen"``, ``"PIL.Image"``); its
+        top-level package must be in :data:`EXTRA_OF`.
+    feature : str
+        What needs it, for the message (``"binding a mesh"``).
+
+    Returns
+    -------
+    module
+
+    Raises
+    ------
+    MissingDependency
+        ``"binding a mesh needs the Python package 'libigl': pip install 'motionlap[skinning]'"``.
+    """
+    top = module.split(".")[0]
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise MissingDependency(PACKAGE_OF.get(top, top), EXTRA_OF[top], feature) from None

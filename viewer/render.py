@@ -214,11 +214,9 @@ class ChunkPicture:
     def write_mp4(self, output):
         """The chunk played in real time, every ``round(fps / 30)``-th frame (30 frames/s
         of a 120 Hz clip)."""
-        try:
-            import imageio_ffmpeg
-        except ImportError:
-            from motionlap.toolkit.errors import MissingDependency
-            raise MissingDependency("imageio-ffmpeg", "viewer", "MP4 output") from None
+        from motionlap.toolkit.errors import optional_import
+
+        imageio_ffmpeg = optional_import("imageio_ffmpeg", "MP4 output")
         a, b = self.chunk
         fps = 1.0 / self.motion.frame_time
         step = max(int(round(fps / 30.0)), 1)
