@@ -56,6 +56,11 @@ GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
 MAX_FILE_BYTES = 1 << 30
 
 
+#: MIME types of image files, by extension (a URI without ``mimeType``).
+MIME_OF_SUFFIX = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg",
+                  ".webp": "image/webp", ".ktx2": "image/ktx2"}
+
+
 def _unpack_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
     if len(data) < 20:
         raise MotionlapError("truncated GLB header: expected 12 bytes + a JSON chunk", path)
@@ -357,23 +362,68 @@ class GltfDocument:
             if i != 0 or self.glb_binary is None:
                 raise self.fail(f"buffers[{i}] has no uri and is not the GLB's binary chunk")
             data = self.glb_binary
-        elif uri.startswith("data:"):
-            try:
-                data = base64.b64decode(uri.split(",", 1)[1], validate=False)
-            except (IndexError, ValueError):
-                raise self.fail(f"buffers[{i}]: undecodable data URI") from None
         else:
-            file = Path(self.path).parent / unquote(uri)
-            try:
-                data = file.read_bytes()
-            except OSError as e:
-                raise self.fail(f"buffers[{i}]: cannot read {uri!r} beside the file "
-                                f"({e.strerror})") from None
+            data, _ = self.uri_bytes(uri, f"buffers[{i}]")
         need = int(b.get("byteLength", 0))
         if len(data) < need:
             raise self.fail(f"buffers[{i}] has {len(data)} bytes where byteLength says {need}")
         self._buffers[i] = data
         return data
+
+    def uri_bytes(self, uri, where: str) -> tuple[bytes, str]:
+        """What a URI of the document holds: a ``data:`` URI decoded, or a file beside it.
+
+        The one place a buffer's or an image's URI is read: the file goes through
+        the input checks of every file (a regular file, bounded, opened without
+        blocking: :func:`motionlap.toolkit.inputs.read_bytes`).
+
+        Parameters
+        ----------
+        uri : str
+        where : str
+            The field, for messages (``"images[2]"``).
+
+        Returns
+        -------
+        bytes, str
+            The contents and their MIME type (from the data URI or the file's
+            extension; ``""`` when unknown).
+        """
+        from motionlap.toolkit.inputs import read_bytes
+
+        if not isinstance(uri, str):
+            raise self.fail(f"{where}.uri: expected a string, found {type(uri).__name__}")
+        if uri.startswith("data:"):
+            head, comma, payload = uri.partition(",")
+            if not comma:
+                raise self.fail(f"{where}: a data URI without its ','")
+            try:
+                data = (base64.b64decode(payload, validate=False) if head.endswith(";base64")
+                        else unquote(payload).encode("latin-1"))
+            except (ValueError, UnicodeEncodeError):
+                raise self.fail(f"{where}: undecodable data URI") from None
+            return data, head[5:].split(";")[0]
+        file = Path(self.path).parent / unquote(uri)
+        try:
+            data = read_bytes(file, MAX_FILE_BYTES)
+        except MotionlapError as e:
+            raise self.fail(f"{where}: cannot read {uri!r} beside the file ({e.message})") \
+                from None
+        return data, MIME_OF_SUFFIX.get(file.suffix.lower(), "")
+
+    def image_bytes(self, i: int) -> tuple[bytes, str]:
+        """The encoded bytes of ``images[i]`` and its MIME type (guessed when not given)."""
+        images = self._list("images")
+        if not 0 <= i < len(images) or not isinstance(images[i], dict):
+            raise self.fail(f"images[{i}] does not exist")
+        img = images[i]
+        mime = img.get("mimeType") if isinstance(img.get("mimeType"), str) else ""
+        if isinstance(img.get("bufferView"), int):
+            return self.view(img["bufferView"]), mime
+        if img.get("uri") is None:
+            raise self.fail(f"images[{i}] has neither a bufferView nor a uri")
+        data, guessed = self.uri_bytes(img["uri"], f"images[{i}]")
+        return data, mime or guessed
 
     def view(self, i: int) -> bytes:
         """Bytes of buffer view ``i``, decoded when meshopt-compressed."""

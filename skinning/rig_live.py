@@ -24,13 +24,10 @@ the decoded base-colour texture and factor of every primitive's material.
 """
 from __future__ import annotations
 
-import base64
 import io
 import os
 import sys
 from dataclasses import dataclass
-from pathlib import Path
-from urllib.parse import unquote
 
 import numpy as np
 
@@ -485,35 +482,10 @@ class LiveRig:
         source = tex.get("source")
         return source if isinstance(source, int) else None
 
-    def _image_bytes(self, i: int) -> tuple[bytes, str]:
-        """The encoded bytes of ``images[i]`` and its MIME type (guessed when not given)."""
-        doc = self.rig.doc
-        images = doc.json.get("images") or []
-        if not 0 <= i < len(images) or not isinstance(images[i], dict):
-            raise MotionlapError(f"images[{i}] does not exist", doc.path)
-        img = images[i]
-        mime = img.get("mimeType") or ""
-        if isinstance(img.get("bufferView"), int):
-            return doc.view(img["bufferView"]), mime
-        uri = img.get("uri")
-        if not isinstance(uri, str):
-            raise MotionlapError(f"images[{i}] has neither a bufferView nor a uri", doc.path)
-        if uri.startswith("data:"):
-            head, _, data = uri.partition(",")
-            return base64.b64decode(data), mime or head[5:].split(";")[0]
-        file = Path(doc.path).parent / unquote(uri)
-        try:
-            data = file.read_bytes()
-        except OSError as e:
-            raise MotionlapError(f"images[{i}]: cannot read {uri!r} beside the file "
-                                 f"({e.strerror})", doc.path) from None
-        return data, mime or {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg",
-                              ".webp": "image/webp"}.get(file.suffix.lower(), "")
-
     def _decode_image(self, i: int, material: str) -> np.ndarray | None:
         """``images[i]`` as (H, W, 3 or 4) uint8, or None (said once on stderr)."""
         try:
-            data, mime = self._image_bytes(i)
+            data, mime = self.rig.doc.image_bytes(i)
         except MotionlapError as e:
             self._say(f"the texture of {material!r} cannot be read ({e.message}): its base "
                       "colour instead")

@@ -17,10 +17,7 @@ from __future__ import annotations
 
 import copy
 import json
-import mimetypes
 import struct
-from pathlib import Path
-from urllib.parse import unquote
 
 import numpy as np
 
@@ -113,23 +110,13 @@ def _merge_buffers(doc: GltfDocument, out: dict, binary: _Binary, decompress: bo
 
 def _embed_images(doc: GltfDocument, out: dict, binary: _Binary) -> None:
     """Images given by URI (files beside a .gltf, data URIs) become buffer views."""
-    import base64
-
     for i, image in enumerate(out.get("images", [])):
         uri = image.get("uri")
         if uri is None:
             continue
-        if uri.startswith("data:"):
-            head, _, payload = uri.partition(",")
-            data = base64.b64decode(payload)
-            mime = head[5:].split(";")[0] or "image/png"
-        else:
-            file = Path(doc.path).parent / unquote(uri)
-            try:
-                data = file.read_bytes()
-            except OSError as e:
-                raise doc.fail(f"images[{i}]: cannot read {uri!r} ({e.strerror})") from None
-            mime = image.get("mimeType") or mimetypes.guess_type(file.name)[0] or "image/png"
+        data, guessed = doc.uri_bytes(uri, f"images[{i}]")
+        given = image.get("mimeType")
+        mime = given if isinstance(given, str) and given else guessed or "image/png"
         out.setdefault("bufferViews", []).append(
             {"buffer": 0, "byteOffset": binary.add(data), "byteLength": len(data)})
         del image["uri"]

@@ -6,6 +6,7 @@ temporary folder) with one thing broken, or a small rig without legs.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import struct
 import subprocess
@@ -65,8 +66,20 @@ def _corrupt_meshopt(doc, folder):
     doc["extensionsUsed"] = doc["extensionsRequired"] = ["EXT_meshopt_compression"]
 
 
+def _buffer_is_a_fifo(doc, folder):
+    # read blocking, a FIFO would hang the command: refused as not a regular file
+    (folder / "manny_med_mod.bin").unlink()
+    os.mkfifo(folder / "manny_med_mod.bin")
+
+
+def _undecodable_data_uri(doc, folder):
+    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64"   # no ',' and no data
+
+
 CASES = {
     "no skin": (_no_skin, "no skin"),
+    "buffer file is a FIFO": (_buffer_is_a_fifo, "expected a regular file"),
+    "data URI without data": (_undecodable_data_uri, "data URI"),
     "joint without a parent chain": (_orphan_joint, "no parent chain"),
     "NaN inverse bind matrices": (_nan_bind_matrices, "non-finite"),
     "required extension it cannot decode": (_unknown_required_extension, "KHR_mesh_made_up"),
