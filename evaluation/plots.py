@@ -15,7 +15,7 @@ from motionlap.toolkit.atomic import atomic_path
 from motionlap.toolkit.contacts import contact_runs, detect_contacts, foot_joints
 from motionlap.toolkit.edits import EditOutcome
 from motionlap.toolkit.errors import optional_import
-from motionlap.toolkit.metrics import acceleration_magnitude
+from motionlap.toolkit.metrics import acceleration_magnitude, pose_jumps
 from motionlap.toolkit.skeleton import Motion, up_vector
 
 from .methods import MethodRun
@@ -65,22 +65,32 @@ def plot_acceleration(path: str, motion: Motion, outcome: EditOutcome,
     plt = _pyplot()
     a, b = outcome.chunk
     frames = np.arange(a, b + 1)
+    # a jump of the pose (CMU's T-pose frame 0) is no acceleration: the frames whose second
+    # difference spans one are left out, or they set the scale (145,000 against ~1,000)
+    jumps = pose_jumps(outcome.original, motion.skeleton.height())
+    spans_jump = np.isin(frames, np.concatenate([jumps, jumps + 1]))
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+
+    def shown(acc):
+        return np.where(spans_jump, np.nan, acc)[1:-1]
+
     orig = acceleration_magnitude(outcome.original[a:b + 1], motion.frame_time)[:, joint]
     groups = (("laplacian3dt", "motion_warping", "per_frame_spatial"),
               ("laplacian3dt", "laplacian3dt_no_contacts", "uniform_weights", "no_rotation"))
     for ax, group in zip(axes, groups):
-        ax.plot(frames[1:-1], orig[1:-1], label="original", **STYLE["original"])
+        ax.plot(frames[1:-1], shown(orig), label="original", **STYLE["original"])
         for name in group:
             acc = acceleration_magnitude(runs[name].positions[a:b + 1],
                                          motion.frame_time)[:, joint]
-            ax.plot(frames[1:-1], acc[1:-1], label=name, **STYLE[name])
+            ax.plot(frames[1:-1], shown(acc), label=name, **STYLE[name])
         ax.set_ylabel("|acceleration| (units/s²)")
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("frame")
+    left_out = [f"{f}->{f + 1}" for f in jumps if a <= f + 1 and f <= b]
     axes[0].set_title(f"{title}: acceleration of {motion.skeleton.names[joint]} "
-                      "(cf. paper Fig. 4)")
+                      "(cf. paper Fig. 4)"
+                      + (f"; pose jump {', '.join(left_out)} left out" if left_out else ""))
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

@@ -22,6 +22,8 @@ from motionlap.toolkit.jsonio import dumps
 from motionlap.toolkit.skeleton import Motion, Skeleton
 from motionlap.toolkit.skeleton_json import read_skeleton_json
 
+from .rig_retarget import retarget_first
+
 
 def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
                        skeleton_path: str) -> Motion:
@@ -44,8 +46,7 @@ def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
             f"the motion's joints do not match the skeleton {skeleton_path}: "
             + (f"missing {missing[:8]}{'...' if len(missing) > 8 else ''}; " if missing else "")
             + (f"unexpected {extra[:8]}{'...' if len(extra) > 8 else ''}; " if extra else "")
-            + "expected a motion on that skeleton (same joint names, as written by "
-              "`motionlap edit`)", motion_path)
+            + "expected a motion on that skeleton: " + retarget_first("skeleton"), motion_path)
     order = np.array([msk.names.index(n) for n in skeleton.names])
     for j, name in enumerate(skeleton.names):
         p = skeleton.parents[j]
@@ -53,8 +54,8 @@ def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
         if (p < 0) != (mp < 0) or (p >= 0 and msk.names[mp] != skeleton.names[p]):
             raise MotionlapError(f"joint {name!r} has parent "
                                  f"{msk.names[mp] if mp >= 0 else None!r} in the motion but "
-                                 f"{skeleton.names[p] if p >= 0 else None!r} in {skeleton_path}",
-                                 motion_path)
+                                 f"{skeleton.names[p] if p >= 0 else None!r} in {skeleton_path}"
+                                 f": {retarget_first('skeleton')}", motion_path)
     scale = max(skeleton.height(), 1e-12)
     diff = np.linalg.norm(msk.offsets[order][1:] - skeleton.offsets[1:], axis=1)
     if diff.max(initial=0.0) > 1e-3 * scale:
@@ -62,7 +63,8 @@ def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
         raise MotionlapError(
             f"rest offset of {skeleton.names[j]!r} is {msk.offsets[order[j]].round(5).tolist()} "
             f"in the motion but {skeleton.offsets[j].round(5).tolist()} in {skeleton_path}: "
-            "expected the skeleton's rest pose and units", motion_path)
+            "expected the skeleton's rest pose and units: " + retarget_first("skeleton"),
+            motion_path)
     # the skeleton's own offsets (exact rest); the clip's rotations and root path
     translations = motion.translations[:, order].copy()
     translations[:, 1:] = skeleton.offsets[1:]

@@ -51,6 +51,13 @@ SOLVED_BONES = ("hips",) + tuple(BONE_PARENTS)
 TIPPED_BONES = ("leftToes", "rightToes", "head")
 
 
+def retarget_first(target: str) -> str:
+    """What to do with a clip on another skeleton than ``target`` (the end of every such
+    message: ``skin``, ``render --character``, ``view --character``)."""
+    return (f"retarget it onto the {target} first (motionlap retarget CLIP --to "
+            f"{target.upper().replace(' ', '_')}; motionlap.retarget in Python)")
+
+
 @dataclass
 class SolveSkeleton:
     """The rig's human bones as a Skeleton for the retargeting core.
@@ -318,8 +325,8 @@ def attach_motion(rig: Rig, skeleton: Skeleton) -> SolveSkeleton:
     matched = [(k, lookup[n]) for k, n in enumerate(skeleton.names) if n in lookup]
     if len(matched) < 3:
         raise MotionlapError(f"the clip's joints are not the character's ({len(matched)} of "
-                             f"{skeleton.num_joints} names match): retarget it onto the "
-                             "character first (motionlap retarget CLIP --to CHARACTER)", rig.path)
+                             f"{skeleton.num_joints} names match): "
+                             f"{retarget_first('character')}", rig.path)
     ks, js = (np.array(x) for x in zip(*matched))
     rest_m = skeleton.rest_positions()[ks]
     rest_r = rig.rest_positions()[js]

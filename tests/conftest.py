@@ -12,28 +12,19 @@ Fixtures: ``shared_dir``, ``mocap_dir``, ``meshes_dir``, ``characters_dir``, ``c
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
-from motionlap.toolkit.paths import (BUNDLED_CLIP, REPO_ROOT, SHARED_ENV, shared_dir as
-                                     shared_location)
+from helpers import missing_shared
+from motionlap.toolkit.paths import BUNDLED_CLIP, REPO_ROOT, shared_dir as shared_location
 
 SHARED_FIXTURES = {"shared_dir", "mocap_dir", "meshes_dir", "cmu_clip", "characters_dir"}
 
 
-def _missing_shared(message: str) -> None:
-    """Skip the test, or fail it when the shared data is required (CI)."""
-    if os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1":
-        pytest.fail(f"{message} (MOTIONLAP_REQUIRE_SHARED=1 makes this an error; "
-                    f"{SHARED_ENV} sets the shared folder)", pytrace=False)
-    pytest.skip(f"{message} ({SHARED_ENV} sets the shared folder)")
-
-
 def _require_dir(path: Path) -> Path:
     if not path.is_dir():
-        _missing_shared(f"../shared not found: no folder {path}")
+        missing_shared(f"../shared not found: no folder {path}")
     return path
 
 
@@ -73,8 +64,8 @@ def cmu_clip(mocap_dir: Path):
     def get(name: str) -> Path:
         path = mocap_dir / name
         if not path.is_file():
-            _missing_shared(f"shared clip not found: {path} "
-                            f"({len(list(mocap_dir.glob('*.bvh')))} .bvh files there)")
+            missing_shared(f"shared clip not found: {path} "
+                           f"({len(list(mocap_dir.glob('*.bvh')))} .bvh files there)")
         return path
     return get
 
@@ -82,6 +73,6 @@ def cmu_clip(mocap_dir: Path):
 @pytest.fixture(scope="session")
 def bundled_walk() -> Path:
     """``data/walk.bvh``: the clip the project generates and ships."""
-    if not BUNDLED_CLIP.is_file():
-        pytest.skip(f"bundled clip {BUNDLED_CLIP.relative_to(REPO_ROOT)} not generated yet")
+    # committed with the code: its absence is a broken checkout, not a reason to skip
+    assert BUNDLED_CLIP.is_file(), f"{BUNDLED_CLIP.relative_to(REPO_ROOT)} is missing"
     return BUNDLED_CLIP

@@ -1,14 +1,70 @@
 """Small helpers shared by the tests (no data: data comes from conftest fixtures)."""
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import json
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from motionlap.toolkit.paths import REPO_ROOT
+from motionlap.toolkit.paths import REPO_ROOT, SHARED_ENV
+
+#: Set in CI (``.ci/run``): a missing ../shared file fails the test instead of skipping it.
+REQUIRE_SHARED_ENV = "MOTIONLAP_REQUIRE_SHARED"
+#: Set in CI: a missing or broken extra (open3d, libigl...) fails instead of skipping.
+REQUIRE_EXTRAS_ENV = "MOTIONLAP_REQUIRE_EXTRAS"
+
+
+def missing_shared(message: str) -> None:
+    """Skip the test for want of ../shared data, or fail it when the data is required (CI)."""
+    import pytest
+
+    if os.environ.get(REQUIRE_SHARED_ENV) == "1":
+        pytest.fail(f"{message} ({REQUIRE_SHARED_ENV}=1 makes this an error; "
+                    f"{SHARED_ENV} sets the shared folder)", pytrace=False)
+    pytest.skip(f"{message} ({SHARED_ENV} sets the shared folder)")
+
+
+def shared_path(path: Path) -> Path:
+    """``path`` (a file or folder of ../shared) when it exists, else :func:`missing_shared`."""
+    if not path.exists():
+        missing_shared(f"../shared has no {path}")
+    return path
+
+
+def require_tools(*tools: str, install: str) -> None:
+    """Skip without these programs (``install`` says how to get them), fail so in CI
+    (:data:`REQUIRE_EXTRAS_ENV`: the set-up installs them)."""
+    import shutil
+
+    import pytest
+
+    missing = [t for t in tools if shutil.which(t) is None]
+    if not missing:
+        return
+    message = f"missing {', '.join(missing)}: {install}"
+    if os.environ.get(REQUIRE_EXTRAS_ENV) == "1":
+        pytest.fail(f"{message} ({REQUIRE_EXTRAS_ENV}=1 makes this an error)", pytrace=False)
+    pytest.skip(message)
+
+
+def require_extra(module: str, extra: str):
+    """The optional package a test needs, imported; a skip without it (saying which extra),
+    a failure in CI (:data:`REQUIRE_EXTRAS_ENV`), where every extra is installed and a
+    broken one must not turn a layer's tests into quiet skips. Works at module level."""
+    import pytest
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        message = f"the [{extra}] extra is not installed ({module}: {e})"
+        if os.environ.get(REQUIRE_EXTRAS_ENV) == "1":
+            pytest.fail(f"{message} ({REQUIRE_EXTRAS_ENV}=1 makes this an error)",
+                        pytrace=False)
+        pytest.skip(message, allow_module_level=True)
 
 
 def load_script(name: str):
@@ -71,8 +127,6 @@ def check_contacts(report_char: dict, slack: float) -> None:
 
 def validator_or_skip():
     """:mod:`motionlap.skinning.validator`, installed; skip without node/npm, fail so in CI."""
-    import os
-
     import pytest
 
     from motionlap.skinning import validator

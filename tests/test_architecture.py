@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import require_extra
+
 from motionlap.toolkit.paths import REPO_ROOT
 
 LAYERS = {"toolkit": set(), "skinning": {"toolkit"}, "evaluation": {"toolkit"},
@@ -155,7 +157,7 @@ def test_the_reader_sees_imports_inside_functions_and_relative_ones(tmp_path):
 
 def test_flake8_is_clean():
     """One style for the whole tree (settings in .flake8): unused imports, names, lines."""
-    pytest.importorskip("flake8", reason="flake8 is in the [test] extra")
+    require_extra("flake8", "test")
     r = subprocess.run([sys.executable, "-m", "flake8"], capture_output=True, text=True,
                        cwd=REPO_ROOT)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-1000:]

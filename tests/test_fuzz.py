@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import require_extra
+
 from motionlap.toolkit.bvh import bvh_text, read_bvh
 from motionlap.toolkit.cli import main
 
@@ -289,7 +291,7 @@ def mesh_contract(path: Path) -> str | None:
 
 
 def test_fuzz_obj_reader(tmp_path):
-    pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
+    require_extra("trimesh", "skinning")
     from motionlap.toolkit.paths import DATA_DIR
 
     rng = random.Random(SEED + 3)
@@ -322,7 +324,7 @@ def mutate_bytes(base: bytes, rng: random.Random) -> tuple[bytes, str]:
 
 def test_fuzz_glb_mesh_reader(tmp_path):
     """Byte-level mutations of a binary glTF mesh: a mesh or one clear error."""
-    trimesh = pytest.importorskip("trimesh", reason="the skinning extra reads meshes")
+    trimesh = require_extra("trimesh", "skinning")
 
     rng = random.Random(SEED + 5)
     base = trimesh.creation.box().export(file_type="glb")

@@ -42,3 +42,21 @@ def test_pyproject_declares_cli_packages_and_extras():
         assert not missing, f"extra [{name}] lacks {sorted(missing)}"
     union = set().union(*(extras[name] for name in EXTRAS))
     assert union <= extras["all"], f"extra [all] lacks {sorted(union - extras['all'])}"
+
+
+def test_a_missing_extra_skips_here_and_fails_in_ci(monkeypatch):
+    import pytest
+
+    from helpers import REQUIRE_EXTRAS_ENV, REQUIRE_SHARED_ENV, missing_shared, require_extra
+
+    monkeypatch.setitem(sys.modules, "igl", None)   # as if libigl were not installed
+    monkeypatch.delenv(REQUIRE_EXTRAS_ENV, raising=False)
+    with pytest.raises(pytest.skip.Exception, match=r"the \[skinning\] extra"):
+        require_extra("igl", "skinning")
+    monkeypatch.setenv(REQUIRE_EXTRAS_ENV, "1")
+    with pytest.raises(pytest.fail.Exception, match="makes this an error"):
+        require_extra("igl", "skinning")
+    assert require_extra("numpy", "core") is sys.modules["numpy"]
+    monkeypatch.setenv(REQUIRE_SHARED_ENV, "1")
+    with pytest.raises(pytest.fail.Exception, match="makes this an error"):
+        missing_shared("no such clip")

@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("distributed", reason="the batch extra (distributed) is not installed")
+from helpers import require_extra
+
+require_extra("distributed", "batch")
 
 from motionlap.toolkit.bvh import read_bvh  # noqa: E402
 from motionlap.toolkit.cli import main  # noqa: E402
@@ -232,8 +234,8 @@ def test_scheduler_with_a_worker_killed_mid_run(dask_cluster, mocap_dir, meshes_
 
 def test_mixed_jobs_with_shipped_inputs(bundled_walk, tmp_path):
     """edit, skin and render jobs from a JOBS.json, the files sent with the jobs."""
-    pytest.importorskip("igl", reason="the skin job needs the skinning extra")
-    pytest.importorskip("open3d", reason="the render job needs the viewer extra")
+    require_extra("igl", "skinning")
+    require_extra("open3d", "viewer")
     from motionlap.toolkit.paths import DATA_DIR
 
     edits = tmp_path / "lift.json"

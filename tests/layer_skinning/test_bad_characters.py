@@ -15,6 +15,8 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import require_extra
+
 from motionlap.toolkit.paths import REPO_ROOT
 
 MANNY = "kaykit_manny"
@@ -95,7 +97,7 @@ def _run(*args):
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_broken_character_is_one_line_and_nothing_is_written(manny, cmu_clip, case):
     path, doc = manny
-    pytest.importorskip("meshopt")
+    require_extra("meshopt", "gltf")
     breaks, expected = CASES[case]
     breaks(doc, path.parent)
     path.write_text(json.dumps(doc))

@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import shared_path
+
 from motionlap.skinning.gltf_doc import GltfDocument
 from motionlap.skinning.gltf_motion import animation_names, read_gltf_motion
 from motionlap.skinning.rig import load_rig
@@ -190,9 +192,7 @@ def bpy_python() -> str:
 @pytest.mark.slow
 @pytest.mark.parametrize("rel", ANIMATED)
 def test_blender_sees_our_joints(bpy_python, characters_dir, rel):
-    path = characters_dir / rel
-    if not path.is_file():
-        pytest.skip(f"shared character {rel} not found")
+    path = shared_path(characters_dir / rel)
     missing = unreadable_by_blender(path)
     if missing:
         pytest.skip(f"{rel} requires {', '.join(missing)}, which Blender's glTF importer "

@@ -8,6 +8,8 @@ import struct
 import numpy as np
 import pytest
 
+from helpers import require_extra
+
 from motionlap.skinning.gltf_doc import GltfDocument, quat_xyzw_to_matrix
 from motionlap.toolkit.errors import MotionlapError
 
@@ -75,7 +77,7 @@ def test_matrix_nodes_and_trs_compose_to_the_same_world(tmp_path):
 
 
 def test_meshopt_views_decode_to_their_data(tmp_path):
-    meshopt = pytest.importorskip("meshopt")
+    meshopt = require_extra("meshopt", "gltf")
     verts = np.random.default_rng(0).random((50, 4)).astype("<f4")   # 16-byte rows
     packed = meshopt.encode_gltf_buffer(verts, "ATTRIBUTES")
     doc = {"buffers": [{"byteLength": len(packed) + (-len(packed) % 4)},
@@ -134,7 +136,7 @@ def test_truncated_glb(tmp_path):
 
 def test_draco_primitives_decode(tmp_path):
     """A KHR_draco_mesh_compression primitive (positions and triangles) read by the rig."""
-    DracoPy = pytest.importorskip("DracoPy")
+    DracoPy = require_extra("DracoPy", "gltf")
     from motionlap.skinning.rig import load_rig
 
     rng = np.random.default_rng(1)

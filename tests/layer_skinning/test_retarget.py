@@ -65,3 +65,28 @@ def test_cli_writes_bvh_report_and_rejects_unit_mismatch(cmu_clip, meshes_dir, t
     m = read_bvh(out)
     assert m.skeleton.names == load_target_skeleton(str(to)).names
     assert json.loads(rep.read_text())["rde"] <= 1e-4
+
+
+def test_a_clip_on_another_rig_is_told_to_retarget_first(cmu_clip, characters_dir, tmp_path,
+                                                         capsys):
+    """skin, render/view --character: one message, saying what to do."""
+    from motionlap.skinning.rig import load_rig
+    from motionlap.skinning.rig_retarget import attach_motion
+    from motionlap.toolkit.cli import main as cli
+    from motionlap.toolkit.errors import MotionlapError
+    from motionlap.toolkit.io import load_motion
+    from motionlap.toolkit.paths import DATA_DIR
+
+    clip = cmu_clip("cmu_02_01_walk.bvh")
+    out = tmp_path / "x.glb"
+    assert cli(["skin", str(DATA_DIR / "walk_character.obj"), "--skeleton",
+                str(DATA_DIR / "walk_character_skeleton.json"), "--motion", str(clip),
+                "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "retarget it onto the skeleton first (motionlap retarget CLIP --to SKELETON" in err
+    assert not out.exists()
+    rig = load_rig(characters_dir / "kaykit_manny" / "manny_med_mod.gltf")
+    with pytest.raises(MotionlapError) as e:
+        attach_motion(rig, load_motion(clip).skeleton)
+    assert "retarget it onto the character first (motionlap retarget CLIP --to CHARACTER" \
+        in e.value.message

@@ -8,14 +8,15 @@ positions. Bindings are made once per session (bbw on the 13k body takes
 from __future__ import annotations
 
 import json
-import os
 import struct
 
 import numpy as np
 import pytest
 
-igl = pytest.importorskip("igl", reason="the skinning extra (libigl) is not installed")
-pytest.importorskip("trimesh", reason="the skinning extra (trimesh) is not installed")
+from helpers import require_extra, validator_or_skip
+
+igl = require_extra("igl", "skinning")
+require_extra("trimesh", "skinning")
 
 from motionlap.skinning.bench import (COMBINED_SETS, artist_reference,  # noqa: E402
                                       combined_random_poses)
@@ -374,25 +375,9 @@ def test_glb_animation_reproduces_bbw_cache(meshes_dir, exported):
     assert d.mean() < 2e-3 and d.max() < 0.03      # only the top-4 truncation differs
 
 
-def _validator_or_skip():
-    from motionlap.skinning import validator
-    reason = validator.tools_available()
-    if reason:
-        if os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1" or os.environ.get("CI"):
-            pytest.fail(f"glTF validator needed in CI: {reason}", pytrace=False)
-        pytest.skip(reason)
-    try:
-        validator.install()
-    except Exception as e:  # no network, npm failure
-        if os.environ.get("MOTIONLAP_REQUIRE_SHARED") == "1" or os.environ.get("CI"):
-            raise
-        pytest.skip(f"could not install gltf-validator with npm: {e}")
-    return validator
-
-
 @pytest.mark.parametrize("method", METHODS)
 def test_glb_passes_khronos_validator(exported, method):
-    validator = _validator_or_skip()
+    validator = validator_or_skip()
     report = validator.validate(exported[method][0])
     issues = report["issues"]
     assert issues["numErrors"] == 0, issues["messages"][:5]
@@ -402,7 +387,7 @@ def test_glb_passes_khronos_validator(exported, method):
 
 def test_validator_sees_a_broken_glb(exported, tmp_path):
     """The validator run is real: a glb with a wrong accessor count is an error."""
-    validator = _validator_or_skip()
+    validator = validator_or_skip()
     doc, blob = _read_glb(exported["biharmonic"][0])
     doc["accessors"][0]["count"] += 1000
     text = json.dumps(doc).encode()

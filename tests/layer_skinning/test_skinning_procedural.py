@@ -6,8 +6,10 @@ import json
 import numpy as np
 import pytest
 
-igl = pytest.importorskip("igl", reason="the skinning extra (libigl) is not installed")
-pytest.importorskip("manifold3d", reason="the skinning extra (manifold3d) is not installed")
+from helpers import require_extra
+
+igl = require_extra("igl", "skinning")
+require_extra("manifold3d", "skinning")
 
 from motionlap.skinning.bind import bind  # noqa: E402
 from motionlap.skinning.mesh_io import check_for_tetgen, load_mesh  # noqa: E402
@@ -45,8 +47,8 @@ def test_character_is_watertight_and_holds_the_skeleton(source, bundled_walk, cm
 def test_shipped_character_matches_the_bundled_clip(bundled_walk):
     obj = DATA_DIR / "walk_character.obj"
     skel = DATA_DIR / "walk_character_skeleton.json"
-    if not obj.is_file():
-        pytest.skip("data/walk_character.obj not generated (python scripts/make_character.py)")
+    # committed with the code (scripts/make_character.py makes it): missing is a broken checkout
+    assert obj.is_file(), f"{obj} is missing"
     assert obj.stat().st_size < 1_000_000
     V, F = load_mesh(obj)
     check_for_tetgen(V, F, str(obj))

@@ -7,10 +7,13 @@ accepted (tabs and extra spaces in the header, a BOM, CRLF).
 """
 import json
 import os
-import time
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+
+from helpers import require_extra
 
 from motionlap.toolkit.bvh import read_bvh
 from motionlap.toolkit.cli import main
@@ -64,6 +67,21 @@ def refused(capsys, argv, name, line=None, words=()):
     for w in words:
         assert w in msg, msg
     return msg
+
+
+def refused_in_time(argv, name, words=(), timeout=120):
+    """``motionlap argv`` in a subprocess exits 2 with one line naming ``name``.
+
+    ``timeout`` only catches a hang or a blow-up to minutes (the process is
+    killed and the test fails); it is not a speed claim: ``make bench`` times.
+    """
+    r = subprocess.run([sys.executable, "-m", "motionlap", *map(str, argv)],
+                       capture_output=True, text=True, timeout=timeout)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("motionlap: ") and os.path.basename(str(name)) in lines[0]
+    for w in words:
+        assert w in lines[0], lines[0]
 
 
 def edit_argv(clip, edits, out):
@@ -171,14 +189,12 @@ def test_bvh_valid_variants_are_accepted(tmp_path, capsys, variant):
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
 def test_a_fifo_is_refused_without_waiting(tmp_path, capsys, bundled_walk, small_edits):
     fifo = tmp_path / "clip.bvh"
-    os.mkfifo(fifo)
-    t0 = time.perf_counter()
-    refused(capsys, ["info", fifo], fifo, words=["FIFO", "regular file"])
+    os.mkfifo(fifo)     # opened blocking, nobody writing: the command would wait forever
+    refused_in_time(["info", fifo], fifo, words=["FIFO", "regular file"])
     efifo = tmp_path / "fifo_edits.json"
     os.mkfifo(efifo)
-    refused(capsys, edit_argv(bundled_walk, efifo, tmp_path / "o.bvh"), efifo,
-            words=["regular file"])
-    assert time.perf_counter() - t0 < 30
+    refused_in_time(edit_argv(bundled_walk, efifo, tmp_path / "o.bvh"), efifo,
+                    words=["regular file"])
 
 
 def test_a_device_or_folder_is_refused(tmp_path, capsys, bundled_walk):
@@ -242,20 +258,23 @@ def test_edits_latin1_and_bom(tmp_path, capsys, bundled_walk):
     refused(capsys, edit_argv(bundled_walk, bad, tmp_path / "o.bvh"), bad, 2, ["UTF-8"])
 
 
-def test_edits_lines_are_found_in_linear_time(bundled_walk):
-    """100,000 constraints: every line right, parsed in seconds (it was quadratic: 118 s)."""
+def test_edits_lines_are_found_in_linear_time(bundled_walk, tmp_path):
+    """300,000 constraints: every line right, and a bad last one named by its line, in one
+    command (the line search was quadratic: 118 s at 100,000, some 18 minutes here)."""
     m = read_bvh(bundled_walk)
-    n = 100_000
+    n = 300_000
     text = '{"constraints": [\n' + ",\n".join(
         f'{{"joint": "RightFoot", "frame": {i % 300}, "offset": [0, 0.001, 0]}}'
         for i in range(n)) + "\n]}\n"
     doc = load_json_with_lines(text)
     assert [c.line for c in doc["constraints"][:3]] == [2, 3, 4]
     assert doc["constraints"][-1].line == n + 1
-    t0 = time.perf_counter()
     spec = parse_edits(doc, m.skeleton, m.num_frames)
     assert len(spec.constraints) == n
-    assert time.perf_counter() - t0 < 30  # generous: a loaded CI machine; ~1 s here
+    bad = write(tmp_path, "bad.json", text.replace('"frame": 299, "offset": [0, 0.001, 0]}\n]',
+                                                   '"frame": 99999, "offset": [0, 0.001, 0]}\n]'))
+    refused_in_time(edit_argv(bundled_walk, bad, tmp_path / "o.bvh"), f"bad.json:{n + 1}:",
+                    words=["99999"])
 
 
 def test_json_lines_with_strings_holding_brackets_and_escapes():
@@ -369,19 +388,17 @@ def test_braces_are_capped_and_wide_joints_refused(tmp_path, capsys, bundled_wal
     edits = write(tmp_path, "e.json",
                   '{"constraints": [{"joint": "K3", "frame": 1, "offset": [0, 0.2, 0]}]}')
     assert main(edit_argv(clip, edits, tmp_path / "o.bvh")) == 0, capsys.readouterr().err
-    t0 = time.perf_counter()
     text = "HIERARCHY\nROOT R\n{\n OFFSET 0 0 0\n " + ROOT_CH + "\n"
     for i in range(3000):
         text += f"JOINT K{i}\n{{\n OFFSET 1 1 {i}\n {JOINT_CH}\n}}\n"
     clip = write(tmp_path, "wider.bvh", text + "}\nMOTION\nFrames: 0\nFrame Time: 0.1\n")
-    refused(capsys, ["info", clip], clip, words=[f"more than {MAX_CHILDREN} children"])
-    assert time.perf_counter() - t0 < 10
+    refused_in_time(["info", clip], clip, words=[f"more than {MAX_CHILDREN} children"])
 
 
 # ---------------------------------------------------------------- meshes
 
 def test_obj_vertex_with_two_numbers(tmp_path):
-    pytest.importorskip("trimesh")
+    require_extra("trimesh", "skinning")
     from motionlap.skinning.mesh_io import load_mesh
     obj = write(tmp_path, "m.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n")
     with pytest.raises(MotionlapError) as e:
@@ -458,7 +475,7 @@ def test_retarget_and_skin_blame_the_right_file(tmp_path, capsys, bundled_walk):
                  "--to", str(skeleton), "-o", str(tmp_path / "a.bvh"),
                  "-o", str(tmp_path / "b.bvh")]) == 2
     assert capsys.readouterr().err.startswith(f"motionlap: {short}: 4 frames where")
-    pytest.importorskip("igl", reason="skin needs the skinning extra")
+    require_extra("igl", "skinning")
     zero = write(tmp_path, "zero.bvh",
                  text[:text.index("MOTION")] + "MOTION\nFrames: 0\nFrame Time: 0.008333\n")
     assert main(["skin", str(DATA_DIR / "walk_character.obj"), "--skeleton", str(skeleton),

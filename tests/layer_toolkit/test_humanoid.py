@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import shared_path
+
 from motionlap.toolkit.bvh import read_bvh
 from motionlap.toolkit.errors import MotionlapError
 from motionlap.toolkit.humanoid import (CORE_NAMES, HUMAN_BONES, REQUIRED_BONES, HumanoidMap,
@@ -686,9 +688,7 @@ def asf_skeleton(path: Path):
 
 @pytest.mark.parametrize("subject", ["01", "11"])
 def test_cmu_asf_skeletons(mocap_dir, subject):
-    path = mocap_dir / "asfamc" / f"{subject}.asf"
-    if not path.is_file():
-        pytest.skip(f"no {path}")
+    path = shared_path(mocap_dir / "asfamc" / f"{subject}.asf")
     names, parents, P = asf_skeleton(path)
     h = humanoid_map(names, parents, P)
     check_body(h, names)
@@ -811,9 +811,7 @@ CHARACTERS = {
 
 
 def test_every_shared_character_is_listed(shared_dir):
-    folder = shared_dir / "characters"
-    if not folder.is_dir():
-        pytest.skip(f"no {folder}")
+    folder = shared_path(shared_dir / "characters")
     found = {str(p.relative_to(folder)) for ext in ("*.glb", "*.gltf", "*.vrm")
              for p in folder.glob(f"*/{ext}")}
     assert found <= set(CHARACTERS), found - set(CHARACTERS)
@@ -821,9 +819,7 @@ def test_every_shared_character_is_listed(shared_dir):
 
 @pytest.mark.parametrize("rel", sorted(CHARACTERS))
 def test_shared_character(shared_dir, rel):
-    path = shared_dir / "characters" / rel
-    if not path.is_file():
-        pytest.skip(f"no {path}")
+    path = shared_path(shared_dir / "characters" / rel)
     scheme, facing, kind, bind_kind, has_toes = CHARACTERS[rel]
     for names, parents, P, bind, vrm in skins(path):
         h = humanoid_map(names, parents, P, vrm)

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import require_extra
+
 from motionlap.toolkit.cli import main
 from motionlap.toolkit.errors import MotionlapError
 from motionlap.toolkit.io import check_output_folder, check_outputs, write_outputs
@@ -255,7 +257,7 @@ def test_write_outputs_callable_payload(work):
 
 # ------------------------------------------------------------------ batch
 def test_batch_job_output_over_its_clip(work, capsys):
-    pytest.importorskip("distributed")
+    require_extra("distributed", "batch")
     (work / "E").mkdir()
     shutil.copy(work / "C.bvh", work / "E" / "C.bvh")
     # the job's output OUT/<edits name>/<clip name> is the clip itself

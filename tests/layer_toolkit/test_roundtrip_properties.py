@@ -7,9 +7,10 @@ EDITS.json: a parsed spec written by ``EditSpec.to_json`` parses back to the sam
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-hypothesis = pytest.importorskip("hypothesis", reason="hypothesis is in the [test] extra")
+from helpers import require_extra
+
+hypothesis = require_extra("hypothesis", "test")
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra.numpy import arrays  # noqa: E402

@@ -2,7 +2,6 @@
 import gc
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -11,15 +10,29 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import require_extra, require_tools
+
 from motionlap.viewer.xdisplay import virtual_display
 from motionlap.toolkit.bvh import read_bvh
 from motionlap.toolkit.cli import main
 
-pytest.importorskip("open3d", reason="the viewer extra (open3d) is not installed")
+require_extra("open3d", "viewer")
 NEEDED = ("Xvfb", "xdotool", "import")
-MISSING = [t for t in NEEDED if shutil.which(t) is None]
-needs_x = pytest.mark.skipif(bool(MISSING), reason=f"missing {MISSING}: apt-get install xvfb "
-                             "xdotool imagemagick")
+X_TOOLS = "apt-get install xvfb xdotool imagemagick (make venv does it as root)"
+
+
+def needs_x(test):
+    """The test runs on a virtual display: skipped without Xvfb, xdotool and ImageMagick's
+    ``import``, failed so in CI."""
+    import functools
+
+    @functools.wraps(test)
+    def run(*args, **kwargs):
+        require_tools(*NEEDED, install=X_TOOLS)
+        return test(*args, **kwargs)
+    return run
+
+
 CLIP = "cmu_02_01_walk.bvh"
 FOCUS_FRAME = 120
 CHUNK = (60, 180)
@@ -28,8 +41,7 @@ W, H = 1280, 800
 
 @pytest.fixture(scope="module")
 def display():
-    if MISSING:
-        pytest.skip(f"missing {MISSING}")
+    require_tools(*NEEDED, install=X_TOOLS)
     with virtual_display(90, f"{W + 100}x{H + 100}x24") as d:
         yield d
 

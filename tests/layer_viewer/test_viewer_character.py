@@ -13,6 +13,8 @@ import time
 import numpy as np
 import pytest
 
+from helpers import require_tools, shared_path
+
 from motionlap.skinning.gltf_doc import quat_xyzw_to_matrix
 from motionlap.skinning.rig import load_rig
 from motionlap.skinning.rig_live import LiveRig
@@ -27,10 +29,7 @@ THROW = "Rig_Medium|Throw"     # 43 frames, the right hand travels 0.85 (Manny i
 
 
 def character(characters_dir, where):
-    path = characters_dir.joinpath(*where)
-    if not path.is_file():
-        pytest.skip(f"no {path}")
-    return path
+    return shared_path(characters_dir.joinpath(*where))
 
 
 def channel_value(doc, sampler, t: float, path: str) -> np.ndarray:
@@ -270,7 +269,7 @@ def test_render_draws_the_character_textured(characters_dir, tmp_path):
 
 
 # ------------------------------------------------------------- the window
-from test_viewer import MISSING, W, H, Viewer, needs_x, window_pixels  # noqa: E402
+from test_viewer import NEEDED, X_TOOLS, W, H, Viewer, needs_x, window_pixels  # noqa: E402
 
 
 @pytest.fixture
@@ -280,8 +279,7 @@ def display():
     with "Failed to open display"."""
     from motionlap.viewer.xdisplay import display_answers, virtual_display
 
-    if MISSING:
-        pytest.skip(f"missing {MISSING}")
+    require_tools(*NEEDED, install=X_TOOLS)
     # not test_viewer.py's number: its server may still be going away when this one starts
     with virtual_display(120, f"{W + 100}x{H + 100}x24") as d:
         end = time.time() + 60          # a bound on a loaded machine, not a timing
