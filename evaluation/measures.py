@@ -26,7 +26,7 @@ METRICS = ("target_error_relative_max", "rde", "acceleration_change",
 def moving_joints(spec: EditSpec) -> set[int]:
     """Joints that a constraint asks to move (``offset`` / ``position`` with a joint)."""
     return {c.joint for c in spec.constraints
-            if c.joint is not None and c.kind in ("offset", "position")}
+            if c.joint is not None and c.moves}
 
 
 def unedited_feet(spec: EditSpec, skeleton) -> list[str]:
@@ -39,7 +39,7 @@ def unedited_feet(spec: EditSpec, skeleton) -> list[str]:
 def edited_joint(spec: EditSpec) -> int:
     """The joint shown in the acceleration plot: the first moved joint, else the root."""
     for c in spec.constraints:
-        if c.joint is not None and c.kind in ("offset", "position"):
+        if c.joint is not None and c.moves:
             return int(c.joint)
     return 0
 

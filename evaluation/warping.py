@@ -22,7 +22,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from motionlap.toolkit.contacts import Contacts, detect_contacts
-from motionlap.toolkit.edits import EditSpec, chunk_layout, edge_transform
+from motionlap.toolkit.edits import EditSpec, Rotate, chunk_layout, edge_transform
 from motionlap.toolkit.keeping import runs_to_keep, stances
 from motionlap.toolkit.rotations import matrix_to_rotvec, rotvec_to_matrix
 from motionlap.toolkit.skeleton import Motion
@@ -339,10 +339,8 @@ def _root_pivot(spec: EditSpec, P: np.ndarray, skeleton) -> np.ndarray:
     (3,) float
     """
     for c in spec.constraints:
-        if c.kind == "rotate":
-            f = c.frames[0]
-            return P[f, skeleton.index(c.pivot)] if isinstance(c.pivot, str) else \
-                np.asarray(c.pivot, dtype=np.float64)
+        if isinstance(c, Rotate):
+            return c.pivot_point(P[c.frames[0]], skeleton)
     return P[(spec.frames[0] + spec.frames[1]) // 2, 0].copy()
 
 
@@ -425,12 +423,7 @@ def _ik_targets(spec: EditSpec, P: np.ndarray) -> dict[int, dict[int, np.ndarray
         if c.joint is None:
             continue
         for f in range(c.frames[0], c.frames[1] + 1):
-            if c.kind == "fixed":
-                t = P[f, c.joint]
-            elif c.kind == "offset":
-                t = P[f, c.joint] + c.vector
-            else:
-                t = np.asarray(c.vector, dtype=np.float64)
+            t = np.asarray(c.targets(P[f, c.joint][None], None)[0][0], dtype=np.float64)
             per_frame.setdefault(f, {})[c.joint] = t
     return per_frame
 

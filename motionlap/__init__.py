@@ -139,7 +139,7 @@ def edit(motion: Motion, edits: str | os.PathLike | dict, up: str = "+Y") -> Edi
         An EDITS.json file, or its document: ``{"frames": [a, b], "constraints":
         [{"joint": NAME, "frame": f, "offset": [dx, dy, dz]} | {"frames": [a, b],
         "fixed": true} | ...], "contacts": "keep", "ground": true, ...}``
-        (docs/EDITS.md lists every key). Offsets and positions are in the
+        (the README's EDITS.json section lists every key). Offsets and positions are in the
         clip's units.
     up : str
         The clip's up axis (``"+Y"``, ``"+Z"``...): contacts and the ground.

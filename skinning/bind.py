@@ -44,24 +44,48 @@ from motionlap.toolkit.fitting import global_rotations, zero_offsets
 from motionlap.toolkit.paths import cache_dir as motionlap_cache_dir
 from motionlap.toolkit.skeleton import Motion, Skeleton
 
-METHODS = ("bbw", "biharmonic", "laplacian")
 CACHE_VERSION = 3
-# The parameters are part of the cache key (binding_key): the biharmonic
-# off-axis handles came with three new ones, so biharmonic bindings cached
-# before them (handle_matrix on the joint positions alone) have another key;
-# Binding.load also refuses a file without its method's arrays.
-DEFAULT_PARAMS = {
-    "bbw": {"tetgen_flags": "pq2YQ", "samples_per_bone": 10, "max_iter": 3},
-    "biharmonic": {"tetgen_flags": "pq2YQ", "handles_per_bone": 4, "off_axis_rings": 3,
-                   "off_axis_per_ring": 4, "off_axis_depth": 0.7},
-    "laplacian": {"anchor_weight": 1.0e4, "joint_falloff": 1.0},
-}
-#: Arrays a binding of each method holds (``Binding.data``); a cache file
-#: without them is of an older layout and is rebuilt, not misread.
-DATA_KEYS = {"bbw": ("lbs_matrix", "bone_weights"),
-             "biharmonic": ("handle_matrix", "frame_joints"),
-             "laplacian": ("laplacian", "normal_matrix", "detail", "anchor_weights",
-                           "vertex_joint")}
+
+
+@dataclass(frozen=True)
+class SkinningMethod:
+    """One way to bind a mesh and deform it: a new method is one of these, registered.
+
+    Attributes
+    ----------
+    name : str
+        As ``--method`` takes it.
+    params : dict
+        Default parameters. They are part of the cache key (:func:`binding_key`):
+        the biharmonic off-axis handles came with three new ones, so biharmonic
+        bindings cached before them have another key.
+    data_keys : tuple of str
+        The arrays a binding holds (``Binding.data``); a cache file without
+        them is of an older layout and is rebuilt, not misread.
+    on_tets : bool
+        Bound on a tetrahedral mesh of the inside (TetGen), else on the surface.
+    bind : callable
+        ``(V, F, bones, skeleton, params, quiet, path, timings) -> (joint_weights, data)``.
+    deform : callable
+        ``(binding, positions (F, J, 3), skeleton, twist_source) -> (F, n, 3)``.
+    """
+
+    name: str
+    params: dict
+    data_keys: tuple
+    on_tets: bool
+    bind: object
+    deform: object
+
+
+#: The registered methods by name (:func:`register_method`).
+SKINNING_METHODS: dict[str, SkinningMethod] = {}
+
+
+def register_method(method: SkinningMethod) -> SkinningMethod:
+    """Add a skinning method (``bind(..., method=name)``, ``--method name``)."""
+    SKINNING_METHODS[method.name] = method
+    return method
 
 
 def _igl():
@@ -178,14 +202,7 @@ class Binding:
         if P.shape[1:] != self.rest_joints.shape:
             raise MotionlapError(f"expected joint positions (F, {len(self.rest_joints)}, 3), "
                                  f"got {P.shape}")
-        if self.method == "biharmonic":
-            out = self._biharmonic(P, skeleton, twist_source)
-        else:
-            if skeleton is None:
-                raise ValueError(f"method {self.method!r} needs the skeleton")
-            R, T = joint_transforms(skeleton, P, twist_source)
-            out = lbs(self.data["lbs_matrix"], R, T) if self.method == "bbw" \
-                else self._laplacian(R, T)
+        out = SKINNING_METHODS[self.method].deform(self, P, skeleton, twist_source)
         return out[0] if single else out
 
     def _biharmonic(self, P: np.ndarray, skeleton: Skeleton | None,
@@ -278,7 +295,8 @@ class Binding:
                     data[name] = sp.csr_matrix(
                         (z[k], z[f"sp_{name}_indices"], z[f"sp_{name}_indptr"]),
                         shape=tuple(z[f"sp_{name}_shape"]))
-            missing = [k for k in DATA_KEYS.get(meta["method"], ()) if k not in data]
+            known = SKINNING_METHODS.get(meta["method"])
+            missing = [k for k in (known.data_keys if known else ()) if k not in data]
             if missing:
                 raise ValueError(f"cached {meta['method']} binding without {missing}")
             b = cls(meta["method"], z["V"], z["F"], z["rest_joints"], z["joint_weights"], data,
@@ -780,11 +798,12 @@ def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "biharm
     -------
     Binding
     """
-    if method not in METHODS:
-        raise MotionlapError(f"unknown skinning method {method!r}: expected one of {METHODS}")
+    if method not in SKINNING_METHODS:
+        raise MotionlapError(f"unknown skinning method {method!r}: expected one of "
+                             f"{tuple(SKINNING_METHODS)}")
     V = np.ascontiguousarray(V, np.float64)
     F = np.ascontiguousarray(F, np.int64)
-    p = dict(DEFAULT_PARAMS[method])
+    p = dict(SKINNING_METHODS[method].params)
     p.update(params or {})
     key = binding_key(V, F, skeleton, method, p)
     cache_file = None
@@ -822,7 +841,8 @@ def _bind_fresh(V, F, skeleton: Skeleton, method: str, params: dict, quiet: bool
     from .mesh_io import check_for_tetgen
     t0 = time.perf_counter()
     timings = {}
-    if method != "laplacian":
+    kind = SKINNING_METHODS[method]
+    if kind.on_tets:
         check_for_tetgen(V, F, path)
     else:
         from .mesh_io import check_closed_manifold
@@ -831,13 +851,40 @@ def _bind_fresh(V, F, skeleton: Skeleton, method: str, params: dict, quiet: bool
     bones = skeleton_bones(skeleton)
     _check_skeleton_inside(V, F, bones, path)
     _progress(f"binding {len(V)} vertices to {len(bones.edges)} bones ({method})...", quiet)
-    if method == "bbw":
-        jw, data = _bind_bbw(V, F, bones, skeleton.num_joints, params, quiet, path, timings)
-    elif method == "biharmonic":
-        jw, data = _bind_biharmonic(V, F, bones, skeleton, params, quiet, path, timings)
-    else:
-        jw, data = _bind_laplacian(V, F, bones, skeleton, params, quiet, path, timings)
+    jw, data = kind.bind(V, F, bones, skeleton, params, quiet, path, timings)
     timings["total_s"] = time.perf_counter() - t0
     timings["cached"] = False
     _progress(f"bound in {timings['total_s']:.1f} s", quiet)
     return Binding(method, V, F, skeleton.rest_positions(), jw, data, timings)
+
+
+# ------------------------------------------------------------------ the methods
+def _transforms(skeleton: Skeleton | None, P: np.ndarray, twist_source, method: str):
+    if skeleton is None:
+        raise ValueError(f"method {method!r} needs the skeleton")
+    return joint_transforms(skeleton, P, twist_source)
+
+
+register_method(SkinningMethod(
+    "bbw", {"tetgen_flags": "pq2YQ", "samples_per_bone": 10, "max_iter": 3},
+    ("lbs_matrix", "bone_weights"), on_tets=True,
+    bind=lambda V, F, bones, skeleton, *rest: _bind_bbw(V, F, bones, skeleton.num_joints,
+                                                        *rest),
+    deform=lambda b, P, skeleton, twist: lbs(b.data["lbs_matrix"],
+                                             *_transforms(skeleton, P, twist, "bbw"))))
+register_method(SkinningMethod(
+    "biharmonic", {"tetgen_flags": "pq2YQ", "handles_per_bone": 4, "off_axis_rings": 3,
+                   "off_axis_per_ring": 4, "off_axis_depth": 0.7},
+    ("handle_matrix", "frame_joints"), on_tets=True, bind=_bind_biharmonic,
+    deform=lambda b, P, skeleton, twist: b._biharmonic(P, skeleton, twist)))
+register_method(SkinningMethod(
+    "laplacian", {"anchor_weight": 1.0e4, "joint_falloff": 1.0},
+    ("laplacian", "normal_matrix", "detail", "anchor_weights", "vertex_joint"), on_tets=False,
+    bind=_bind_laplacian,
+    deform=lambda b, P, skeleton, twist: b._laplacian(*_transforms(skeleton, P, twist,
+                                                                   "laplacian"))))
+
+#: The method names, and each one's defaults and arrays (views of :data:`SKINNING_METHODS`).
+METHODS = tuple(SKINNING_METHODS)
+DEFAULT_PARAMS = {name: m.params for name, m in SKINNING_METHODS.items()}
+DATA_KEYS = {name: m.data_keys for name, m in SKINNING_METHODS.items()}

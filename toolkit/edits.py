@@ -35,6 +35,7 @@ import json
 import math
 import os
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -44,8 +45,8 @@ from .environment import Box, Ground, Point, Sphere, distance_to
 from .errors import MotionlapError
 from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
 from .jsonio import load_json_with_lines
-from .keeping import (CORRECTION_CAP, Anchor, KeptSolve, PlantedRun, TargetCorrection, WorldRows,
-                      contact_rows, move_runs, solve_kept)
+from .keeping import (CORRECTION_CAP, Anchor, DistanceRows, KeptSolve, OutsideRows, PlantedRun,
+                      TargetCorrection, WorldRows, contact_rows, move_runs, solve_kept)
 from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, Skeleton, up_vector
 from .solver import ROTATION_MODES, MotionLaplacianEditor, SolverSettings
@@ -57,7 +58,8 @@ DEFAULT_TEMPORAL = _DEFAULTS["temporal"]
 TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "tolerance",
             "constraints", "distances", "contacts", "ground", "objects", "avoid"}
 CONTACT_MODES = ("keep", "off")
-CONSTRAINT_KEYS = {"joint", "frame", "frames", "offset", "position", "fixed", "rotate", "weight"}
+#: The keys of a constraint beside its kind's (:data:`CONSTRAINT_KINDS`).
+CONSTRAINT_COMMON_KEYS = {"joint", "frame", "frames", "weight"}
 BOUNDARY_WEIGHT_FACTOR = 10.0
 #: The user's moving targets (offset, position, rotate) are held this much firmer than
 #: their weight asks.
@@ -82,9 +84,14 @@ LIMITS = {
 
 @dataclass
 class Constraint:
-    """One parsed constraint (clip frame indices, joint indices or None for all)."""
+    """One parsed constraint (clip frame indices, joint indices or None for all).
 
-    kind: str                       # "offset" | "position" | "fixed" | "rotate"
+    A kind of constraint is a subclass (:class:`Fixed`, :class:`Offset`,
+    :class:`Position`, :class:`Rotate`) registered in :data:`CONSTRAINT_KINDS`
+    under the EDITS.json key that names it: what it reads, writes, asks of
+    each vertex and of a whole frame lives in that one class.
+    """
+
     frames: tuple[int, int]
     joint: int | None = None
     vector: np.ndarray | None = None          # offset or position
@@ -92,6 +99,32 @@ class Constraint:
     pivot: str | list | None = None
     weight: float | None = None
     line: int | None = None
+
+    #: The EDITS.json key of the kind (``"offset"``...).
+    kind: ClassVar[str] = ""
+    #: Whether it asks a joint to move (the measures' "moved joints").
+    moves: ClassVar[bool] = False
+
+    def read(self, r: "_Reader", where: str, c: dict) -> None:
+        """Read the kind's own value, ``c[self.kind]``, into this constraint."""
+        raise NotImplementedError
+
+    def value_json(self):
+        """The kind's own value as EDITS.json writes it."""
+        raise NotImplementedError
+
+    def targets(self, original: np.ndarray, pivot) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(targets (n, 3), key rotation (3, 3) or None)`` of vertices at ``original``
+        (n, 3) in one frame; ``pivot()`` gives the frame's pivot point when asked."""
+        raise NotImplementedError
+
+    def edge(self, P: np.ndarray, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, t)``: the rigid motion asked of a whole frame at positions ``P`` (J, 3)."""
+        raise NotImplementedError
+
+    def displacement(self, P: np.ndarray) -> np.ndarray:
+        """(3,) float asked of the joint at its first frame (``P`` (F, J, 3): the clip)."""
+        raise NotImplementedError
 
     def to_json(self, skeleton: Skeleton) -> dict:
         d: dict = {}
@@ -101,17 +134,127 @@ class Constraint:
             d["frame"] = int(self.frames[0])
         else:
             d["frames"] = [int(self.frames[0]), int(self.frames[1])]
-        if self.kind in ("offset", "position"):
-            d[self.kind] = [float(x) for x in self.vector]
-        elif self.kind == "fixed":
-            d["fixed"] = True
-        else:
-            d["rotate"] = dict(self._rotate_json)
+        d[self.kind] = self.value_json()
         if self.weight is not None:
             d["weight"] = float(self.weight)
         return d
 
+
+#: Constraint kinds by their EDITS.json key: a new kind is one subclass, registered here.
+CONSTRAINT_KINDS: dict[str, type[Constraint]] = {}
+
+
+def constraint_kind(cls: type[Constraint]) -> type[Constraint]:
+    """Register a :class:`Constraint` subclass under its ``kind`` (a class decorator)."""
+    CONSTRAINT_KINDS[cls.kind] = cls
+    return cls
+
+
+@constraint_kind
+@dataclass
+class Fixed(Constraint):
+    """``"fixed": true``: the joint (or the whole frame) stays where it was."""
+
+    kind: ClassVar[str] = "fixed"
+
+    def read(self, r, where, c):
+        if c["fixed"] is not True:
+            r.fail(c, where + ".fixed", f"expected true, found {_show(c['fixed'])}")
+
+    def value_json(self):
+        return True
+
+    def targets(self, original, pivot):
+        return original, None
+
+    def edge(self, P, skeleton):
+        return np.eye(3), np.zeros(3)
+
+    def displacement(self, P):
+        return np.zeros(3)
+
+
+@constraint_kind
+@dataclass
+class Offset(Constraint):
+    """``"offset": [dx, dy, dz]``: moved by this much from where it was."""
+
+    kind: ClassVar[str] = "offset"
+    moves: ClassVar[bool] = True
+
+    def read(self, r, where, c):
+        self.vector = r.vec3(c, f"{where}.offset", c["offset"])
+
+    def value_json(self):
+        return [float(x) for x in self.vector]
+
+    def targets(self, original, pivot):
+        return original + self.vector, None
+
+    def edge(self, P, skeleton):
+        return np.eye(3), np.asarray(self.vector, dtype=np.float64)
+
+    def displacement(self, P):
+        return np.asarray(self.vector, dtype=np.float64)
+
+
+@constraint_kind
+@dataclass
+class Position(Offset):
+    """``"position": [x, y, z]``: moved there (a whole frame: the rigid motion that best
+    carries it there)."""
+
+    kind: ClassVar[str] = "position"
+
+    def read(self, r, where, c):
+        self.vector = r.vec3(c, f"{where}.position", c["position"])
+
+    def targets(self, original, pivot):
+        return np.broadcast_to(self.vector, original.shape), None
+
+    def edge(self, P, skeleton):
+        from .rotations import kabsch
+
+        target = np.broadcast_to(self.vector, P.shape)
+        R = kabsch(P, target)
+        return R, target.mean(0) - R @ P.mean(0)
+
+    def displacement(self, P):
+        return self.vector - P[self.frames[0], self.joint]
+
+
+@constraint_kind
+@dataclass
+class Rotate(Constraint):
+    """``"rotate": {"axis", "degrees", "pivot"}``: the whole skeleton turned about a pivot
+    (a joint's name or a point); its rotation is a key of the rotation control."""
+
+    kind: ClassVar[str] = "rotate"
+    moves: ClassVar[bool] = False
     _rotate_json: dict = field(default_factory=dict, repr=False)
+
+    def read(self, r, where, c):
+        _read_rotate(r, where, c, self)
+
+    def value_json(self):
+        return dict(self._rotate_json)
+
+    def targets(self, original, pivot):
+        p = pivot()
+        return (original - p) @ self.rotation.T + p, self.rotation
+
+    def pivot_point(self, P: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+        """(3,) float: the pivot in a frame at positions ``P`` (J, 3)."""
+        if isinstance(self.pivot, str):
+            return P[skeleton.index(self.pivot)]
+        return np.asarray(self.pivot, dtype=np.float64)
+
+    def edge(self, P, skeleton):
+        pivot = self.pivot_point(P, skeleton)
+        return self.rotation, pivot - self.rotation @ pivot
+
+    def displacement(self, P):
+        raise ValueError("a rotation turns the whole skeleton: it has no joint")
 
 
 @dataclass
@@ -324,7 +467,7 @@ def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int],
     ``within``: the enclosing object, whose line names a constraint that is not an object.
     """
     where = f"constraints[{i}]"
-    r.keys(c, where, CONSTRAINT_KEYS, within)
+    r.keys(c, where, CONSTRAINT_COMMON_KEYS | set(CONSTRAINT_KINDS), within)
     line = getattr(c, "line", None)
     if ("frame" in c) == ("frames" in c):
         r.fail(c, where, "expected exactly one of 'frame' or 'frames'")
@@ -332,20 +475,14 @@ def _read_constraint(r: _Reader, i: int, c: dict, frames: tuple[int, int],
         r.frame_range(c, where + ".frames", c["frames"])
     if fr[0] < frames[0] or fr[1] > frames[1]:
         r.fail(c, where, f"frames {list(fr)} lie outside the edited chunk {list(frames)}")
-    kinds = [k for k in ("offset", "position", "fixed", "rotate") if k in c]
+    kinds = [k for k in CONSTRAINT_KINDS if k in c]
     if len(kinds) != 1:
-        r.fail(c, where, "expected exactly one of 'offset', 'position', 'fixed', 'rotate'")
-    kind = kinds[0]
+        r.fail(c, where, "expected exactly one of "
+               + ", ".join(f"'{k}'" for k in CONSTRAINT_KINDS))
     joint = r.joint(c, where + ".joint", c["joint"]) if "joint" in c else None
     weight = r.number(c, where + ".weight", c["weight"], "weight") if "weight" in c else None
-    con = Constraint(kind, fr, joint, weight=weight, line=line)
-    if kind in ("offset", "position"):
-        con.vector = r.vec3(c, f"{where}.{kind}", c[kind])
-    elif kind == "fixed":
-        if c["fixed"] is not True:
-            r.fail(c, where + ".fixed", f"expected true, found {_show(c['fixed'])}")
-    else:
-        _read_rotate(r, where, c, con)
+    con = CONSTRAINT_KINDS[kinds[0]](fr, joint, weight=weight, line=line)
+    con.read(r, where, c)
     return con
 
 
@@ -620,25 +757,22 @@ def constraint_rows(spec: EditSpec, editor: MotionLaplacianEditor, skeleton: Ske
                 vs = k * editor.Jg + np.arange(editor.Jg)
             else:
                 vs = np.array([k * editor.Jg + editor.graph.joint_vertex[c.joint]])
-            if c.kind == "fixed":
-                t = V0[vs]
-            elif c.kind == "offset":
-                t = V0[vs] + c.vector
-            elif c.kind == "position":
-                t = np.broadcast_to(c.vector, (len(vs), 3))
-            else:
-                if isinstance(c.pivot, str):
-                    pivot = V0[k * editor.Jg + editor.graph.joint_vertex[skeleton.index(c.pivot)]]
-                else:
-                    pivot = np.asarray(c.pivot, dtype=np.float64)
-                t = (V0[vs] - pivot) @ c.rotation.T + pivot
-                keys[k] = c.rotation
+            t, key = c.targets(V0[vs], lambda: _pivot_vertex(c, V0, k, editor, skeleton))
+            if key is not None:
+                keys[k] = key
             verts.append(vs)
             targets.append(np.asarray(t))
             weights.append(np.full(len(vs), w))
     if verts:
         return (np.concatenate(verts), np.concatenate(targets), np.concatenate(weights), keys)
     return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), keys
+
+
+def _pivot_vertex(c: Constraint, V0: np.ndarray, k: int, editor, skeleton: Skeleton):
+    """A rotation's pivot in graph frame ``k``: its joint's vertex there, or its point."""
+    if isinstance(c.pivot, str):
+        return V0[k * editor.Jg + editor.graph.joint_vertex[skeleton.index(c.pivot)]]
+    return np.asarray(c.pivot, dtype=np.float64)
 
 
 def edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton: Skeleton):
@@ -648,25 +782,10 @@ def edge_transform(spec: EditSpec, frame: int, positions: np.ndarray, skeleton: 
     pivot, an all-joint ``offset`` for a translation; an all-joint ``position``
     for whatever rigid motion best carries the frame there.
     """
-    from .rotations import kabsch
-
     found = None
     for c in spec.constraints:
-        if c.joint is not None or not c.frames[0] <= frame <= c.frames[1]:
-            continue
-        P = positions[frame]
-        if c.kind == "fixed":
-            found = (np.eye(3), np.zeros(3))
-        elif c.kind == "offset":
-            found = (np.eye(3), np.asarray(c.vector, dtype=np.float64))
-        elif c.kind == "rotate":
-            pivot = P[skeleton.index(c.pivot)] if isinstance(c.pivot, str) else \
-                np.asarray(c.pivot, dtype=np.float64)
-            found = (c.rotation, pivot - c.rotation @ pivot)
-        else:
-            target = np.broadcast_to(c.vector, P.shape)
-            R = kabsch(P, target)
-            found = (R, target.mean(0) - R @ P.mean(0))
+        if c.joint is None and c.frames[0] <= frame <= c.frames[1]:
+            found = c.edge(positions[frame], skeleton)
     return found
 
 
@@ -865,8 +984,7 @@ class EditSession:
                     R, t = edge_transform(spec, f, P, sk)
                     anchors[f] = Anchor(f, R, t)
             else:
-                disp = np.zeros(3) if c.kind == "fixed" else \
-                    c.vector if c.kind == "offset" else c.vector - P[c.frames[0], c.joint]
+                disp = c.displacement(P)
                 joint_constraints.append((c.joint, c.frames[0], c.frames[1], disp))
         g1 = self.graph_frames[1]
         for f in (g0, g1):
@@ -938,22 +1056,21 @@ class EditSession:
         if H is not None:
             up = up_vector(self.up)
             verts = np.arange((a - g0) * Jg, (b - g0 + 1) * Jg)
-            world.append(WorldRows(Ground(H, up), verts, np.zeros(len(verts)), "outside",
-                                   "ground", axes=np.abs(up), cap=cap))
+            world.append(OutsideRows(Ground(H, up), verts, np.zeros(len(verts)), "ground",
+                                     axes=np.abs(up), cap=cap))
         for x in spec.avoid:
             cols = np.arange(Jg) if x.joints is None else \
                 np.unique(editor.graph.joint_vertex[x.joints])
             frames = np.arange(x.frames[0], x.frames[1] + 1) - g0
             verts = (frames[:, None] * Jg + cols[None]).ravel()
-            world.append(WorldRows(spec.objects[x.object], verts, np.full(len(verts), x.margin),
-                                   "outside", x.object, cap=cap))
+            world.append(OutsideRows(spec.objects[x.object], verts,
+                                     np.full(len(verts), x.margin), x.object, cap=cap))
         for j, f, name, L, _ in spec.object_distances:
             shape = spec.objects[name]
             v = (f - g0) * Jg + editor.graph.joint_vertex[j]
             if L is None:
                 L = float(distance_to(shape, self.positions[f, j][None])[0])
-            world.append(WorldRows(shape, np.array([v]), np.array([L]), "distance", name,
-                                   cap=cap))
+            world.append(DistanceRows(shape, np.array([v]), np.array([L]), name, cap=cap))
         return world
 
     def solve(self, track_energy: bool = False, fresh: bool = False,

@@ -60,7 +60,9 @@ MAX_KEPT_ITERATIONS = 100
 
 @dataclass
 class WorldRows:
-    """Inequality and distance rows over graph vertices, solved by :func:`solve_kept`.
+    """Rows over graph vertices that keep them against a shape of the world, solved by
+    :func:`solve_kept`: an inequality (:class:`OutsideRows`) or a distance
+    (:class:`DistanceRows`). A new kind is one subclass with these three methods.
 
     Attributes
     ----------
@@ -70,7 +72,6 @@ class WorldRows:
     margins : (m,) float
         For an inequality, how far outside the shape each vertex must stay
         (negative: it may be that far inside); for a distance, the length.
-    kind : {"outside", "distance"}
     name : str
         For the report (``"ground"``, an object's name).
     axes : (3,) float
@@ -82,26 +83,25 @@ class WorldRows:
     shape: Shape
     vertices: np.ndarray
     margins: np.ndarray
-    kind: str
     name: str
     axes: np.ndarray = field(default_factory=lambda: np.ones(3))
     cap: float = np.inf
     correction: np.ndarray = field(init=False)
     active: np.ndarray = field(init=False)
 
+    #: Whether every row holds from the start (an equality) or joins when broken.
+    starts_active = False
+
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, dtype=np.int64)
         self.margins = np.asarray(self.margins, dtype=np.float64)
         self.axes = np.asarray(self.axes, dtype=np.float64)
         self.correction = np.zeros(len(self.vertices))
-        self.active = np.full(len(self.vertices), self.kind == "distance")
+        self.active = np.full(len(self.vertices), self.starts_active)
 
     def violation(self, V: np.ndarray) -> np.ndarray:
-        """(m,) float: how far each vertex is inside (``outside``) or off its length."""
-        X = V[self.vertices]
-        if self.kind == "outside":
-            return self.shape.depth(X) + self.margins
-        return np.abs(distance_to(self.shape, X) - self.margins)
+        """(m,) float: how far each vertex is from what its row asks (0: kept)."""
+        raise NotImplementedError
 
     def step(self, V: np.ndarray, tol: float) -> tuple[bool, bool]:
         """Update the rows from the solution V (n, 3).
@@ -109,12 +109,21 @@ class WorldRows:
         Returns ``(added, unmet)``: rows were added (the factor changes), and
         some row is still off by more than ``tol`` (its target moves).
         """
-        X = V[self.vertices]
-        if self.kind == "distance":
-            err = distance_to(self.shape, X) - self.margins
-            self.correction = np.clip(self.correction - err, -self.cap, self.cap)
-            return False, bool(np.abs(err).max(initial=0.0) > tol)
-        depth = self.shape.depth(X) + self.margins
+        raise NotImplementedError
+
+    def rows(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(vertices, targets, axes) of the active rows, targets from the solution V."""
+        raise NotImplementedError
+
+
+class OutsideRows(WorldRows):
+    """Vertices kept outside a shape (the ground, an object to ``avoid``): an active set."""
+
+    def violation(self, V: np.ndarray) -> np.ndarray:
+        return self.shape.depth(V[self.vertices]) + self.margins
+
+    def step(self, V: np.ndarray, tol: float) -> tuple[bool, bool]:
+        depth = self.violation(V)
         new = ~self.active & (depth > tol)
         self.active |= new
         # the multiplier of an inequality: grows while the row is inside, shrinks (never below
@@ -126,20 +135,34 @@ class WorldRows:
         return bool(new.any()), bool(unmet.any())
 
     def rows(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(vertices, targets, axes) of the active rows, targets from the solution V.
-
-        An inequality's row pulls a vertex inside out to its (corrected) offset
-        surface and holds a vertex outside where it is (passive).
-        """
+        """A vertex inside is pulled out to its (corrected) offset surface, one outside is
+        held where it is (passive)."""
         idx = np.flatnonzero(self.active)
         X = V[self.vertices[idx]]
-        if self.kind == "distance":
-            t = at_distance_targets(self.shape, X, self.margins[idx] + self.correction[idx])
-        else:
-            margin = self.margins[idx] + self.correction[idx]
-            q, n = self.shape.nearest_surface(X)
-            inside = self.shape.depth(X) + margin > 0
-            t = np.where(inside[:, None], q + margin[:, None] * n, X)
+        margin = self.margins[idx] + self.correction[idx]
+        q, n = self.shape.nearest_surface(X)
+        inside = self.shape.depth(X) + margin > 0
+        t = np.where(inside[:, None], q + margin[:, None] * n, X)
+        return self.vertices[idx], t, np.broadcast_to(self.axes, (len(idx), 3))
+
+
+class DistanceRows(WorldRows):
+    """Vertices kept at a distance from a shape (object ``distances``): equalities."""
+
+    starts_active = True
+
+    def violation(self, V: np.ndarray) -> np.ndarray:
+        return np.abs(distance_to(self.shape, V[self.vertices]) - self.margins)
+
+    def step(self, V: np.ndarray, tol: float) -> tuple[bool, bool]:
+        err = distance_to(self.shape, V[self.vertices]) - self.margins
+        self.correction = np.clip(self.correction - err, -self.cap, self.cap)
+        return False, bool(np.abs(err).max(initial=0.0) > tol)
+
+    def rows(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        idx = np.flatnonzero(self.active)
+        X = V[self.vertices[idx]]
+        t = at_distance_targets(self.shape, X, self.margins[idx] + self.correction[idx])
         return self.vertices[idx], t, np.broadcast_to(self.axes, (len(idx), 3))
 
 

@@ -453,3 +453,30 @@ def test_live_mesh_follows_clip_joint_order(meshes_dir, adult_clip, bind_cache):
     with pytest.raises(MotionlapError, match="no joints"):
         LiveMesh(meshes_dir / ADULT_6K, meshes_dir / ADULT_SKELETON, renamed,
                  cache_dir=bind_cache, quiet=True)
+
+
+def test_a_new_skinning_method_is_one_registration(adult, tmp_path, monkeypatch):
+    """Rigid skinning (each vertex follows its nearest bone) added from outside the module:
+    bound, cached, loaded back and deformed like the built-in methods."""
+    from motionlap.skinning import bind as binding
+    from motionlap.skinning.bind import SkinningMethod, joint_transforms, lbs, lbs_matrix
+
+    V, F, skeleton, _ = adult
+
+    def bind_rigid(V, F, bones, skeleton, params, quiet, path, timings):
+        rest = skeleton.rest_positions()
+        nearest = np.argmin(np.linalg.norm(V[:, None] - rest[None], axis=2), axis=1)
+        W = np.eye(skeleton.num_joints)[nearest]
+        return W, {"lbs_matrix": lbs_matrix(V, W)}
+
+    def deform_rigid(b, P, skeleton, twist):
+        return lbs(b.data["lbs_matrix"], *joint_transforms(skeleton, P, twist))
+
+    monkeypatch.setattr(binding, "SKINNING_METHODS", dict(binding.SKINNING_METHODS))
+    binding.register_method(SkinningMethod("rigid", {}, ("lbs_matrix",), on_tets=False,
+                                           bind=bind_rigid, deform=deform_rigid))
+    b = bind(V, F, skeleton, "rigid", cache_dir=str(tmp_path), quiet=True)
+    rest = b.deform(skeleton.rest_positions(), skeleton)
+    assert np.allclose(rest, V, atol=1e-9)
+    again = bind(V, F, skeleton, "rigid", cache_dir=str(tmp_path), quiet=True)
+    assert again.timings["cached"] and np.array_equal(again.joint_weights, b.joint_weights)

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from motionlap.toolkit.bvh import read_bvh
@@ -200,3 +201,37 @@ def test_every_section_names_its_line(bundled_walk, tmp_path, case):
     assert message.startswith(f"{edits}:{line}: "), message
     for w in words:
         assert w in message, message
+
+
+def test_a_new_constraint_kind_is_one_class_and_one_registration(bundled_walk, monkeypatch):
+    """``"raise": h``: the joint lifted by h along +Y, added from outside the module; the
+    reader accepts its key, the edit meets it, the document writes it back."""
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    import motionlap.toolkit.edits as edits
+    from motionlap.toolkit.edits import Offset, apply_edits, parse_edits
+
+    monkeypatch.setattr(edits, "CONSTRAINT_KINDS", dict(edits.CONSTRAINT_KINDS))
+
+    @edits.constraint_kind
+    @dataclass
+    class Raise(Offset):
+        kind: ClassVar[str] = "raise"
+
+        def read(self, r, where, c):
+            self.vector = np.array([0.0, r.number(c, where + ".raise", c["raise"]), 0.0])
+
+        def value_json(self):
+            return float(self.vector[1])
+
+    m = read_bvh(bundled_walk)
+    doc = {"constraints": [{"frames": [0, 0], "fixed": True},
+                           {"joint": "LeftHand", "frame": 40, "raise": 2.0}]}
+    spec = parse_edits(doc, m.skeleton, m.num_frames)
+    assert isinstance(spec.constraints[1], Raise)
+    assert spec.to_json(m.skeleton)["constraints"][1]["raise"] == 2.0
+    out = apply_edits(m, spec)
+    j = m.skeleton.index("LeftHand")
+    moved = out.positions[40, j] - out.original[40, j]
+    assert np.allclose(moved, [0, 2.0, 0], atol=0.02 * 2.0)
