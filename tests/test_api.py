@@ -174,3 +174,10 @@ def test_the_reference_builds_without_warnings(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "motionlap.retarget" in (tmp_path / "html" / "index.html").read_text()
+
+
+@pytest.mark.parametrize("layer", [name for name in LAYERS if name != "motionlap"])
+def test_the_reference_lists_every_module_of_a_layer(layer):
+    listed = (REPO_ROOT / "docs" / "api" / f"{layer}.rst").read_text().split()
+    modules = {p.stem for p in (REPO_ROOT / layer).glob("*.py") if not p.stem.startswith("_")}
+    assert modules <= set(listed), sorted(modules - set(listed))

@@ -15,15 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bones import FOOT_PATTERNS
 from .errors import MotionlapError
 from .skeleton import Skeleton, up_vector
-
-_FOOT_PATTERNS = {
-    "left": [r"^left_?toe_?base$", r"^left_?toe$", r"^left_?foot$", r"^left_?ankle$",
-             r"^l_?toe", r"^l_?foot$", r"^l_?ankle$", r"^lfoot$", r"^ltoe"],
-    "right": [r"^right_?toe_?base$", r"^right_?toe$", r"^right_?foot$", r"^right_?ankle$",
-              r"^r_?toe", r"^r_?foot$", r"^r_?ankle$", r"^rfoot$", r"^rtoe"],
-}
 
 
 def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
@@ -32,7 +26,7 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
     An ankle found without a toe takes its children named ``toe`` (one per
     toe on rigs that name them so).
 
-    CMU's names first (:data:`_FOOT_PATTERNS`); a skeleton named otherwise
+    CMU's names first (:data:`motionlap.toolkit.bones.FOOT_PATTERNS`); a skeleton named otherwise
     (Mixamo, KayKit's ``foot.l``, a glTF rig...) through its human bones
     (:func:`motionlap.toolkit.humanoid.humanoid_map`: the foot, the toes, and the toes'
     End Site or leaf child).
@@ -45,7 +39,7 @@ def foot_joints(skeleton: Skeleton) -> dict[str, np.ndarray]:
     """
     out = {}
     names = [n.lower() for n in skeleton.names]
-    for side, patterns in _FOOT_PATTERNS.items():
+    for side, patterns in FOOT_PATTERNS.items():
         found = [j for j, n in enumerate(names)
                  if any(re.match(p, n) for p in patterns) and not skeleton.end_site[j]]
         if found and not any("toe" in names[j] for j in found):

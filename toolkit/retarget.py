@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .bones import HANDS, TOUCHED_BODY_PARTS
 from .errors import MotionlapError
 from .fitting import motion_from_positions
 from .contacts import (Contacts, contact_runs, detect_contacts, feet_ground, foot_joints,
@@ -36,8 +37,6 @@ from .solver import MotionLaplacianEditor, SolverSettings
 CLOSE_FRACTION = 0.08        # within a body: closer than this share of the height is a contact
 INTERACTION_FRACTION = 0.06  # between two bodies
 CONTACT_WEIGHT_FACTOR = 20.0
-BODY_PARTS = ("Hips", "Spine", "Spine1", "Head", "LeftUpLeg", "RightUpLeg")
-HANDS = ("LeftHand", "RightHand")
 
 
 def joint_map(source: Skeleton, target: Skeleton, mapping: dict | None = None) -> np.ndarray:
@@ -404,7 +403,8 @@ def _body_distances(ch: Character, base: int) -> list:
     distances = []
     Ps = ch.source.positions()
     thr = CLOSE_FRACTION * ch.source.skeleton.height()
-    for f, a, b, d in _close_pairs(Ps, ch.source.skeleton, thr, HANDS, HANDS + BODY_PARTS):
+    for f, a, b, d in _close_pairs(Ps, ch.source.skeleton, thr, HANDS,
+                                   HANDS + TOUCHED_BODY_PARTS):
         ta = _target_of(ch, a)
         tb = _target_of(ch, b)
         if ta is not None and tb is not None:

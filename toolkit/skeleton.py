@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .bones import JOINT_SYNONYMS
 from .errors import MotionlapError
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
@@ -24,18 +25,6 @@ JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
 ZERO_OFFSET_FRACTION = 1e-6
 UP_AXES = {"+X": (0, 1.0), "-X": (0, -1.0), "+Y": (1, 1.0), "-Y": (1, -1.0),
            "+Z": (2, 1.0), "-Z": (2, -1.0)}
-
-
-# Limb names of the CMU MotionBuilder-friendly release and their 3dsMax-friendly
-# counterparts (and back). Only names that cannot mean another bone are listed:
-# "LeftShoulder" is the clavicle in one and the upper arm in the other, so it is
-# never translated.
-JOINT_SYNONYMS = {
-    "UpLeg": ("Hip", "Thigh"), "Leg": ("Knee", "Shin"), "Foot": ("Ankle",),
-    "ToeBase": ("Toe",), "Arm": ("UpperArm",), "ForeArm": ("Elbow",), "Hand": ("Wrist",),
-    "Hip": ("UpLeg",), "Knee": ("Leg",), "Ankle": ("Foot",), "Toe": ("ToeBase",),
-    "Elbow": ("ForeArm",), "Wrist": ("Hand",),
-}
 
 
 def up_vector(up_axis: str) -> np.ndarray:
@@ -119,7 +108,7 @@ class Skeleton:
         """Index of a joint by name.
 
         Exact first, then case-insensitive, then through the unambiguous
-        synonyms of the two CMU conversions (:data:`JOINT_SYNONYMS`:
+        synonyms of the two CMU conversions (:data:`motionlap.toolkit.bones.JOINT_SYNONYMS`:
         MotionBuilder ``RightFoot`` is 3dsMax ``RightAnkle``...), used only
         when the name itself is absent.
         """
