@@ -59,7 +59,7 @@ def retarget_job(clip: str, target: str, out_dir: str, scale: float = 1.0,
 
 
 def skin_job(mesh: str, skeleton: str, motion: str, out_dir: str,
-             method: str = "biharmonic") -> dict:
+             method: str = "bbw") -> dict:
     """``motionlap skin MESH --skeleton S --motion M -o OUT/<skeleton>/<motion>.glb``."""
     out = os.path.join(out_dir, _stem(skeleton), _stem(motion) + ".glb")
     return {"id": f"skin:{_stem(skeleton)}/{_stem(motion)}", "kind": "skin",

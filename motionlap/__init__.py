@@ -256,7 +256,7 @@ def _target(target):
 
 
 def skin(mesh: str | os.PathLike, skeleton: str | os.PathLike, motion: str | os.PathLike,
-         output: str | os.PathLike, method: str = "biharmonic") -> None:
+         output: str | os.PathLike, method: str = "bbw") -> None:
     """Bind a mesh to a skeleton and write it animated by a clip (``.glb``).
 
     Parameters
@@ -269,9 +269,10 @@ def skin(mesh: str | os.PathLike, skeleton: str | os.PathLike, motion: str | os.
         A BVH on that skeleton (same joint names, its rest pose).
     output : str or PathLike
         The animated glTF binary.
-    method : {"biharmonic", "bbw", "laplacian"}
-        Skinning weights and deformation (libigl): bounded biharmonic weights,
-        biharmonic coordinates, or a Laplacian deformation.
+    method : {"bbw", "biharmonic", "laplacian"}
+        Skinning weights and deformation (libigl): bounded biharmonic weights
+        (the default, as everywhere: its ``.glb`` skin is exact), biharmonic
+        coordinates, or a Laplacian deformation.
     """
     from motionlap.skinning.files import skin as skin_files
 

@@ -22,7 +22,6 @@ import sys
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO_ROOT))
 
 from motionlap.skinning.mesh_io import check_for_tetgen, save_mesh  # noqa: E402
 from motionlap.skinning.procedural import character_mesh, skeleton_json_doc  # noqa: E402

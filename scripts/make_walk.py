@@ -17,7 +17,6 @@ import sys
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO_ROOT))
 
 from motionlap.toolkit.bvh import read_bvh, write_bvh  # noqa: E402
 from motionlap.toolkit.contacts import detect_contacts, foot_joints, joint_slides  # noqa: E402

@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO_ROOT))
 
 from motionlap.skinning.bind import METHODS, bind  # noqa: E402
 from motionlap.skinning.mesh_io import load_mesh  # noqa: E402

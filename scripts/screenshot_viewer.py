@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
 
 from motionlap.toolkit.io import load_motion  # noqa: E402
 from motionlap.toolkit.paths import BUNDLED_CLIP  # noqa: E402

@@ -771,7 +771,7 @@ def binding_key(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str,
     return h.hexdigest()[:32]
 
 
-def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "biharmonic",
+def bind(V: np.ndarray, F: np.ndarray, skeleton: Skeleton, method: str = "bbw",
          params: dict | None = None, cache_dir: str | None | bool = None,
          quiet: bool = False, path: str | None = None) -> Binding:
     """Bind a closed mesh to a skeleton rest pose (cached on disk).
@@ -884,6 +884,10 @@ register_method(SkinningMethod(
     deform=lambda b, P, skeleton, twist: b._laplacian(*_transforms(skeleton, P, twist,
                                                                    "laplacian"))))
 
+#: The method every command and function uses unless told otherwise (``skin``, ``retarget
+#: --mesh``, ``view --mesh``, batch, the API): closest to an artist's weights, the fastest
+#: frame, and the ``.glb``'s skin reproduces it exactly (see the README's table).
+DEFAULT_METHOD = "bbw"
 #: The method names, and each one's defaults and arrays (views of :data:`SKINNING_METHODS`).
 METHODS = tuple(SKINNING_METHODS)
 DEFAULT_PARAMS = {name: m.params for name, m in SKINNING_METHODS.items()}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from motionlap.toolkit.io import add_clip_options
 
-from .bind import METHODS as SKIN_METHODS
+from .bind import DEFAULT_METHOD, METHODS as SKIN_METHODS
 from .files import retarget_files, skin
 
 
@@ -78,8 +78,8 @@ def register(sub) -> None:
                    help="write a character's meshopt-compressed buffers decoded (for tools "
                         "without EXT_meshopt_compression, e.g. Blender)")
     q.add_argument("--mesh", action="append", help="target mesh (with -o OUT.glb)")
-    q.add_argument("--method", choices=SKIN_METHODS, default="bbw",
-                   help="skinning of --mesh (default bbw: its .glb skin is exact)")
+    q.add_argument("--method", choices=SKIN_METHODS, default=DEFAULT_METHOD,
+                   help=f"skinning of --mesh (default {DEFAULT_METHOD}: its .glb skin is exact)")
     q.add_argument("--map", help="joint map JSON {target: source} (default: CMU names)")
     q.add_argument("--scale", type=float, default=1.0,
                    help="source units to target units (CMU units to metres: 0.056444)")
@@ -95,8 +95,9 @@ def register(sub) -> None:
                    help="BVH on that skeleton (same joint names; rest pose = the skeleton's)")
     q.add_argument("-o", "--output", required=True, help="animated glTF binary (.glb)")
     q.add_argument("--cache", help="per-frame point cache (.npz: vertices (F,V,3), faces)")
-    q.add_argument("--method", choices=SKIN_METHODS, default="biharmonic",
-                   help="skinning weights / deformation (default biharmonic)")
+    q.add_argument("--method", choices=SKIN_METHODS, default=DEFAULT_METHOD,
+                   help=f"skinning weights / deformation (default {DEFAULT_METHOD}: its .glb "
+                        "skin is exact)")
     q.add_argument("--sequence", help="also write one mesh per frame into this folder")
     q.add_argument("--sequence-format", choices=["obj", "ply"], default="obj")
     q.add_argument("--bind-cache", help="folder for cached bindings (default ~/.cache/motionlap)")

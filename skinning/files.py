@@ -71,7 +71,7 @@ def motion_on_skeleton(motion: Motion, skeleton: Skeleton, motion_path: str,
     return Motion(skeleton, motion.rotations[:, order], translations, motion.frame_time)
 
 
-def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "biharmonic",
+def skin(mesh: str, skeleton: str, motion: str, output: str, method: str = "bbw",
          cache: str | None = None, sequence: str | None = None, sequence_format: str = "obj",
          bind_cache: str | None = None, quiet: bool = False) -> int:
     """``motionlap skin`` as a function (``retarget --mesh`` and the demo call it).
@@ -124,7 +124,7 @@ def _check_glb(out: str) -> None:
 
 
 def skin_payloads(mesh: str, skeleton: str, source: Motion, motion_path: str, output: str,
-                  method: str = "biharmonic", cache: str | None = None,
+                  method: str = "bbw", cache: str | None = None,
                   bind_cache: str | None = None, quiet: bool = False):
     """Bind and deform, write nothing: returns ``([(path, payload)], vertices, faces)``.
 

@@ -30,7 +30,7 @@ class LiveMesh:
     clip_skeleton : Skeleton
         Skeleton of the positions given to :meth:`deform`; it must have the
         same joint names (any order).
-    method : {"biharmonic", "bbw", "laplacian"}
+    method : {"bbw", "biharmonic", "laplacian"}
     cache_dir : str, optional
         Bind cache folder (default ``~/.cache/motionlap``).
     quiet : bool
@@ -42,7 +42,7 @@ class LiveMesh:
     """
 
     def __init__(self, mesh_path, skeleton_path, clip_skeleton: Skeleton,
-                 method: str = "biharmonic", cache_dir: str | None = None, quiet: bool = False):
+                 method: str = "bbw", cache_dir: str | None = None, quiet: bool = False):
         from .bind import bind
         from .mesh_io import load_mesh
         self.skeleton, _ = read_skeleton_json(skeleton_path)

@@ -90,3 +90,25 @@ def test_a_clip_on_another_rig_is_told_to_retarget_first(cmu_clip, characters_di
         attach_motion(rig, load_motion(clip).skeleton)
     assert "retarget it onto the character first (motionlap retarget CLIP --to CHARACTER" \
         in e.value.message
+
+
+def test_every_way_to_skin_has_the_one_default_method():
+    """skin, retarget --mesh, view --mesh, batch and the API: bind.DEFAULT_METHOD."""
+    import inspect
+
+    import motionlap
+    from motionlap.batch.jobs import skin_job
+    from motionlap.skinning import files, live
+    from motionlap.skinning.bind import DEFAULT_METHOD, bind
+    from motionlap.toolkit.cli import build_parser
+
+    def default(f):
+        return inspect.signature(f).parameters["method"].default
+
+    for f in (bind, files.skin, files.skin_payloads, files.retarget_files, live.LiveMesh,
+              skin_job, motionlap.skin):
+        assert default(f) == DEFAULT_METHOD, f
+    parser = build_parser()
+    for argv in (["skin", "m.obj", "--skeleton", "s.json", "--motion", "c.bvh", "-o", "o.glb"],
+                 ["retarget", "c.bvh", "--to", "s.json", "-o", "o.bvh"]):
+        assert parser.parse_args(argv).method == DEFAULT_METHOD
