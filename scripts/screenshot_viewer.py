@@ -33,16 +33,30 @@ def start_edits(path: Path, num_frames: int, frame: int) -> None:
         {"joint": "LeftFoot", "frames": [frame - 25, frame + 25], "fixed": True}]}))
 
 
+#: The window the screenshot is of (asked for: without a GPU the viewer opens smaller).
+WIDTH, HEIGHT = 1280, 800
+
+
+def window_size(x, wid: str) -> tuple[int, int]:
+    geo = dict(line.split("=") for line in x("getwindowgeometry", "--shell", wid).splitlines()
+               if "=" in line)
+    return int(geo["WIDTH"]), int(geo["HEIGHT"])
+
+
 def drag_and_shoot(x, wid: str, out: str, env: dict) -> None:
-    """Drag the vertex at the window's centre up and right, then screenshot the screen."""
+    """Drag the focused vertex (``--focus`` draws it at the window's centre) up and right,
+    then screenshot the screen."""
     x("windowmove", wid, 0, 0)
     time.sleep(3)
-    x("mousemove", "--window", wid, 640, 400)
+    w, h = window_size(x, wid)
+    cx, cy = w // 2, h // 2
+    x("mousemove", "--window", wid, cx, cy)
     time.sleep(0.3)
     x("mousedown", 1)
+    time.sleep(0.4)
     for i in range(1, 9):
-        time.sleep(0.2)
-        x("mousemove", "--window", wid, 640 + 5 * i, 400 - 10 * i)
+        time.sleep(0.25)
+        x("mousemove", "--window", wid, cx + 5 * i, cy - 10 * i)
     x("mouseup", 1)
     time.sleep(4)
     subprocess.run(["import", "-window", "root", out], env=env, check=True)
@@ -56,7 +70,7 @@ def main() -> int:
     args = p.parse_args()
     m = load_motion(args.clip)
     frame = args.frame if args.frame is not None else m.num_frames // 2
-    with virtual_display(160) as display:
+    with virtual_display(160, f"{WIDTH + 100}x{HEIGHT + 100}x24") as display:
         env = {**os.environ, "DISPLAY": display}
 
         def x(*a):
@@ -69,7 +83,9 @@ def main() -> int:
             view = subprocess.Popen([sys.executable, "-m", "motionlap", "view", args.clip,
                                      "--edits", str(edits),
                                      "--focus", f"RightFoot@{frame}", "--out", tmp,
-                                     "--restore", "no", "--ghosts", "12"], env=env, cwd=REPO,
+                                     "--restore", "no", "--ghosts", "12",
+                                     "--width", str(WIDTH), "--height", str(HEIGHT)],
+                                    env=env, cwd=REPO,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             wid = ""
             for _ in range(120):

@@ -12,13 +12,19 @@ def test_an_installed_package_is_imported():
     assert optional_import("numpy.linalg", "arrays") is np.linalg
 
 
+def not_installed(monkeypatch, top: str) -> None:
+    """As if package ``top`` were not installed, even where other tests imported it."""
+    for name in [n for n in sys.modules if n == top or n.startswith(top + ".")] + [top]:
+        monkeypatch.setitem(sys.modules, name, None)
+
+
 def test_a_missing_package_names_itself_and_its_extra(monkeypatch):
-    monkeypatch.setitem(sys.modules, "igl", None)    # as if libigl were not installed
+    not_installed(monkeypatch, "igl")
     with pytest.raises(MissingDependency) as e:
         optional_import("igl.copyleft.tetgen", "tet meshing")
     assert e.value.message == ("tet meshing needs the Python package 'libigl': "
                                "pip install 'motionlap[skinning]'")
-    monkeypatch.setitem(sys.modules, "PIL", None)
+    not_installed(monkeypatch, "PIL")
     with pytest.raises(MissingDependency, match=r"'pillow': pip install 'motionlap\[viewer\]'"):
         optional_import("PIL.Image", "textures")
 

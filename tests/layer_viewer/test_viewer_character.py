@@ -209,7 +209,7 @@ def test_a_texture_that_cannot_be_decoded_falls_back_to_the_base_colour_once(
     motion = load_motion(f"{character(characters_dir, MANNY_ANIMS)}#Rig_Medium|Idle_A")
     live = LiveRig(path, motion.skeleton, quiet=True)
     live.quiet = False
-    monkeypatch.setattr(live, "_image_bytes", lambda i: (b"not a picture", "image/png"))
+    monkeypatch.setattr(live.rig.doc, "image_bytes", lambda i: (b"not a picture", "image/png"))
     parts = live.parts()
     assert all(p.image is None and p.uv is None for p in parts)
     assert all(np.allclose(p.color, 1.0) for p in parts)
@@ -223,7 +223,8 @@ def test_without_pillow_png_and_jpeg_textures_are_read_by_open3d(characters_dir,
 
     from motionlap.viewer.drawing import decode_image
 
-    monkeypatch.setitem(sys.modules, "PIL", None)       # import PIL fails
+    for name in [n for n in sys.modules if n.startswith("PIL.")] + ["PIL"]:
+        monkeypatch.setitem(sys.modules, name, None)    # import PIL (and PIL.Image) fails
     for where, clip in ((MANNY, f"{character(characters_dir, MANNY_ANIMS)}#Rig_Medium|Idle_A"),
                         (CESIUM, f"{character(characters_dir, CESIUM)}#animation0")):
         live = LiveRig(character(characters_dir, where), load_motion(clip).skeleton,
