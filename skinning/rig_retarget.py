@@ -162,7 +162,7 @@ def solve_skeleton(rig: Rig, source: Skeleton, mapping: dict | None = None,
     used = [b for b in SOLVED_BONES if b in bones and (b in src_bones or b in overrides)]
     if "hips" not in used:
         raise MotionlapError("cannot pair the hips of the clip and the character: give a joint "
-                             "map (--map)", rig.path)
+                             "map (mapping=, --map)", rig.path)
     P = rig.rest_positions() @ turn.T
     names, parents, joints, solve_map, pairs, end = [], [], [], {}, [], []
     slot = {}

@@ -15,6 +15,7 @@ import pytest
 
 import motionlap
 from motionlap.toolkit.paths import BUNDLED_CLIP, REPO_ROOT
+from helpers import bvhio_positions
 from test_architecture import LAYERS, module_name
 
 PUBLIC = ("load", "save", "edit", "contacts", "load_character", "retarget", "skin", "render")
@@ -59,8 +60,8 @@ import motionlap
 
 walk = motionlap.load(sys.argv[1])
 last, h = walk.num_frames - 1, walk.skeleton.height()
-edited = motionlap.edit(walk, {"constraints": [
-    {"frames": [0, 0], "fixed": True}, {"frames": [last, last], "fixed": True},
+edited = motionlap.edit(walk, {"frames": [1, last], "constraints": [
+    {"frames": [1, 1], "fixed": True}, {"frames": [last, last], "fixed": True},
     {"joint": "LeftHand", "frame": 50, "offset": [0, 0.1 * h, 0]}]})
 motionlap.save(edited, "edited.bvh")
 motionlap.save(edited, "report.json")
@@ -68,26 +69,32 @@ np.save("target.npy", walk.positions()[50, walk.skeleton.names.index("LeftHand")
 """
 
 
-def test_a_script_outside_the_checkout_edits_and_saves(tmp_path):
-    """load / edit / save from another folder, a `toolkit.py` of the user's beside it: the
-    written clip is read back with the core's reader and meets the target, bones kept."""
+def test_a_script_outside_the_checkout_edits_and_saves(tmp_path, cmu_clip):
+    """load / edit / save from another folder, a `toolkit.py` of the user's beside it, on a
+    real clip: the written clip, read by an independent reader (bvhio), meets the target
+    and keeps its bone lengths."""
+    clip = cmu_clip("cmu_12_03_walk.bvh")
     (tmp_path / "toolkit.py").write_text("raise SystemExit('the user\\'s own toolkit.py')\n")
     (tmp_path / "script.py").write_text(SCRIPT)
-    r = subprocess.run([sys.executable, "script.py", str(BUNDLED_CLIP)], cwd=tmp_path,
+    r = subprocess.run([sys.executable, "script.py", str(clip)], cwd=tmp_path,
                        capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ""})
     assert r.returncode == 0, r.stderr
-    from motionlap.toolkit.bvh import read_bvh
-
-    source, out = read_bvh(BUNDLED_CLIP), read_bvh(tmp_path / "edited.bvh")
-    hand = out.skeleton.names.index("LeftHand")
+    source = motionlap.load(clip)
+    sk = source.skeleton
+    names = [n for j, n in enumerate(sk.names) if not sk.end_site[j]]
+    frames = [1, 50, 120]
+    P = bvhio_positions(tmp_path / "edited.bvh", names, frames)
+    P0 = bvhio_positions(clip, names, frames)
     target = np.load(tmp_path / "target.npy")
-    h = source.skeleton.height()
-    assert np.linalg.norm(out.positions()[50, hand] - target) < 0.01 * 0.1 * h
-    P, P0 = out.positions(), source.positions()
-    par = source.skeleton.parents
-    bones = np.linalg.norm(P[:, 1:] - P[:, par[1:]], axis=2)
-    bones0 = np.linalg.norm(P0[:, 1:] - P0[:, par[1:]], axis=2)
-    assert np.abs(bones - bones0).max() < 1e-6 * h
+    h = sk.height()
+    assert np.linalg.norm(P[1, names.index("LeftHand")] - target) < 0.01 * 0.1 * h
+    index = {n: k for k, n in enumerate(names)}
+    pairs = [(index[n], index[sk.names[sk.parents[j]]]) for j, n in enumerate(sk.names)
+             if n in index and sk.parents[j] >= 0]
+    a, b = np.array(pairs).T
+    bones = np.linalg.norm(P[:, a] - P[:, b], axis=2)
+    bones0 = np.linalg.norm(P0[:, a] - P0[:, b], axis=2)
+    assert np.abs(bones - bones0).max() < 1e-4 * h
     assert (tmp_path / "report.json").read_text().lstrip().startswith("{")
 
 

@@ -60,7 +60,7 @@ def joint_map(source: Skeleton, target: Skeleton, mapping: dict | None = None) -
                                      "in the clip") from None
     if out[0] < 0:
         raise MotionlapError(f"the target root {target.names[0]!r} has no joint in the source: "
-                             "give a joint map (--map MAP.json)")
+                             "give a joint map (mapping=, --map MAP.json)")
     return out
 
 

@@ -260,7 +260,7 @@ def render_clip(motion, edits, output: str, width: int = 1280, height: int = 720
     sc.check_size(width, height)
     sc.check_ghosts(ghost_every)
     if frame is not None and not 0 <= frame < motion.num_frames:
-        raise MotionlapError(f"--frame: frame {frame} is out of range: the clip has frames "
+        raise MotionlapError(f"frame (--frame): {frame} is out of range: the clip has frames "
                              f"0..{motion.num_frames - 1}")
     picture = ChunkPicture(motion, edits, width, height, ghost_every, verbose, character)
     if os.path.splitext(output)[1].lower() == ".png":

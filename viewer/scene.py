@@ -600,7 +600,7 @@ def check_size(width: int, height: int, what: str = "the picture") -> None:
     """Refuse a window or picture size Filament cannot draw, before it sees it."""
     from motionlap.toolkit.errors import MotionlapError
 
-    for name, v in (("--width", width), ("--height", height)):
+    for name, v in (("width (--width)", width), ("height (--height)", height)):
         if isinstance(v, bool) or not isinstance(v, int) or not MIN_SIZE <= v <= MAX_SIZE:
             raise MotionlapError(f"{name}: {what} must be {MIN_SIZE} to {MAX_SIZE} pixels, "
                                  f"found {v}")
@@ -611,4 +611,5 @@ def check_ghosts(every: int) -> None:
     from motionlap.toolkit.errors import MotionlapError
 
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise MotionlapError(f"--ghosts: expected a whole number of frames >= 1, found {every}")
+        raise MotionlapError(f"ghosts (--ghosts): expected a whole number of frames >= 1, "
+                             f"found {every}")

@@ -111,11 +111,11 @@ def test_native_log_verbose_hides_nothing(capfd):
 
 
 @pytest.mark.parametrize("flags, message", [
-    (["--width", "0"], "--width: the picture must be 16 to 8192 pixels, found 0"),
-    (["--height", "-3"], "--height: the picture must be 16 to 8192 pixels, found -3"),
-    (["--width", "100000"], "--width: the picture must be 16 to 8192 pixels"),
-    (["--frame", "99999"], "--frame: frame 99999 is out of range: the clip has frames 0..359"),
-    (["--ghosts", "0"], "--ghosts: expected a whole number of frames >= 1"),
+    (["--width", "0"], "width (--width): the picture must be 16 to 8192 pixels, found 0"),
+    (["--height", "-3"], "height (--height): the picture must be 16 to 8192 pixels, found -3"),
+    (["--width", "100000"], "width (--width): the picture must be 16 to 8192 pixels"),
+    (["--frame", "99999"], "frame (--frame): 99999 is out of range: the clip has frames 0..359"),
+    (["--ghosts", "0"], "ghosts (--ghosts): expected a whole number of frames >= 1"),
 ])
 def test_render_refuses_what_filament_cannot_draw(bundled_walk, tmp_path, capsys, flags,
                                                   message):
@@ -130,7 +130,7 @@ def test_render_refuses_what_filament_cannot_draw(bundled_walk, tmp_path, capsys
 def test_view_refuses_a_window_it_cannot_open(bundled_walk, tmp_path, capsys):
     assert main(["view", str(bundled_walk), "--out", str(tmp_path), "--restore", "no",
                  "--width", "0"]) == 2
-    assert "--width: the window must be 16 to 8192 pixels" in capsys.readouterr().err
+    assert "width (--width): the window must be 16 to 8192 pixels" in capsys.readouterr().err
 
 
 def test_view_on_a_display_nobody_serves_is_a_clear_error(bundled_walk, tmp_path, capsys,

@@ -6,7 +6,7 @@ from motionlap.toolkit.bvh import read_bvh
 from motionlap.toolkit.errors import MotionlapError
 from motionlap.viewer import scene as sc
 from motionlap.viewer._open3d import BACKEND_ENV, window_backend
-from motionlap.viewer.app import presented_rows
+from motionlap.viewer.window_bench import presented_rows
 
 
 def chord_errors(paths, keep):
