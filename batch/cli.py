@@ -39,14 +39,9 @@ def plan_retarget(clips: list[str], targets: list[str], out: str, scale: float,
 
 def read_jobs_file(path: str, out: str) -> list[dict]:
     """The jobs of a JOBS.json (errors name the file and the line of the job)."""
-    from motionlap.toolkit.jsonio import load_json_with_lines
+    from motionlap.toolkit.jsonio import read_json_document
 
-    try:
-        doc = load_json_with_lines(open(path, encoding="utf-8").read())
-    except OSError as e:
-        raise MotionlapError(f"cannot read: {e.strerror}", path) from None
-    except ValueError as e:
-        raise MotionlapError(f"invalid JSON: {e}", path) from None
+    doc = read_json_document(path, "a JOBS.json")
     if not isinstance(doc, dict) or not isinstance(doc.get("jobs"), list):
         raise MotionlapError('expected {"jobs": [...]}', path)
     base = os.path.dirname(os.path.abspath(path))

@@ -6,7 +6,6 @@ all after the computation (:func:`motionlap.toolkit.io.write_outputs`).
 """
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -160,10 +159,9 @@ def load_target_skeleton(path: str) -> Skeleton:
 
 def read_joint_map(path: str) -> dict:
     """``--map MAP.json``: ``{"target joint": "source joint", ...}``, checked."""
-    try:
-        mapping = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise MotionlapError(f"cannot read the joint map: {e}", path) from None
+    from motionlap.toolkit.jsonio import read_json_document
+
+    mapping = read_json_document(path, "a joint map (JSON)")
     if not isinstance(mapping, dict) or not all(isinstance(k, str) and isinstance(v, str)
                                                 for k, v in mapping.items()):
         raise MotionlapError('expected {"target joint": "source joint", ...}', path)
@@ -379,7 +377,7 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
         raise MotionlapError(f"give one --to per clip: {len(clips)} clips, {len(targets)} --to")
     bvh_out, rig_glbs, mesh_glbs = _retarget_outputs(
         clips, targets, outputs, meshes, report,
-        list(clips) + list(targets) + meshes + [mapping])
+        list(clips) + list(targets) + meshes + [mapping, options.get("asf")])
     joint_map = read_joint_map(mapping) if mapping else None
     chars, solves, loaded = [], [], []
     for clip, to in zip(clips, targets):

@@ -27,7 +27,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from motionlap.toolkit.errors import MissingDependency, MotionlapError, optional_import
-from motionlap.toolkit.inputs import check_regular_file
+from motionlap.toolkit.inputs import ALLOW_OUTSIDE_ENV, check_regular_file, read_bytes
 from motionlap.toolkit.jsonio import load_json_with_lines
 from motionlap.toolkit.rotations import quat_to_matrix
 
@@ -54,6 +54,9 @@ DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
 GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
                        "KHR_mesh_quantization"}
 MAX_FILE_BYTES = 1 << 30
+#: The largest accessor without a buffer view (its elements are zeros, or sparse values on
+#: zeros): a count is only a number in the JSON, and zeros for 2e8 of them are gigabytes.
+MAX_VIEWLESS_ACCESSOR_BYTES = 1 << 28
 
 
 #: MIME types of image files, by extension (a URI without ``mimeType``).
@@ -242,7 +245,7 @@ class GltfDocument:
         if size > MAX_FILE_BYTES:
             raise MotionlapError(f"{size} bytes: expected a glTF file under "
                                  f"{MAX_FILE_BYTES >> 20} MiB", self.path)
-        data = Path(self.path).read_bytes()
+        data = read_bytes(self.path, MAX_FILE_BYTES)
         if data[:4] == GLB_MAGIC:
             self.json, self.glb_binary = _unpack_glb(data, self.path)
         else:
@@ -367,6 +370,8 @@ class GltfDocument:
         need = int(b.get("byteLength", 0))
         if len(data) < need:
             raise self.fail(f"buffers[{i}] has {len(data)} bytes where byteLength says {need}")
+        if uri is not None and need:
+            data = data[:need]       # a file longer than its byteLength: the rest is not ours
         self._buffers[i] = data
         return data
 
@@ -389,8 +394,6 @@ class GltfDocument:
             The contents and their MIME type (from the data URI or the file's
             extension; ``""`` when unknown).
         """
-        from motionlap.toolkit.inputs import read_bytes
-
         if not isinstance(uri, str):
             raise self.fail(f"{where}.uri: expected a string, found {type(uri).__name__}")
         if uri.startswith("data:"):
@@ -403,13 +406,28 @@ class GltfDocument:
             except (ValueError, UnicodeEncodeError):
                 raise self.fail(f"{where}: undecodable data URI") from None
             return data, head[5:].split(";")[0]
-        file = Path(self.path).parent / unquote(uri)
+        file = self.uri_file(uri, where)
         try:
             data = read_bytes(file, MAX_FILE_BYTES)
         except MotionlapError as e:
             raise self.fail(f"{where}: cannot read {uri!r} beside the file ({e.message})") \
                 from None
         return data, MIME_OF_SUFFIX.get(file.suffix.lower(), "")
+
+    def uri_file(self, uri: str, where: str) -> Path:
+        """The file a (non-``data:``) URI names, beside the document: percent-decoded,
+        symbolic links resolved, and inside the document's folder (unless
+        :data:`ALLOW_OUTSIDE_ENV` allows otherwise)."""
+        folder = Path(self.path).resolve().parent
+        name = unquote(uri)
+        if "\0" in name:
+            raise self.fail(f"{where}: a URI with a NUL byte")
+        file = (folder / name).resolve()
+        if os.environ.get(ALLOW_OUTSIDE_ENV) != "1" and not file.is_relative_to(folder):
+            raise self.fail(f"{where}: the URI {uri[:80]!r} names a file outside the "
+                            f"character's folder ({folder}): expected one beside it or below "
+                            "(motionlap --allow-outside-files reads it anyway)")
+        return file
 
     def image_bytes(self, i: int) -> tuple[bytes, str]:
         """The encoded bytes of ``images[i]`` and its MIME type (guessed when not given)."""
@@ -487,6 +505,9 @@ class GltfDocument:
         if "bufferView" in a:
             out = self._strided(a, dtype, k, count, where)
         else:
+            if count * k * dtype.itemsize > MAX_VIEWLESS_ACCESSOR_BYTES:
+                raise self.fail(f"{where}: {count} elements without a bufferView: expected at "
+                                f"most {MAX_VIEWLESS_ACCESSOR_BYTES >> 20} MiB of them")
             out = np.zeros((count, k), dtype=dtype)
         if "sparse" in a:
             out = self._sparse(a["sparse"], out, dtype, k, where)
@@ -560,3 +581,26 @@ class GltfDocument:
                     raise self.fail(f"{where}: Draco attribute {name} (id {uid}) is missing")
                 out[name] = np.asarray(attr["data"])
         return out
+
+
+def referenced_files(path: str | os.PathLike) -> list[str]:
+    """The files a ``.gltf``/``.glb``/``.vrm`` names by URI (buffers, images), for the output
+    rule: an output never overwrites them (entry point ``motionlap.companions``).
+
+    A file that cannot be read as glTF names none (its reader will say why).
+    """
+    try:
+        doc = GltfDocument(path)
+    except MotionlapError:
+        return []
+    out = []
+    for key in ("buffers", "images"):
+        items = doc.json.get(key)
+        for item in items if isinstance(items, list) else []:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                try:
+                    out.append(os.fspath(doc.uri_file(uri, key)))
+                except MotionlapError:
+                    continue     # refused when read
+    return out

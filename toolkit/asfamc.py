@@ -861,3 +861,10 @@ def read_amc(path: str | os.PathLike, asf: str | os.PathLike | None = None) -> M
         rotations[:, skel.bone_joint[name]] = Cb @ M @ Cb.T
     return Motion(sk, rotations, translations, fr.frame_time,
                   _source_channels(sk, rotations, translations))
+
+
+def amc_companions(path: str | os.PathLike) -> list[str]:
+    """The ``.asf`` an ``.amc`` is read with by default (:func:`asf_for`), when it exists: an
+    input too for the output rule."""
+    guess = asf_for(os.fspath(path))
+    return [os.fspath(guess)] if guess.is_file() else []

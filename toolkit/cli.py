@@ -13,11 +13,13 @@ expected``, and exit with status 2; no output file is created or changed.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from importlib.metadata import entry_points
 
 from . import commands
 from .errors import MotionlapError
+from .inputs import ALLOW_OUTSIDE_ENV
 
 COMMAND_GROUP = "motionlap.commands"
 
@@ -39,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="motionlap",
         description="Edit motion-capture clips with the 3D+t motion Laplacian "
                     "(Le Naour, Courty, Gibet 2013).")
+    p.add_argument("--allow-outside-files", action="store_true",
+                   help="let a character's URIs name files outside its folder (refused by "
+                        "default: a character cannot pull other files into an output)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands.register(sub)
     for register in plugin_registrars():
@@ -49,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.allow_outside_files:   # read where the files are opened (skinning.gltf_doc)
+        os.environ[ALLOW_OUTSIDE_ENV] = "1"
     try:
         return int(args.func(args) or 0)
     except MotionlapError as e:

@@ -191,7 +191,7 @@ def edit_files(clip: str, edits: str, output: str, report: str | None = None,
         Clip options (``asf=``, ``animation=``: :data:`motionlap.toolkit.io.CLIP_OPTIONS`).
     """
     check_outputs([(output, "-o"), (report, "--report"), (positions, "--positions")],
-                  [clip, edits])
+                  [clip, edits, options.get("asf")])
     if not os.path.exists(edits):
         raise MotionlapError("no such file", edits)
     done = edit_motion(load_motion(clip, scale, **options), edits, up, os.fspath(clip))

@@ -43,8 +43,8 @@ from .contacts import Contacts, detect_contacts, floor_height
 from .graph import CARRY_ABOVE, Carried, carry_plan, still_joints
 from .environment import Box, Ground, Point, Sphere, distance_to
 from .errors import MotionlapError
-from .inputs import MAX_ABS_VALUE, MAX_JSON_BYTES, read_text
-from .jsonio import load_json_with_lines
+from .inputs import MAX_ABS_VALUE
+from .jsonio import read_json_document
 from .keeping import (CORRECTION_CAP, Anchor, DistanceRows, KeptSolve, OutsideRows, PlantedRun,
                       TargetCorrection, WorldRows, contact_rows, move_runs, solve_kept)
 from .rotations import axis_angle_to_matrix
@@ -413,13 +413,7 @@ def read_edits_document(source: str | os.PathLike | dict) -> tuple[str, dict]:
     if isinstance(source, dict):
         return "<edits>", source
     path = os.fspath(source)
-    text = read_text(path, MAX_JSON_BYTES, "a JSON document")
-    try:
-        return path, load_json_with_lines(text)
-    except json.JSONDecodeError as e:
-        raise MotionlapError(f"invalid JSON: {e.msg}", path, e.lineno) from None
-    except MotionlapError as e:
-        raise MotionlapError(e.message, path, e.line) from None
+    return path, read_json_document(path)
 
 
 def _read_settings(r: _Reader, doc: dict) -> SolverSettings:

@@ -17,6 +17,11 @@ import stat
 from .errors import MotionlapError
 
 #: Largest motion clip read (bytes): CMU's longest BVH is ~10 MB.
+#: Set (to 1) by ``motionlap --allow-outside-files``: a URI may name a file outside the
+#: folder of the file that names it (a character's buffers and images). Without it such a
+#: URI is refused, so that a character cannot pull another file of the machine into an
+#: output.
+ALLOW_OUTSIDE_ENV = "MOTIONLAP_ALLOW_OUTSIDE_FILES"
 MAX_CLIP_BYTES = 512 * 1024 ** 2
 #: Largest JSON document read (EDITS.json, SKELETON.json, a joint map): 64 MB.
 MAX_JSON_BYTES = 64 * 1024 ** 2

@@ -28,6 +28,11 @@ READER_GROUP = "motionlap.readers"
 CLIP_OPTIONS = {"asf": "the .asf skeleton of an .amc clip (default: the subject's .asf "
                        "beside it, 11_01.amc -> 11.asf)",
                 "animation": "the animation to read from a glTF clip (or CLIP.glb#NAME)"}
+#: extension -> ``"module:function(path) -> [paths]"``: the files an input brings with it
+#: (a ``.gltf``'s buffers and images, an ``.amc``'s ``.asf``), inputs too for the output
+#: rule; the layers add theirs through the ``motionlap.companions`` entry points
+COMPANIONS = {".amc": "motionlap.toolkit.asfamc:amc_companions"}
+COMPANION_GROUP = "motionlap.companions"
 #: extension -> "module:function(motion) -> str" (the file's text)
 WRITERS = {".bvh": "motionlap.toolkit.bvh:bvh_text"}
 
@@ -40,6 +45,34 @@ def readers() -> dict:
     for ep in entry_points(group=READER_GROUP):
         table.setdefault("." + ep.name.lower(), ep.value)
     return table
+
+
+def companions() -> dict:
+    """:data:`COMPANIONS` and every installed layer's (``motionlap.companions``)."""
+    from importlib.metadata import entry_points
+
+    table = dict(COMPANIONS)
+    for ep in entry_points(group=COMPANION_GROUP):
+        table.setdefault("." + ep.name.lower(), ep.value)
+    return table
+
+
+def input_files(inputs) -> list[str]:
+    """Every file the inputs stand for: each path (``CLIP.glb#NAME`` is ``CLIP.glb``) and the
+    files it brings with it (:func:`companions`), once each."""
+    table, out = None, []
+    for p in inputs:
+        if p is None or os.fspath(p) == "":
+            continue
+        path = split_fragment(os.fspath(p))[0]
+        out.append(path)
+        ext = os.path.splitext(path)[1].lower()
+        if os.path.isfile(path):
+            table = companions() if table is None else table
+            if ext in table:
+                module, name = table[ext].split(":")
+                out += getattr(importlib.import_module(module), name)(path)
+    return list(dict.fromkeys(out))
 
 
 def add_clip_options(parser) -> None:
@@ -253,8 +286,7 @@ def check_outputs(outputs: list[tuple[str | None, str]],
     MotionlapError
         ``PATH: FLAG: what was expected``, for the first output that breaks the rule.
     """
-    known_inputs = [(os.fspath(p), _identity(os.fspath(p))) for p in inputs
-                    if p is not None and os.fspath(p) != ""]
+    known_inputs = [(p, _identity(p)) for p in input_files(inputs)]
     seen: list[tuple[str, str, tuple]] = []
     for entry in outputs:
         path, flag = entry[0], entry[1]
@@ -307,10 +339,7 @@ def check_output_folder(folder: str | None, flag: str,
     _check_writable_folder(existing, flag, folder)
     real = os.path.realpath(folder)
     written = None if names is None else [_identity(os.path.join(folder, n)) for n in names]
-    for p in inputs:
-        if p is None or os.fspath(p) == "":
-            continue
-        p = os.fspath(p)
+    for p in input_files(inputs):
         ident = _identity(p)
         if ident[0] == real:
             raise MotionlapError(f"{flag}: is the input {p}: expected another folder", folder)

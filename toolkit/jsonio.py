@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 
 from .errors import MotionlapError
-from .inputs import MAX_JSON_DEPTH
+from .inputs import MAX_JSON_BYTES, MAX_JSON_DEPTH, read_text
 
 #: longer integers are read as floats (then out of every stated range)
 MAX_INT_DIGITS = 30
@@ -119,6 +120,23 @@ def load_json_with_lines(text: str, max_depth: int = MAX_JSON_DEPTH):
         raise
     except ValueError:  # an integer beyond Python's digit limit: read long ones as floats
         return parse(parse_int=_parse_int)
+
+
+def read_json_document(path, what: str = "a JSON document"):
+    """A JSON file a command reads (EDITS.json, a joint map, JOBS.json), the one way.
+
+    Read like every input (a regular file of at most :data:`MAX_JSON_BYTES`, never
+    blocking, UTF-8 with or without a BOM), objects with their ``line``
+    (:func:`load_json_with_lines`); every error names the file and its line.
+    """
+    path = os.fspath(path)
+    text = read_text(path, MAX_JSON_BYTES, what)
+    try:
+        return load_json_with_lines(text)
+    except json.JSONDecodeError as e:
+        raise MotionlapError(f"invalid JSON: {e.msg}", path, e.lineno) from None
+    except MotionlapError as e:
+        raise MotionlapError(e.message, path, e.line) from None
 
 
 def _json_default(o):

@@ -282,7 +282,7 @@ def render_file(clip: str, output: str, edits: str | None = None, width: int = 1
     from motionlap.toolkit.edits import load_edits_document
     from motionlap.toolkit.io import check_outputs, load_motion
 
-    check_outputs([(output, "-o")], [clip, edits, character])
+    check_outputs([(output, "-o")], [clip, edits, character, options.get("asf")])
     ext = os.path.splitext(output)[1].lower()
     if ext not in (".png", ".mp4"):
         raise MotionlapError("expected an output ending in .png or .mp4", output)

@@ -160,3 +160,116 @@ def test_a_rig_without_legs_is_refused(tmp_path, cmu_clip):
     line = r.stderr.strip()
     assert "\n" not in line and "legs" in line and str(path) in line, line
     assert not out.exists()
+
+
+# ------------------------------------------------------------ what a character brings with it
+def _one_line(r, *words):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("uri", ["../secret.bin", "%2E%2E%2Fsecret.bin", "ABSOLUTE"])
+def test_a_uri_outside_the_characters_folder_is_refused_unless_allowed(manny, cmu_clip, uri):
+    """A buffer named by a relative, percent-encoded or absolute URI outside the character's
+    folder is never read into an output; --allow-outside-files reads it."""
+    path, doc = manny
+    folder = path.parent / "char"
+    folder.mkdir()
+    outside = path.parent / "secret.bin"
+    shutil.move(path.parent / "manny_med_mod.bin", outside)
+    for f in path.parent.glob("*.png"):
+        shutil.move(f, folder / f.name)
+    doc["buffers"][0]["uri"] = str(outside) if uri == "ABSOLUTE" else uri
+    inside = folder / path.name
+    inside.write_text(json.dumps(doc))
+    path.unlink()
+    out = path.parent / "out.glb"
+    clip = cmu_clip("cmu_02_01_walk.bvh")
+    r = _run("retarget", clip, "--to", inside, "-o", out, "--scale", "0.056444")
+    _one_line(r, "outside the character's folder", str(inside))
+    assert not out.exists()
+    r = _run("--allow-outside-files", "retarget", clip, "--to", inside, "-o", out,
+             "--scale", "0.056444")
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > outside.stat().st_size / 2
+
+
+def test_an_output_never_overwrites_what_a_character_or_clip_brings(manny, cmu_clip, tmp_path,
+                                                                    mocap_dir):
+    """A .gltf's texture and .bin, a CLIP.glb#NAME's file, an .amc's .asf: inputs too."""
+    path, _ = manny
+    texture = next(path.parent.glob("*.png"))
+    before = texture.read_bytes()
+    clip = cmu_clip("cmu_02_01_walk.bvh")
+    r = _run("retarget", clip, "--to", path, "-o", tmp_path / "o.glb", "--scale", "0.056444",
+             "--report", path.parent / "manny_med_mod.bin")
+    _one_line(r, "the output is an input")
+    r = _run("render", clip, "--character", path, "-o", texture)
+    _one_line(r, "the output is an input")
+    assert texture.read_bytes() == before
+    robot = tmp_path / "robot.glb"
+    shutil.copy(path.parent.parent / "RobotExpressive.glb"
+                if (path.parent.parent / "RobotExpressive.glb").exists()
+                else mocap_dir.parent / "characters" / "robot_expressive" / "RobotExpressive.glb",
+                robot)
+    r = _run("retarget", f"{robot}#Walking", "--to", path, "-o", robot)
+    _one_line(r, "the output is an input")
+    amc = tmp_path / "11_01.amc"
+    shutil.copy(mocap_dir / "asfamc" / "11_01.amc", amc)
+    shutil.copy(mocap_dir / "asfamc" / "11.asf", tmp_path / "11.asf")
+    asf = (tmp_path / "11.asf").read_bytes()
+    r = _run("edit", amc, "--edits", write_edits(tmp_path), "-o", tmp_path / "o.bvh",
+             "--report", tmp_path / "11.asf")
+    _one_line(r, "the output is an input")
+    assert (tmp_path / "11.asf").read_bytes() == asf
+
+
+def write_edits(folder):
+    path = folder / "e.json"
+    path.write_text('{"constraints": [{"frames": [0, 0], "fixed": true}]}')
+    return path
+
+
+def test_a_buffer_is_read_to_its_byte_length_and_a_viewless_accessor_is_bounded(manny):
+    from motionlap.skinning.gltf_doc import GltfDocument
+
+    path, doc = manny
+    binary = path.parent / "manny_med_mod.bin"
+    n = doc["buffers"][0]["byteLength"]
+    binary.write_bytes(binary.read_bytes() + b"SECRET" * 1000)   # past byteLength: not ours
+    assert len(GltfDocument(path).buffer(0)) == n
+    doc["accessors"].append({"componentType": 5126, "type": "MAT4", "count": 200_000_000})
+    path.write_text(json.dumps(doc))
+    with pytest.raises(Exception) as e:
+        GltfDocument(path).accessor(len(doc["accessors"]) - 1)
+    assert "without a bufferView" in str(e.value)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_fifo_as_a_joint_map_or_a_job_file_is_refused_without_waiting(manny, cmu_clip,
+                                                                        tmp_path):
+    """Read like every input: a FIFO nobody writes to would hang a blocking open."""
+    path, _ = manny
+    fifo = tmp_path / "map.json"
+    os.mkfifo(fifo)
+    r = subprocess.run([sys.executable, "-m", "motionlap", "retarget",
+                        str(cmu_clip("cmu_02_01_walk.bvh")), "--to", str(path), "-o",
+                        str(tmp_path / "o.glb"), "--map", str(fifo), "--scale", "0.056444"],
+                       capture_output=True, text=True, timeout=120)
+    _one_line(r, "map.json", "regular file")
+    jobs = tmp_path / "jobs.json"
+    os.mkfifo(jobs)
+    r = subprocess.run([sys.executable, "-m", "motionlap", "batch", str(jobs), "--out",
+                        str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    _one_line(r, "jobs.json", "regular file")
+
+
+def test_a_joint_map_with_a_byte_order_mark_is_read(manny, cmu_clip, tmp_path):
+    path, _ = manny
+    mapping = tmp_path / "map.json"
+    mapping.write_bytes(b"\xef\xbb\xbf" + json.dumps({"hips": "Hips"}).encode())
+    from motionlap.skinning.files import read_joint_map
+
+    assert read_joint_map(str(mapping)) == {"hips": "Hips"}
