@@ -54,6 +54,8 @@ DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
 GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
                        "KHR_mesh_quantization"}
 MAX_FILE_BYTES = 1 << 30
+#: Nodes of one document (joints, meshes, cameras...): each is read and walked.
+MAX_NODES = 100_000
 #: The largest accessor without a buffer view (its elements are zeros, or sparse values on
 #: zeros): a count is only a number in the JSON, and zeros for 2e8 of them are gigabytes.
 MAX_VIEWLESS_ACCESSOR_BYTES = 1 << 28
@@ -280,9 +282,16 @@ class GltfDocument:
                             f"decode (it reads {', '.join(sorted(GEOMETRY_EXTENSIONS))})")
 
     def _node_parents(self) -> np.ndarray:
+        if len(self.nodes) > MAX_NODES:
+            raise self.fail(f"{len(self.nodes)} nodes: expected at most {MAX_NODES}")
         parents = np.full(len(self.nodes), -1, dtype=np.int64)
         for i, node in enumerate(self.nodes):
-            for c in node.get("children", []) or []:
+            if not isinstance(node, dict):
+                raise self.fail(f"nodes[{i}]: expected an object, found {type(node).__name__}")
+            children = node.get("children", []) or []
+            if not isinstance(children, list):
+                raise self.fail(f"nodes[{i}].children: expected a list of node indices")
+            for c in children:
                 if not isinstance(c, int) or not 0 <= c < len(self.nodes) or c == i:
                     raise self.fail(f"nodes[{i}].children names node {c!r}: expected "
                                     f"another node index below {len(self.nodes)}")
@@ -290,14 +299,20 @@ class GltfDocument:
                     raise self.fail(f"node {c} has two parents ({parents[c]} and {i}): "
                                     "expected a tree")
                 parents[c] = i
-        # a loop has no root above it
-        for i in range(len(self.nodes)):
-            seen, j = 0, i
-            while j >= 0:
-                j = parents[j]
-                seen += 1
-                if seen > len(self.nodes):
-                    raise self.fail(f"node {i} is in a loop of children: expected a tree")
+        # every node has one parent at most: the ones no root reaches are on a loop (or below
+        # one); one pass from the roots down, linear in the nodes
+        reached = parents < 0
+        frontier = np.flatnonzero(reached)
+        children_of = [[] for _ in self.nodes]
+        for c in np.flatnonzero(parents >= 0):
+            children_of[parents[c]].append(int(c))
+        while len(frontier):
+            nxt = [c for j in frontier for c in children_of[j]]
+            reached[nxt] = True
+            frontier = nxt
+        if not reached.all():
+            raise self.fail(f"node {int(np.flatnonzero(~reached)[0])} is in a loop of "
+                            "children: expected a tree")
         return parents
 
     def node_name(self, i: int) -> str:

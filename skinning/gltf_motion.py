@@ -16,6 +16,7 @@ import os
 import numpy as np
 
 from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.inputs import MAX_CLIP_SAMPLES
 from motionlap.toolkit.rotations import quat_slerp
 from motionlap.toolkit.skeleton import (JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton,
                                         offsets_from_positions)
@@ -69,7 +70,7 @@ def _sample(doc: GltfDocument, sampler: dict, times: np.ndarray, path: str,
     return v[k] + (v[k1] - v[k]) * a[:, None]
 
 
-def _key_times(doc: GltfDocument, anim: dict) -> tuple[np.ndarray, float]:
+def _key_times(doc: GltfDocument, anim: dict, joints: int) -> tuple[np.ndarray, float]:
     steps, end = [], 0.0
     for s in anim.get("samplers", []):
         t = np.asarray(doc.accessor(s["input"]), dtype=np.float64).reshape(-1)
@@ -85,6 +86,11 @@ def _key_times(doc: GltfDocument, anim: dict) -> tuple[np.ndarray, float]:
     dt = float(values[np.argmax(counts)]) if len(values) else 1 / 30
     if not 1 / MAX_RATE <= dt <= 1 / MIN_RATE:
         raise doc.fail(f"key interval {dt:g} s: expected {1 / MAX_RATE:g} to {1 / MIN_RATE:g} s")
+    # checked before anything is sampled: a last key at 1e4 s asked for gigabytes
+    if not np.isfinite(end) or (end / dt + 1) * max(joints, 1) > MAX_CLIP_SAMPLES:
+        raise doc.fail(f"the animation lasts {end:.6g} s at {1 / dt:.4g} frames/s on {joints} "
+                       f"joints: expected at most {MAX_CLIP_SAMPLES:,} frames x joints (is a "
+                       "key far too late?)")
     F = int(round(end / dt)) + 1
     if F > 1:
         dt = end / (F - 1)       # the keys' own spacing, not its rounding
@@ -130,7 +136,7 @@ def animation_world(rig, animation: str | None = None) -> tuple[np.ndarray, floa
     """
     doc = rig.doc
     anim = _pick(doc, animation)
-    times, dt = _key_times(doc, anim)
+    times, dt = _key_times(doc, anim, rig.num_joints)
     F, J = len(times), rig.num_joints
     index = {int(n): k for k, n in enumerate(rig.nodes)}
     # joints without channels hold their node pose (which the animation was made on)

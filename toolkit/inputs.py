@@ -36,6 +36,9 @@ MAX_FRAME_TIME = 3600.0
 #: Most joints in one skeleton (CMU: 31 + End Sites; the 3D+t graph and the
 #: fit are linear in it, but a graph of many frames times this is large).
 MAX_JOINTS = 10_000
+#: Frames x joints of a clip sampled from keys (a glTF animation): its duration times its
+#: key rate, checked before the samples are made (each is a 4x4 transform or more).
+MAX_CLIP_SAMPLES = 2_000_000
 #: Most children of one joint. The solver's normal matrix holds L^T L, which
 #: links every two neighbours of a vertex: a joint with k children costs k^2
 #: entries per frame (a root with 3,000 children: 9 million per frame, gigabytes

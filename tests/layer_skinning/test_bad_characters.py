@@ -273,3 +273,33 @@ def test_a_joint_map_with_a_byte_order_mark_is_read(manny, cmu_clip, tmp_path):
     from motionlap.skinning.files import read_joint_map
 
     assert read_joint_map(str(mapping)) == {"hips": "Hips"}
+
+
+def test_a_glTF_animation_with_a_very_late_key_is_refused_before_it_is_sampled(manny):
+    """Keys at 0 and 1e4 s, 30 frames/s elsewhere: 300,000 frames x the joints would be
+    gigabytes; refused in a line (well under the test's time and memory)."""
+    import base64
+
+    path, doc = manny
+    keys = np.array([0.0, 1 / 30, 2 / 30, 1e4], dtype="<f4")
+    quats = np.tile(np.array([0, 0, 0, 1], dtype="<f4"), (4, 1))
+    blob = keys.tobytes() + quats.tobytes()
+    doc["buffers"].append({"byteLength": len(blob), "uri": "data:application/octet-stream;"
+                           "base64," + base64.b64encode(blob).decode()})
+    b = len(doc["buffers"]) - 1
+    doc["bufferViews"] += [{"buffer": b, "byteOffset": 0, "byteLength": 16},
+                           {"buffer": b, "byteOffset": 16, "byteLength": 64}]
+    v = len(doc["bufferViews"])
+    doc["accessors"] += [{"bufferView": v - 2, "componentType": 5126, "type": "SCALAR",
+                          "count": 4, "min": [0.0], "max": [1e4]},
+                         {"bufferView": v - 1, "componentType": 5126, "type": "VEC4",
+                          "count": 4}]
+    a = len(doc["accessors"])
+    joint = doc["skins"][0]["joints"][0]
+    doc["animations"] = [{"name": "late", "samplers": [{"input": a - 2, "output": a - 1}],
+                          "channels": [{"sampler": 0,
+                                        "target": {"node": joint, "path": "rotation"}}]}]
+    path.write_text(json.dumps(doc))
+    r = subprocess.run([sys.executable, "-m", "motionlap", "info", f"{path}#late"],
+                       capture_output=True, text=True, timeout=120)
+    _one_line(r, "frames x joints", str(path))
