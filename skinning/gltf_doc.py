@@ -54,6 +54,9 @@ DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
 GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
                        "KHR_mesh_quantization"}
 MAX_FILE_BYTES = 1 << 30
+#: The largest magnitude of a number of a node's transform or a material's factor: its
+#: square stays finite (glTF files are metres or centimetres; 1e30 is far beyond both).
+MAX_VALUE = 1e30
 #: Nodes of one document (joints, meshes, cameras...): each is read and walked.
 MAX_NODES = 100_000
 #: The largest accessor without a buffer view (its elements are zeros, or sparse values on
@@ -106,26 +109,43 @@ def _parse_json(raw: bytes, path: str) -> dict:
 
 
 _INDEX, _COUNT, _NUMBERS, _TEXT, _LIST, _DICT = "index", "count", "numbers", "text", "list", "dict"
+_TEXTS = "texts"
+#: the document's own fields this reader uses, and what each must be
+TOP = {"asset": _DICT, "extensions": _DICT, "extensionsUsed": _TEXTS,
+       "extensionsRequired": _TEXTS, "scene": _INDEX}
 #: the fields this reader uses, by top-level list, and what each must be
 SCHEMA = {
-    "buffers": {"byteLength": _COUNT, "uri": _TEXT},
+    "buffers": {"byteLength": _COUNT, "uri": _TEXT, "extensions": _DICT},
     "bufferViews": {"buffer": _INDEX, "byteOffset": _COUNT, "byteLength": _COUNT,
-                    "byteStride": _COUNT},
+                    "byteStride": _COUNT, "extensions": _DICT},
     "accessors": {"bufferView": _INDEX, "byteOffset": _COUNT, "componentType": _COUNT,
                   "count": _COUNT, "type": _TEXT, "sparse": _DICT},
     "nodes": {"children": _LIST, "mesh": _INDEX, "skin": _INDEX, "matrix": _NUMBERS,
-              "translation": _NUMBERS, "rotation": _NUMBERS, "scale": _NUMBERS},
-    "skins": {"joints": _LIST, "inverseBindMatrices": _INDEX},
+              "translation": _NUMBERS, "rotation": _NUMBERS, "scale": _NUMBERS,
+              "name": _TEXT, "extensions": _DICT},
+    "skins": {"joints": _LIST, "inverseBindMatrices": _INDEX, "skeleton": _INDEX},
     "meshes": {"primitives": _LIST},
-    "animations": {"channels": _LIST, "samplers": _LIST},
+    "materials": {"pbrMetallicRoughness": _DICT, "extensions": _DICT},
+    "textures": {"source": _INDEX, "extensions": _DICT},
+    "animations": {"channels": _LIST, "samplers": _LIST, "name": _TEXT},
     "images": {"uri": _TEXT, "bufferView": _INDEX, "mimeType": _TEXT},
     "scenes": {"nodes": _LIST},
 }
+#: the indices that name an item of another list: it must exist (a dangling one was
+#: written out as it was)
+REFERENCES = {("bufferViews", "buffer"): "buffers", ("accessors", "bufferView"): "bufferViews",
+              ("images", "bufferView"): "bufferViews", ("textures", "source"): "images",
+              ("skins", "inverseBindMatrices"): "accessors", ("nodes", "mesh"): "meshes",
+              ("nodes", "skin"): "skins"}
+#: The interpolations of glTF 2.0 (another is refused, not read as LINEAR).
+INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 #: ... and inside the lists of those
 INNER = {("meshes", "primitives"): {"attributes": _DICT, "indices": _INDEX, "mode": _COUNT,
                                     "material": _INDEX, "extensions": _DICT,
                                     "targets": _LIST},
          ("animations", "channels"): {"sampler": _INDEX, "target": _DICT},
+         ("materials", "pbrMetallicRoughness"): {"baseColorFactor": _NUMBERS,
+                                                 "baseColorTexture": _DICT},
          ("animations", "samplers"): {"input": _INDEX, "output": _INDEX,
                                       "interpolation": _TEXT}}
 
@@ -135,14 +155,18 @@ def _is(value, kind: str) -> bool:
     if kind in (_INDEX, _COUNT):
         return integer and 0 <= value < 2 ** 53
     if kind == _NUMBERS:
+        # a transform's values squared stay finite (1e200 broke the SVD of a decomposition)
         return isinstance(value, list) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) < 1e300
+            isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= MAX_VALUE
             for v in value)
+    if kind == _TEXTS:
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
     return isinstance(value, {_TEXT: str, _LIST: list, _DICT: dict}[kind])
 
 
 _WHAT = {_INDEX: "an index (a whole number from 0)", _COUNT: "a whole number from 0",
-         _NUMBERS: "a list of finite numbers (non-finite: NaN, inf or huge)",
+         _NUMBERS: "a list of numbers, none non-finite (NaN, inf) or beyond 1e30",
+         _TEXTS: "a list of strings",
          _TEXT: "a string", _LIST: "a list", _DICT: "an object"}
 
 
@@ -158,6 +182,7 @@ def _check_fields(item, fields: dict, where: str, path: str) -> None:
 
 def _check_schema(doc: dict, path: str) -> None:
     """The types of every field the reader uses (a file's values checked once, here)."""
+    _check_fields(doc, TOP, "the document", path)
     for key, fields in SCHEMA.items():
         items = doc.get(key, [])
         if not isinstance(items, list):
@@ -165,9 +190,19 @@ def _check_schema(doc: dict, path: str) -> None:
         for i, item in enumerate(items):
             _check_fields(item, fields, f"{key}[{i}]", path)
             for (outer, inner), sub in INNER.items():
-                if outer == key:
-                    for k, part in enumerate(item.get(inner, [])):
+                if outer != key or inner not in item:
+                    continue
+                if isinstance(item[inner], dict):        # one object (a material's PBR block)
+                    _check_fields(item[inner], sub, f"{key}[{i}].{inner}", path)
+                else:
+                    for k, part in enumerate(item[inner]):
                         _check_fields(part, sub, f"{key}[{i}].{inner}[{k}]", path)
+    for (key, field_), target in REFERENCES.items():
+        n = len(doc.get(target, []))
+        for i, item in enumerate(doc.get(key, [])):
+            if field_ in item and not item[field_] < n:
+                raise MotionlapError(f"{key}[{i}].{field_} names {target}[{item[field_]}]: "
+                                     f"expected one of the {n} {target}", path)
     for i, node in enumerate(doc.get("nodes", [])):
         for key, n in (("children", None), ("matrix", 16), ("translation", 3), ("rotation", 4),
                        ("scale", 3)):
@@ -178,6 +213,19 @@ def _check_schema(doc: dict, path: str) -> None:
                 raise MotionlapError(f"nodes[{i}].children: expected node indices", path)
             if n is not None and len(value) != n:
                 raise MotionlapError(f"nodes[{i}].{key}: expected {n} numbers", path)
+    for i, anim in enumerate(doc.get("animations", [])):
+        for k, s in enumerate(anim.get("samplers", [])):
+            missing = [f for f in ("input", "output") if f not in s]
+            if missing:
+                raise MotionlapError(f"animations[{i}].samplers[{k}]: missing "
+                                     f"{' and '.join(missing)}", path, getattr(s, "line", None))
+            if s.get("interpolation", "LINEAR") not in INTERPOLATIONS:
+                raise MotionlapError(f"animations[{i}].samplers[{k}].interpolation: expected one "
+                                     f"of {list(INTERPOLATIONS)}, found "
+                                     f"{json.dumps(s['interpolation'])[:40]}", path)
+        for k, ch in enumerate(anim.get("channels", [])):
+            _check_fields(ch.get("target", {}), {"node": _INDEX, "path": _TEXT},
+                          f"animations[{i}].channels[{k}].target", path)
     for i, skin in enumerate(doc.get("skins", [])):
         if not all(_is(j, _INDEX) for j in skin.get("joints", [])):
             raise MotionlapError(f"skins[{i}].joints: expected node indices", path)

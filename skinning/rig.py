@@ -274,17 +274,55 @@ def _connect(doc: GltfDocument, joints: list[int]) -> list[int]:
     return sorted(js, key=lambda n: (depth[n], n))
 
 
+def _kind_of(value) -> str:
+    """What a JSON value is, in words (the line-tracking loader's own types named as JSON)."""
+    for kind, word in ((bool, "true/false"), (dict, "an object"), (list, "a list"),
+                       (str, "a string"), ((int, float), "a number")):
+        if isinstance(value, kind):
+            return word
+    return type(value).__name__
+
+
+def _vrm_field(doc: GltfDocument, value, kind: type, where: str):
+    """``value`` when it is a ``kind`` (absent: an empty one), else one line naming it."""
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        raise doc.fail(f"{where}: expected {'a list' if kind is list else 'an object'}, found "
+                       f"{_kind_of(value)}")
+    return value
+
+
+def _vrm_node(doc: GltfDocument, b: dict, where: str, index: dict[int, int]) -> int | None:
+    node = b.get("node")
+    if node is None:
+        return None
+    if isinstance(node, bool) or not isinstance(node, int):
+        raise doc.fail(f"{where}.node: expected a node index, found {_kind_of(node)}")
+    return index.get(node)
+
+
 def _vrm_bones(doc: GltfDocument, index: dict[int, int]) -> dict[str, int] | None:
     ext = doc.json.get("extensions") or {}
     bones = {}
     if isinstance(ext.get("VRM"), dict):         # VRM 0.x: a list of {bone, node}
-        for b in (ext["VRM"].get("humanoid") or {}).get("humanBones") or []:
-            if isinstance(b, dict) and b.get("node") in index and isinstance(b.get("bone"), str):
-                bones[b["bone"]] = index[b["node"]]
+        where = "extensions.VRM.humanoid"
+        humanoid = _vrm_field(doc, ext["VRM"].get("humanoid"), dict, where)
+        listed = _vrm_field(doc, humanoid.get("humanBones"), list, where + ".humanBones")
+        for k, b in enumerate(listed):
+            b = _vrm_field(doc, b, dict, f"{where}.humanBones[{k}]")
+            j = _vrm_node(doc, b, f"{where}.humanBones[{k}]", index)
+            if j is not None and isinstance(b.get("bone"), str):
+                bones[b["bone"]] = j
     elif isinstance(ext.get("VRMC_vrm"), dict):  # VRM 1.0: {bone: {node}}
-        for name, b in ((ext["VRMC_vrm"].get("humanoid") or {}).get("humanBones") or {}).items():
-            if isinstance(b, dict) and b.get("node") in index:
-                bones[name] = index[b["node"]]
+        where = "extensions.VRMC_vrm.humanoid"
+        humanoid = _vrm_field(doc, ext["VRMC_vrm"].get("humanoid"), dict, where)
+        named = _vrm_field(doc, humanoid.get("humanBones"), dict, where + ".humanBones")
+        for name, b in named.items():
+            b = _vrm_field(doc, b, dict, f"{where}.humanBones.{name}")
+            j = _vrm_node(doc, b, f"{where}.humanBones.{name}", index)
+            if j is not None:
+                bones[name] = j
     return bones or None
 
 

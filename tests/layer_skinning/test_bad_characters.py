@@ -303,3 +303,90 @@ def test_a_glTF_animation_with_a_very_late_key_is_refused_before_it_is_sampled(m
     r = subprocess.run([sys.executable, "-m", "motionlap", "info", f"{path}#late"],
                        capture_output=True, text=True, timeout=120)
     _one_line(r, "frames x joints", str(path))
+
+
+# ------------------------------------------------------------ fields of the wrong type
+def _set(*path_value):
+    *path, value = path_value
+
+    def mutate(doc):
+        o = doc
+        for k in path[:-1]:
+            o = o[k]
+        o[path[-1]] = value
+    return mutate
+
+
+TYPED_CASES = {   # a field of the wrong type or out of range: one line naming it, exit 2
+    "extensionsRequired a number": (_set("extensionsRequired", 5), "extensionsRequired"),
+    "extensionsRequired nested": (_set("extensionsRequired", [["x"]]), "extensionsRequired"),
+    "a view's extensions a list": (_set("bufferViews", 0, "extensions", [1]), "extensions"),
+    "asset a list": (_set("asset", ["2.0"]), "asset"),
+    "a scale of 1e200": (_set("nodes", 1, "scale", [1e200] * 3), "nodes[1].scale"),
+    "an image's view dangling": (lambda d: d["images"].__setitem__(0, {"bufferView": 999}),
+                                 "images[0].bufferView"),
+    "a base colour as text": (lambda d: d["materials"][0].setdefault(
+        "pbrMetallicRoughness", {}).__setitem__("baseColorFactor", "red"), "baseColorFactor"),
+}
+
+
+@pytest.mark.parametrize("case", list(TYPED_CASES))
+def test_a_field_of_the_wrong_type_is_one_line(manny, case):
+    path, doc = manny
+    breaks, expected = TYPED_CASES[case]
+    breaks(doc)
+    path.write_text(json.dumps(doc))
+    _one_line(_run("info", path), expected, str(path))
+
+
+def _repacked(src, folder, mutate):
+    """A copy of a GLB (or VRM) with its JSON changed."""
+    data = src.read_bytes()
+    n = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + n])
+    mutate(doc)
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + data[20 + n:]
+    out = folder / f"bad{src.suffix}"
+    out.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    return out
+
+
+def _vrm0(mutate):
+    return lambda doc: mutate(doc["extensions"]["VRM"]["humanoid"])
+
+
+def _first_anim(mutate):
+    return lambda doc: mutate(doc["animations"][0])
+
+
+GLB_CASES = {
+    "VRM humanBones a number": ("vrm0_cryptovoxels/cryptovoxels.vrm", "info",
+                                _vrm0(lambda h: h.__setitem__("humanBones", 5)), "humanBones"),
+    "VRM bone node a list": ("vrm0_cryptovoxels/cryptovoxels.vrm", "info",
+                             _vrm0(lambda h: h["humanBones"][0].__setitem__("node", [1])),
+                             "humanBones[0].node"),
+    "animation target node a list": ("kaykit_manny/Med_General_anim.glb", "clip",
+                                     _first_anim(lambda a: a["channels"][0]["target"]
+                                                 .__setitem__("node", [1])), "target.node"),
+    "sampler without input": ("kaykit_manny/Med_General_anim.glb", "clip",
+                              _first_anim(lambda a: a["samplers"][0].pop("input")),
+                              "missing input"),
+    "unknown interpolation": ("kaykit_manny/Med_General_anim.glb", "clip",
+                              _first_anim(lambda a: a["samplers"][0].__setitem__(
+                                  "interpolation", "CUBIC")), "interpolation"),
+}
+
+
+@pytest.mark.parametrize("case", list(GLB_CASES))
+def test_a_character_or_clip_field_of_the_wrong_type_is_one_line(characters_dir, tmp_path,
+                                                                 case):
+    rel, how, mutate, expected = GLB_CASES[case]
+    bad = _repacked(characters_dir / rel, tmp_path, mutate)
+    target = bad
+    if how == "clip":
+        data = bad.read_bytes()
+        doc = json.loads(data[20:20 + struct.unpack_from("<I", data, 12)[0]])
+        target = f"{bad}#{doc['animations'][0]['name']}"
+    _one_line(_run("info", target), expected, str(bad))
