@@ -13,12 +13,32 @@ paths relative to the file. Exit status 1 when a job failed, 0 otherwise.
 """
 from __future__ import annotations
 
+import json
+import math
 import os
 
 from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.skeleton import UP_AXES
 
 from . import jobs as J
 
+PATH_KEYS = ("clip", "edits", "to", "mesh", "skeleton", "motion")
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+#: What each job field must be (checked before any job is planned), and the words for it.
+JOB_FIELDS = {
+    **{k: (lambda v: isinstance(v, str) and v != "", "a file path (a string)") for k in PATH_KEYS},
+    "scale": (lambda v: _number(v) and v > 0, "a positive number"),
+    "up": (lambda v: v in UP_AXES, f"one of {sorted(UP_AXES)}"),
+    "method": (lambda v: isinstance(v, str), "a skinning method's name"),
+    "format": (lambda v: v in ("png", "mp4"), '"png" or "mp4"'),
+    "width": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
+    "height": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
+}
 JOB_KEYS = {"edit": ({"clip", "edits"}, {"scale", "up"}),
             "retarget": ({"clip", "to"}, {"scale", "mesh", "method", "up"}),
             "skin": ({"mesh", "skeleton", "motion"}, {"method"}),
@@ -59,19 +79,21 @@ def _job_from_json(entry, path: str, base: str, out: str) -> dict:
             set(spec) - required - optional:
         raise MotionlapError(f"{kind}: expected the keys {sorted(required)} and optionally "
                              f"{sorted(optional)}", path, getattr(spec, "line", line))
-    p = {k: (os.path.join(base, v) if isinstance(v, str) and k in
-             ("clip", "edits", "to", "mesh", "skeleton", "motion") else v)
-         for k, v in spec.items()}
+    for key, value in spec.items():
+        ok, expected = JOB_FIELDS[key]
+        if not ok(value):
+            raise MotionlapError(f"{kind}.{key}: expected {expected}, found "
+                                 f"{json.dumps(value)[:40]}", path, getattr(spec, "line", line))
+    p = {k: (os.path.join(base, v) if k in PATH_KEYS else v) for k, v in spec.items()}
+    given = {k: v for k, v in p.items() if k in optional}   # the jobs' own defaults otherwise
     if kind == "edit":
-        return J.edit_job(p["clip"], p["edits"], out, p.get("scale", 1.0), p.get("up", "+Y"))
+        return J.edit_job(p["clip"], p["edits"], out, **given)
     if kind == "retarget":
-        return J.retarget_job(p["clip"], p["to"], out, p.get("scale", 1.0), p.get("mesh"),
-                              p.get("method", "bbw"), p.get("up", "+Y"))
+        return J.retarget_job(p["clip"], p["to"], out, **given)
     if kind == "skin":
-        return J.skin_job(p["mesh"], p["skeleton"], p["motion"], out,
-                          p.get("method", "biharmonic"))
-    return J.render_job(p["clip"], out, p.get("edits"), p.get("format", "png"),
-                        p.get("width", 1280), p.get("height", 720), p.get("scale", 1.0))
+        return J.skin_job(p["mesh"], p["skeleton"], p["motion"], out, **given)
+    renamed = {"fmt" if k == "format" else k: v for k, v in given.items()}
+    return J.render_job(p["clip"], out, **renamed)
 
 
 def plan(args) -> list[dict]:

@@ -150,6 +150,18 @@ def test_jobs_file_and_errors_before_any_work(bundled_walk, tmp_path, capsys):
     assert main(["batch", str(jobs), "--out", str(tmp_path / "o2")]) == 2
     assert f"{jobs}:2: edit: expected the keys" in capsys.readouterr().err
     assert not (tmp_path / "o2").exists()
+    # fields of the wrong type: the job's line and the field, before any work
+    for job, field in (({"edit": {"clip": 5, "edits": "pin.json"}}, "edit.clip"),
+                       ({"edit": {"clip": None, "edits": "pin.json"}}, "edit.clip"),
+                       ({"retarget": {"clip": "a.bvh", "to": {"a": 1}}}, "retarget.to"),
+                       ({"edit": {"clip": "a.bvh", "edits": "e.json", "scale": "big"}},
+                        "edit.scale"),
+                       ({"edit": {"clip": "a.bvh", "edits": "e.json", "up": 5}}, "edit.up")):
+        jobs.write_text('{"jobs": [\n' + json.dumps(job) + "\n]}")
+        assert main(["batch", str(jobs), "--out", str(tmp_path / "o2")]) == 2
+        err = capsys.readouterr().err
+        assert f"{jobs}:2: {field}: expected" in err and err.count("\n") == 1, err
+        assert not (tmp_path / "o2").exists()
     # an output that is an input
     assert main(["batch", "edit", str(out / "pin" / "walk.bvh"), "--edits", str(edits),
                  "--out", str(out / "pin" / ".."), "-q"]) == 2
