@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -40,6 +41,11 @@ def _distributed():
     return optional_import("distributed", "motionlap batch")
 
 
+#: A Dask scheduler address, checked before any folder is made: the protocols distributed
+#: knows, a host and a port.
+SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?[^\s/:]+:\d{1,5}")
+
+
 @contextlib.contextmanager
 def dask_client(workers: int, scheduler: str | None = None):
     """A ``distributed.Client``: on ``scheduler``, else on a new local cluster of ``workers``."""
@@ -49,6 +55,9 @@ def dask_client(workers: int, scheduler: str | None = None):
     if scheduler:
         try:
             client = distributed.Client(scheduler, timeout="20s")
+        except ValueError as e:      # not an address at all (no port, an unknown protocol)
+            raise MotionlapError(f"--scheduler: {scheduler!r} is not a scheduler address "
+                                 f"({e}): expected tcp://HOST:PORT") from None
         except (OSError, TimeoutError) as e:
             raise MotionlapError(f"--scheduler: cannot reach {scheduler}: {e}") from None
         with client:
@@ -137,6 +146,9 @@ def run_batch(jobs: list[dict], out_dir: str, workers: int | None = None,
         No progress bar.
     """
     started = time.perf_counter()
+    if scheduler is not None and not SCHEDULER_ADDRESS.fullmatch(scheduler):
+        raise MotionlapError(f"--scheduler: {scheduler!r} is not a scheduler address: expected "
+                             "tcp://HOST:PORT (or tls://, ws://, wss://, ucx://)")
     check_outputs(jobs)
     os.makedirs(out_dir, exist_ok=True)
     before = {} if force else previous_records(out_dir)

@@ -162,6 +162,11 @@ def test_jobs_file_and_errors_before_any_work(bundled_walk, tmp_path, capsys):
         err = capsys.readouterr().err
         assert f"{jobs}:2: {field}: expected" in err and err.count("\n") == 1, err
         assert not (tmp_path / "o2").exists()
+    # a scheduler that is not an address: one line, no folder made
+    assert main(["batch", "edit", str(bundled_walk), "--edits", str(edits), "--out",
+                 str(tmp_path / "o4"), "--scheduler", "not a url"]) == 2
+    assert "is not a scheduler address" in capsys.readouterr().err
+    assert not (tmp_path / "o4").exists()
     # an output that is an input
     assert main(["batch", "edit", str(out / "pin" / "walk.bvh"), "--edits", str(edits),
                  "--out", str(out / "pin" / ".."), "-q"]) == 2
