@@ -27,7 +27,8 @@ from urllib.parse import unquote
 import numpy as np
 
 from motionlap.toolkit.errors import MissingDependency, MotionlapError, optional_import
-from motionlap.toolkit.inputs import ALLOW_OUTSIDE_ENV, check_regular_file, read_bytes
+from motionlap.toolkit.inputs import (ALLOW_OUTSIDE_ENV, MAX_ABS_VALUE, check_regular_file,
+                                      read_bytes)
 from motionlap.toolkit.jsonio import load_json_with_lines
 from motionlap.toolkit.rotations import quat_to_matrix
 
@@ -54,9 +55,10 @@ DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
 GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
                        "KHR_mesh_quantization"}
 MAX_FILE_BYTES = 1 << 30
-#: The largest magnitude of a number of a node's transform or a material's factor: its
-#: square stays finite (glTF files are metres or centimetres; 1e30 is far beyond both).
-MAX_VALUE = 1e30
+#: The largest magnitude of a number of a node's transform or a material's factor: the
+#: limit of every length the tool reads (glTF files are metres or centimetres; the
+#: shared characters stay under 100; a scale of 1e200 broke an SVD).
+MAX_VALUE = MAX_ABS_VALUE
 #: Nodes of one document (joints, meshes, cameras...): each is read and walked.
 MAX_NODES = 100_000
 #: The largest accessor without a buffer view (its elements are zeros, or sparse values on
@@ -165,7 +167,7 @@ def _is(value, kind: str) -> bool:
 
 
 _WHAT = {_INDEX: "an index (a whole number from 0)", _COUNT: "a whole number from 0",
-         _NUMBERS: "a list of numbers, none non-finite (NaN, inf) or beyond 1e30",
+         _NUMBERS: f"a list of numbers, none non-finite (NaN, inf) or beyond {MAX_ABS_VALUE:g}",
          _TEXTS: "a list of strings",
          _TEXT: "a string", _LIST: "a list", _DICT: "an object"}
 
@@ -606,9 +608,12 @@ class GltfDocument:
 
     def _sparse(self, sparse: dict, out: np.ndarray, dtype, k: int, where: str) -> np.ndarray:
         try:
-            n = int(sparse["count"])
-            ind, val = sparse["indices"], sparse["values"]
+            n, ind, val = sparse["count"], sparse["indices"], sparse["values"]
+            if not _is(n, _COUNT) or not isinstance(ind, dict) or not isinstance(val, dict):
+                raise TypeError("count, indices, values")
             idtype = np.dtype(COMPONENTS[ind["componentType"]]).newbyteorder("<")
+            if idtype.kind != "u":     # glTF: UNSIGNED_BYTE, _SHORT or _INT indices only
+                raise TypeError("indices")
             idx = np.frombuffer(self.view(ind["bufferView"]), dtype=idtype, count=n,
                                 offset=int(ind.get("byteOffset", 0)))
             values = np.frombuffer(self.view(val["bufferView"]), dtype=dtype, count=n * k,

@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from motionlap.toolkit.errors import MotionlapError
-from motionlap.toolkit.inputs import MAX_CLIP_SAMPLES
+from motionlap.toolkit.inputs import MAX_ABS_VALUE, MAX_CLIP_SAMPLES
 from motionlap.toolkit.rotations import quat_slerp
 from motionlap.toolkit.skeleton import (JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton,
                                         offsets_from_positions)
@@ -52,13 +52,26 @@ def _sample(doc: GltfDocument, sampler: dict, times: np.ndarray, path: str,
     v = np.asarray(doc.accessor(sampler["output"]), dtype=np.float64)
     if path == "weights":
         return None
-    v = v.reshape(-1, 4 if path == "rotation" else 3)
+    width = 4 if path == "rotation" else 3
+    if v.size % width:
+        raise doc.fail(f"{where}: {v.size} output numbers for a {path}: expected a multiple "
+                       f"of {width}")
+    v = v.reshape(-1, width)
     mode = sampler.get("interpolation", "LINEAR")
     if mode == "CUBICSPLINE":
         v = v[1::3]                            # in-tangent, value, out-tangent
     if len(t) == 0 or len(v) != len(t) or not np.all(np.isfinite(t)) \
             or not np.all(np.isfinite(v)) or np.any(np.diff(t) < 0):
         raise doc.fail(f"{where}: expected increasing finite key times, one value per key")
+    if np.abs(v).max() > MAX_ABS_VALUE:
+        raise doc.fail(f"{where}: a {path} key of magnitude {np.abs(v).max():.3g}: expected at "
+                       f"most {MAX_ABS_VALUE:g}")
+    if path == "rotation":
+        norm = np.linalg.norm(v, axis=1)
+        if norm.min() < 1e-9:
+            raise doc.fail(f"{where}: rotation key {int(np.argmin(norm))} is a zero "
+                           "quaternion: expected a rotation")
+        v = v / norm[:, None]
     k = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)
     k1 = np.minimum(k + 1, len(t) - 1)
     span = np.where(t[k1] > t[k], t[k1] - t[k], 1.0)

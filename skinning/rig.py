@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.inputs import MAX_CHILDREN, MAX_JOINTS
 
 from .gltf_doc import GltfDocument
 
@@ -495,8 +496,15 @@ def load_rig(path: str | os.PathLike, require_legs: bool = True, humanoid: bool 
     joints, per_skin = _skin_joints(doc)
     nodes = _connect(doc, joints)
     index = {n: k for k, n in enumerate(nodes)}
+    if len(nodes) > MAX_JOINTS:      # the limit of every skeleton (BVH, ASF, SKELETON.json)
+        raise doc.fail(f"{len(nodes)} joints: expected at most {MAX_JOINTS}")
     parents = np.array([-1] + [_joint_parent(doc, n, index) for n in nodes[1:]],
                        dtype=np.int64)
+    children = np.bincount(parents[parents >= 0], minlength=len(nodes))
+    if children.max(initial=0) > MAX_CHILDREN:
+        j = int(np.argmax(children))
+        raise doc.fail(f"joint {doc.node_name(nodes[j])!r} has {int(children[j])} children: "
+                       f"expected at most {MAX_CHILDREN}")
     if np.any(parents[1:] < 0):
         k = int(np.flatnonzero(parents[1:] < 0)[0]) + 1
         raise doc.fail(f"skin joint {doc.node_name(nodes[k])!r} has no parent chain to the "

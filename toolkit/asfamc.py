@@ -597,6 +597,9 @@ def _amc_header(lines: _Lines) -> tuple[int, bool | None, float]:
             if len(words) != 1:
                 raise lines.error(f"expected {key} alone on its line", n)
             if key != ":FULLY-SPECIFIED":
+                if degrees is not None and degrees != (key == ":DEGREES"):
+                    raise lines.error(f"{key} after {':DEGREES' if degrees else ':RADIANS'}: "
+                                      "expected one angle unit for the whole file", n)
                 degrees = key == ":DEGREES"
         elif key == ":SAMPLES-PER-SECOND":
             rate = lines.numbers(words[1:], 1, ":SAMPLES-PER-SECOND", n)[0]

@@ -30,12 +30,18 @@ class MotionlapError(Exception):
         super().__init__(self.format())
 
     def format(self) -> str:
+        """``path:line: message`` on one line (a line break in a path or a message, which a
+        file name may hold, is written as ``\\n``: one error stays one line)."""
         where = ""
         if self.path is not None:
             where = self.path + (f":{self.line}" if self.line is not None else "") + ": "
         elif self.line is not None:
             where = f"line {self.line}: "
-        return where + self.message
+        return _one_line(where + self.message)
+
+
+def _one_line(text: str) -> str:
+    return text.replace("\r", "\\r").replace("\n", "\\n")
 
 
 class MissingDependency(MotionlapError):

@@ -389,6 +389,7 @@ def retarget(characters: list[Character], settings: SolverSettings | None = None
     editor = MotionLaplacianEditor(sk, P_all, settings, distances=distances or None)
     _plant(editor, rows, base, F, settings)
     result = editor.solve()
+    _check_health(result, editor)
     solved = [result.positions[:, base[i]:base[i + 1]] for i in range(len(characters))]
     motions = [motion_from_positions(naive[i], solved[i]) for i in range(len(characters))]
     report = _report(characters, editor, result, contacts_all, solved, starts, up)
@@ -424,6 +425,21 @@ def _all_interactions(characters: list[Character], base: np.ndarray,
             interactions += _interaction_pairs(characters[i], characters[k], base[i], base[k],
                                                thr)
     return interactions
+
+
+#: A retarget whose bones end this far off their lengths (mean, relative), or whose
+#: positions are not finite, is an error rather than a written clip (as an edit's).
+MAX_RETARGET_RDE = 1e-2
+
+
+def _check_health(result, editor: MotionLaplacianEditor) -> None:
+    """Refuse a solve that went wrong (a source of absurd values: translations of 1e30 gave
+    an RDE of 8.8e16 and feet at 8e31, written with exit 0)."""
+    rde = result.rde_history[-1] if len(result.rde_history) else 0.0
+    if not np.isfinite(result.positions).all() or not rde <= MAX_RETARGET_RDE:
+        raise MotionlapError(f"the retargeted bones end {rde:.3g} off their lengths (relative, "
+                             f"mean): expected at most {MAX_RETARGET_RDE:g}; is the source's "
+                             "motion finite and of a reasonable size?")
 
 
 def _plant(editor: MotionLaplacianEditor, rows: list, base: np.ndarray, F: int,

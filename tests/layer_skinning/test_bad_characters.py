@@ -275,30 +275,38 @@ def test_a_joint_map_with_a_byte_order_mark_is_read(manny, cmu_clip, tmp_path):
     assert read_joint_map(str(mapping)) == {"hips": "Hips"}
 
 
-def test_a_glTF_animation_with_a_very_late_key_is_refused_before_it_is_sampled(manny):
-    """Keys at 0 and 1e4 s, 30 frames/s elsewhere: 300,000 frames x the joints would be
-    gigabytes; refused in a line (well under the test's time and memory)."""
+def _add_animation(doc, keys, values, path="rotation", name="late"):
+    """An animation of the first skin joint with these keys (a data URI buffer)."""
     import base64
 
-    path, doc = manny
-    keys = np.array([0.0, 1 / 30, 2 / 30, 1e4], dtype="<f4")
-    quats = np.tile(np.array([0, 0, 0, 1], dtype="<f4"), (4, 1))
-    blob = keys.tobytes() + quats.tobytes()
+    keys = np.asarray(keys, dtype="<f4")
+    values = np.asarray(values, dtype="<f4")
+    blob = keys.tobytes() + values.tobytes()
     doc["buffers"].append({"byteLength": len(blob), "uri": "data:application/octet-stream;"
                            "base64," + base64.b64encode(blob).decode()})
     b = len(doc["buffers"]) - 1
-    doc["bufferViews"] += [{"buffer": b, "byteOffset": 0, "byteLength": 16},
-                           {"buffer": b, "byteOffset": 16, "byteLength": 64}]
+    doc["bufferViews"] += [{"buffer": b, "byteOffset": 0, "byteLength": keys.nbytes},
+                           {"buffer": b, "byteOffset": keys.nbytes,
+                            "byteLength": values.nbytes}]
     v = len(doc["bufferViews"])
     doc["accessors"] += [{"bufferView": v - 2, "componentType": 5126, "type": "SCALAR",
-                          "count": 4, "min": [0.0], "max": [1e4]},
-                         {"bufferView": v - 1, "componentType": 5126, "type": "VEC4",
-                          "count": 4}]
+                          "count": len(keys), "min": [float(keys.min())],
+                          "max": [float(keys.max())]},
+                         {"bufferView": v - 1, "componentType": 5126,
+                          "type": "VEC4" if path == "rotation" else "VEC3",
+                          "count": len(values)}]
     a = len(doc["accessors"])
     joint = doc["skins"][0]["joints"][0]
-    doc["animations"] = [{"name": "late", "samplers": [{"input": a - 2, "output": a - 1}],
+    doc["animations"] = [{"name": name, "samplers": [{"input": a - 2, "output": a - 1}],
                           "channels": [{"sampler": 0,
-                                        "target": {"node": joint, "path": "rotation"}}]}]
+                                        "target": {"node": joint, "path": path}}]}]
+
+
+def test_a_glTF_animation_with_a_very_late_key_is_refused_before_it_is_sampled(manny):
+    """Keys at 0 and 1e4 s, 30 frames/s elsewhere: 300,000 frames x the joints would be
+    gigabytes; refused in a line (well under the test's time and memory)."""
+    path, doc = manny
+    _add_animation(doc, [0.0, 1 / 30, 2 / 30, 1e4], np.tile([0, 0, 0, 1], (4, 1)))
     path.write_text(json.dumps(doc))
     r = subprocess.run([sys.executable, "-m", "motionlap", "info", f"{path}#late"],
                        capture_output=True, text=True, timeout=120)
@@ -390,3 +398,22 @@ def test_a_character_or_clip_field_of_the_wrong_type_is_one_line(characters_dir,
         doc = json.loads(data[20:20 + struct.unpack_from("<I", data, 12)[0]])
         target = f"{bad}#{doc['animations'][0]['name']}"
     _one_line(_run("info", target), expected, str(bad))
+
+
+@pytest.mark.parametrize("path_, values, expected", [
+    ("rotation", np.zeros((3, 4)), "zero quaternion"),
+    ("translation", np.full((3, 3), 1e30), "magnitude 1e+30"),
+])
+def test_glTF_keys_that_are_no_motion_are_one_line(manny, path_, values, expected):
+    """All-zero rotation keys broke an SVD; translations of 1e30 gave feet at 8e31."""
+    path, doc = manny
+    _add_animation(doc, [0.0, 1 / 30, 2 / 30], values, path_, "bad")
+    path.write_text(json.dumps(doc))
+    _one_line(_run("info", f"{path}#bad"), expected, str(path))
+
+
+def test_a_path_with_a_line_break_stays_one_line(tmp_path):
+    clip = tmp_path / "two\nlines.bvh"
+    clip.write_text("not a BVH")
+    r = _run("info", clip)
+    _one_line(r, "two\\nlines.bvh")

@@ -368,6 +368,9 @@ def test_radians_rate_bom_crlf_and_tabs(tmp_path):
     # :DEGREES in the AMC wins over the ASF's radians
     m = read_amc(write(tmp_path / "c", asf=asf, amc=AMC))
     assert np.abs(m.positions() - base.positions()).max() < 1e-12
+    # both units in one file: which one the values are in cannot be told
+    with pytest.raises(MotionlapError, match=":RADIANS after :DEGREES"):
+        read_amc(write(tmp_path / "c", amc=AMC.replace(":DEGREES", ":DEGREES\n:RADIANS")))
 
 
 def expect(tmp_path, line, words, asf=ASF, amc=AMC, which="amc"):
