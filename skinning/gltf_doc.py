@@ -592,6 +592,9 @@ class GltfDocument:
         data = self.view(view_index)
         stride = int(self._list("bufferViews")[view_index].get("byteStride", 0) or 0)
         elem = dtype.itemsize * k
+        if stride and not (elem <= stride <= 252 and stride % 4 == 0):
+            raise self.fail(f"bufferViews[{view_index}].byteStride {stride} for elements of "
+                            f"{elem} bytes ({where}): expected a multiple of 4 from {elem} to 252")
         stride = stride or elem
         offset = int(a.get("byteOffset", 0))
         if count == 0:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from importlib.metadata import entry_points
 
 from . import commands
@@ -57,7 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.allow_outside_files:   # read where the files are opened (skinning.gltf_doc)
         os.environ[ALLOW_OUTSIDE_ENV] = "1"
     try:
-        return int(args.func(args) or 0)
+        # numpy's RuntimeWarnings (an overflow in a cast, a division by zero) would print lines
+        # before the one an error gets: the inputs are checked and the results health-checked,
+        # so they say nothing the command does not
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args.func(args) or 0)
     except MotionlapError as e:
         print(f"motionlap: {e.format()}", file=sys.stderr)
         return 2

@@ -331,6 +331,7 @@ TYPED_CASES = {   # a field of the wrong type or out of range: one line naming i
     "a view's extensions a list": (_set("bufferViews", 0, "extensions", [1]), "extensions"),
     "asset a list": (_set("asset", ["2.0"]), "asset"),
     "a scale of 1e200": (_set("nodes", 1, "scale", [1e200] * 3), "nodes[1].scale"),
+    "a byte stride of 1": (_set("bufferViews", 0, "byteStride", 1), "byteStride 1"),
     "an image's view dangling": (lambda d: d["images"].__setitem__(0, {"bufferView": 999}),
                                  "images[0].bufferView"),
     "a base colour as text": (lambda d: d["materials"][0].setdefault(
