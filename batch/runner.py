@@ -65,7 +65,8 @@ def dask_client(workers: int, scheduler: str | None = None):
         return
     import logging
 
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV)}):
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV),
+                          "distributed.worker.preload": ["motionlap.batch.worker_setup"]}):
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
                                            silence_logs=logging.ERROR)
@@ -205,8 +206,10 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
         with tqdm(total=len(todo), initial=len(todo) - len(futures), unit="job",
                   disable=quiet, file=sys.stderr, desc="batch") as bar:
             bar.set_postfix(failed=failed)
-            for fut in distributed.as_completed(futures):
-                job, key = futures[fut]
+
+            def collect(fut):
+                nonlocal failed
+                job, key = futures.pop(fut)
                 try:
                     result = fut.result()
                 except Exception as e:  # the cluster gave up on it (workers kept dying)
@@ -220,6 +223,16 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
                 bar.set_postfix(failed=failed)
                 bar.update(1)
                 save()
+
+            try:
+                for fut in distributed.as_completed(list(futures)):
+                    collect(fut)
+            except KeyboardInterrupt:
+                # Ctrl+C: what has finished is kept (a job done a moment before is not redone
+                # by the next run), then the batch stops
+                for fut in [f for f in futures if f.status == "finished"]:
+                    collect(fut)
+                raise
         t2 = time.perf_counter()
     return {"cluster_start_s": t1 - t0, "jobs_s": t2 - t1}
 

@@ -290,3 +290,40 @@ def test_a_character_target_writes_its_glb_beside_the_bvh(tmp_path):
                               "glb": str(tmp_path / "Robot" / "walk.glb")}
     job = retarget_job("clips/walk.bvh", "skel/child.json", str(tmp_path))
     assert set(job["outputs"]) == {"bvh"}
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, characters_dir,
+                                                            tmp_path):
+    """Ctrl+C reaches the whole process group (workers included): one line, exit 130, the
+    jobs recorded before it kept in batch.json (a run again does not redo them)."""
+    clips = [str(mocap_dir / c) for c in ("cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh",
+                                          "cmu_02_03_run_jog.bvh",
+                                          "cmu_05_03_dance_arabesque_turn.bvh")]
+    targets = [characters_dir / "kaykit_manny" / "manny_med_mod.gltf",
+               characters_dir / "cesium_man" / "CesiumMan.glb"]
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "motionlap", "batch", "retarget", *clips,
+            *[a for t in targets for a in ("--to", str(t))], "--out", str(out),
+            "--scale", CMU_TO_M, "--workers", "2", "-q"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    end = time.time() + 180
+    while time.time() < end and proc.poll() is None:   # until a first job is recorded
+        summary = out / "batch.json"
+        if summary.is_file() and json.loads(summary.read_text()).get("jobs"):
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the batch ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines() == ["motionlap: interrupted"]
+    done = [j for j in json.loads((out / "batch.json").read_text())["jobs"]
+            if j["status"] == "ok"]
+    assert done and len(done) < len(clips) * len(targets)
+    again = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    cached = [j for j in json.loads((out / "batch.json").read_text())["jobs"]
+              if j.get("cached")]
+    assert {j["id"] for j in done} <= {j["id"] for j in cached}
