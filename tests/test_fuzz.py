@@ -404,3 +404,69 @@ def test_fuzz_rigged_character_reader(characters_dir, small_clip, tmp_path):
             failures.append(f"case {case} ({what}; {command[0]}): {broke}")
         out.unlink(missing_ok=True)
     report("rigged glTF", failures, cases)
+
+
+def _glb_parts(data: bytes) -> tuple[dict, bytes]:
+    import struct
+
+    n = struct.unpack_from("<I", data, 12)[0]
+    return json.loads(data[20:20 + n]), data[20 + n:]
+
+
+def _glb(doc: dict, rest: bytes) -> bytes:
+    import struct
+
+    text = json.dumps(doc, allow_nan=True).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + rest
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def test_fuzz_gltf_clip_reader(characters_dir, tmp_path):
+    """A glTF animation library (KayKit's) with one value, key or structure of its JSON
+    replaced: `info CLIP#NAME` and `edit` either work or print one line, write nothing."""
+    rng = random.Random(SEED + 12)
+    base, rest = _glb_parts((characters_dir / "kaykit_manny" / "Med_General_anim.glb")
+                            .read_bytes())
+    # the animation read: the first (a mutation may rename it; the reader then says so)
+    name = base["animations"][0]["name"]
+    edits = tmp_path / "pin.json"
+    edits.write_text('{"constraints": [{"frames": [0, 0], "fixed": true}]}')
+    failures = []
+    cases = max(CASES // 2, 10)
+    clip, out = tmp_path / "anim.glb", tmp_path / "o.bvh"
+    for case in range(cases):
+        doc, what = mutate_json(base, rng)
+        clip.write_bytes(_glb(doc, rest))
+        command = [["info", f"{clip}#{name}", "--json"],
+                   ["edit", f"{clip}#{name}", "--edits", str(edits), "-o", str(out), "-q"]][
+            case % 2]
+        broke = contract(command, [clip, edits], [out], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({what}; {command[0]}): {broke}")
+        out.unlink(missing_ok=True)
+    report("glTF clips", failures, cases)
+
+
+def test_fuzz_asf_amc_reader(mocap_dir, tmp_path):
+    """CMU's 11.asf and 11_01.amc (its first frames) with characters, lines or numbers
+    changed: `info` either works or prints one line, writes nothing."""
+    rng = random.Random(SEED + 13)
+    asf_text = (mocap_dir / "asfamc" / "11.asf").read_text()
+    amc_lines = (mocap_dir / "asfamc" / "11_01.amc").read_text().splitlines()
+    head = next(i for i, line in enumerate(amc_lines) if line.strip().isdigit())
+    per_frame = next(i for i, line in enumerate(amc_lines[head + 1:]) if line.strip().isdigit())
+    amc_text = "\n".join(amc_lines[:head + (per_frame + 1) * FRAMES]) + "\n"
+    failures = []
+    cases = max(CASES // 2, 10)
+    asf, amc = tmp_path / "11.asf", tmp_path / "11_01.amc"
+    for case in range(cases):
+        asf.write_text(asf_text)
+        amc.write_text(amc_text)
+        target = asf if case % 2 else amc
+        text, what = mutate_text(target.read_text(), rng)
+        target.write_text(text)
+        broke = contract(["info", str(amc)], [asf, amc], [], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({target.name}: {what}): {broke}")
+    report("ASF/AMC", failures, cases)
