@@ -18,6 +18,7 @@ import math
 import os
 
 from motionlap.toolkit.errors import MotionlapError
+from motionlap.toolkit.inputs import ALLOW_OUTSIDE_ENV
 from motionlap.toolkit.skeleton import UP_AXES
 
 from . import jobs as J
@@ -85,6 +86,14 @@ def _job_from_json(entry, path: str, base: str, out: str) -> dict:
             raise MotionlapError(f"{kind}.{key}: expected {expected}, found "
                                  f"{json.dumps(value)[:40]}", path, getattr(spec, "line", line))
     p = {k: (os.path.join(base, v) if k in PATH_KEYS else v) for k, v in spec.items()}
+    if os.environ.get(ALLOW_OUTSIDE_ENV) != "1":
+        folder = os.path.realpath(base)
+        for k in PATH_KEYS:
+            if k in p and os.path.commonpath([folder, os.path.realpath(p[k])]) != folder:
+                raise MotionlapError(f"{kind}.{k}: {spec[k]!r} is outside the job file's folder "
+                                     f"({folder}): expected a file beside it or below "
+                                     "(motionlap --allow-outside-files reads it anyway)",
+                                     path, getattr(spec, "line", line))
     given = {k: v for k, v in p.items() if k in optional}   # the jobs' own defaults otherwise
     if kind == "edit":
         return J.edit_job(p["clip"], p["edits"], out, **given)

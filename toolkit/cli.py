@@ -55,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.allow_outside_files:   # read where the files are opened (skinning.gltf_doc)
+    before = os.environ.get(ALLOW_OUTSIDE_ENV)
+    if args.allow_outside_files:   # read where the files are opened (gltf_doc, batch's jobs)
         os.environ[ALLOW_OUTSIDE_ENV] = "1"
     try:
         # numpy's RuntimeWarnings (an overflow in a cast, a division by zero) would print lines
@@ -77,6 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("motionlap: interrupted", file=sys.stderr)
         return 130
+    finally:   # for this command only (main() called in a loop, by tests, by a notebook)
+        if before is None:
+            os.environ.pop(ALLOW_OUTSIDE_ENV, None)
+        else:
+            os.environ[ALLOW_OUTSIDE_ENV] = before
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -128,8 +128,9 @@ def test_jobs_file_and_errors_before_any_work(bundled_walk, tmp_path, capsys):
     jobs = tmp_path / "jobs.json"
     edits = tmp_path / "pin.json"
     edits.write_text(json.dumps({"constraints": [{"frames": [0, 0], "fixed": True}]}))
+    (tmp_path / "walk.bvh").write_bytes(bundled_walk.read_bytes())
     jobs.write_text(json.dumps({"jobs": [
-        {"edit": {"clip": str(bundled_walk), "edits": "pin.json"}},
+        {"edit": {"clip": "walk.bvh", "edits": "pin.json"}},
         {"edit": {"clip": "missing.bvh", "edits": "pin.json"}}]}, indent=1))
     out = tmp_path / "out"
     assert main(["batch", str(jobs), "--out", str(out), "-q", "--workers", "1"]) == 1
@@ -268,8 +269,11 @@ def test_mixed_jobs_with_shipped_inputs(bundled_walk, tmp_path):
         {"render": {"clip": str(bundled_walk), "edits": "lift.json", "width": 320,
                     "height": 200}}]}))
     out = tmp_path / "out"
-    assert main(["batch", str(jobs), "--out", str(out), "--ship-inputs", "-q",
-                 "--workers", "2"]) == 0
+    # the clips sit outside the job file's folder: refused, unless allowed
+    assert main(["batch", str(jobs), "--out", str(out), "-q"]) == 2
+    assert not out.exists()
+    assert main(["--allow-outside-files", "batch", str(jobs), "--out", str(out),
+                 "--ship-inputs", "-q", "--workers", "2"]) == 0
     records = {r["kind"]: r for r in json.loads((out / "batch.json").read_text())["jobs"]}
     assert all(r["status"] == "ok" for r in records.values()), records
     edited = read_bvh(out / "lift" / "walk.bvh")
