@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from motionlap.toolkit.errors import MotionlapError
-from motionlap.toolkit.inputs import MAX_ABS_VALUE, MAX_CLIP_SAMPLES
+from motionlap.toolkit.inputs import MAX_ABS_VALUE, MAX_SAMPLED_KEYS
 from motionlap.toolkit.rotations import quat_slerp
 from motionlap.toolkit.skeleton import (JOINT_CHANNELS, POSITION_CHANNELS, Motion, Skeleton,
                                         offsets_from_positions)
@@ -100,9 +100,9 @@ def _key_times(doc: GltfDocument, anim: dict, joints: int) -> tuple[np.ndarray, 
     if not 1 / MAX_RATE <= dt <= 1 / MIN_RATE:
         raise doc.fail(f"key interval {dt:g} s: expected {1 / MAX_RATE:g} to {1 / MIN_RATE:g} s")
     # checked before anything is sampled: a last key at 1e4 s asked for gigabytes
-    if not np.isfinite(end) or (end / dt + 1) * max(joints, 1) > MAX_CLIP_SAMPLES:
+    if not np.isfinite(end) or (end / dt + 1) * max(joints, 1) > MAX_SAMPLED_KEYS:
         raise doc.fail(f"the animation lasts {end:.6g} s at {1 / dt:.4g} frames/s on {joints} "
-                       f"joints: expected at most {MAX_CLIP_SAMPLES:,} frames x joints (is a "
+                       f"joints: expected at most {MAX_SAMPLED_KEYS:,} frames x joints (is a "
                        "key far too late?)")
     F = int(round(end / dt)) + 1
     if F > 1:

@@ -65,8 +65,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MotionlapError
-from .inputs import (MAX_ABS_VALUE, MAX_CHILDREN, MAX_CLIP_BYTES, MAX_FRAME_TIME, MAX_JOINTS,
-                     MIN_FRAME_TIME, decode_text, read_bytes)
+from .inputs import (MAX_ABS_VALUE, MAX_CHILDREN, MAX_CLIP_BYTES, MAX_CLIP_SAMPLES,
+                     MAX_FRAME_TIME, MAX_JOINTS, MIN_FRAME_TIME, decode_text, read_bytes)
 from .rotations import axis_rotation, matrix_to_euler
 from .skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton, end_site_name
 
@@ -830,7 +830,12 @@ def read_amc(path: str | os.PathLike, asf: str | os.PathLike | None = None) -> M
                                  "is looked for there): give the .asf (asf=, --asf FILE)", path)
         asf = guess
     skel = read_asf(asf)
-    lines = _Lines(path, _read_text(path, "an AMC motion file"))
+    text = _read_text(path, "an AMC motion file")
+    # one line per bone per frame: the line count bounds the frames x joints before any split
+    if text.count("\n") > MAX_CLIP_SAMPLES:
+        raise MotionlapError(f"{text.count(chr(10)):,} lines: expected at most "
+                             f"{MAX_CLIP_SAMPLES:,} (frames x bones)", path)
+    lines = _Lines(path, text)
     fr = _amc_frames(lines, skel)
     table = _frame_table(lines, skel, fr)
     F = table.shape[0]

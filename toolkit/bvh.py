@@ -30,8 +30,8 @@ import numpy as np
 
 from .atomic import write_text_atomic
 from .errors import MotionlapError
-from .inputs import (MAX_ABS_VALUE, MAX_CHILDREN, MAX_CLIP_BYTES, MAX_FRAME_TIME, MAX_JOINTS,
-                     MIN_FRAME_TIME, decode_text, read_bytes)
+from .inputs import (MAX_ABS_VALUE, MAX_CHILDREN, MAX_CLIP_BYTES, MAX_CLIP_SAMPLES,
+                     MAX_FRAME_TIME, MAX_JOINTS, MIN_FRAME_TIME, decode_text, read_bytes)
 from .rotations import axis_rotation, matrix_to_euler
 from .skeleton import (POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton,
                        end_site_name)
@@ -258,6 +258,9 @@ def read_bvh(path: str | os.PathLike, text: str | None = None) -> Motion:
     first_data_line = motion_line + 3
     data = rest[head_end:] if head_end <= len(rest) else ""
     C = skeleton.num_channels()
+    if n_frames * skeleton.num_joints > MAX_CLIP_SAMPLES:
+        raise MotionlapError(f"{n_frames:,} frames of {skeleton.num_joints} joints: expected at "
+                             f"most {MAX_CLIP_SAMPLES:,} frames x joints", path, motion_line + 1)
     values = _parse_motion_block(data, n_frames, C, path, first_data_line)
     return motion_from_channels(skeleton, values, frame_time)
 

@@ -38,7 +38,11 @@ MAX_FRAME_TIME = 3600.0
 MAX_JOINTS = 10_000
 #: Frames x joints of a clip sampled from keys (a glTF animation): its duration times its
 #: key rate, checked before the samples are made (each is a 4x4 transform or more).
-MAX_CLIP_SAMPLES = 2_000_000
+MAX_SAMPLED_KEYS = 2_000_000
+#: Frames x joints of a clip read from text (BVH, AMC), checked from its header or its
+#: line count before the frames are parsed: about 1 GB of rotations and positions (a
+#: 31-joint CMU take of 35 minutes at 120 frames/s).
+MAX_CLIP_SAMPLES = 8_000_000
 #: Most children of one joint. The solver's normal matrix holds L^T L, which
 #: links every two neighbours of a vertex: a joint with k children costs k^2
 #: entries per frame (a root with 3,000 children: 9 million per frame, gigabytes

@@ -482,3 +482,16 @@ def test_retarget_and_skin_blame_the_right_file(tmp_path, capsys, bundled_walk):
                  "--motion", str(zero), "-o", str(tmp_path / "z.glb")]) == 2
     assert capsys.readouterr().err.startswith(f"motionlap: {zero}: the motion has no frames")
     assert not list(tmp_path.glob("*.glb")) and not list(tmp_path.glob("[ab].bvh"))
+
+
+def test_a_clip_of_too_many_frames_is_refused_before_its_frames_are_read(bundled_walk,
+                                                                         tmp_path, capsys):
+    """A BVH header (or an AMC's line count) promising more frames x joints than
+    MAX_CLIP_SAMPLES is one line, before a frame is parsed (a 100 MB AMC peaked at 5 GB)."""
+    import re
+
+    from motionlap.toolkit.inputs import MAX_CLIP_SAMPLES
+
+    text = re.sub(r"Frames:\s*\d+", f"Frames: {MAX_CLIP_SAMPLES}", bundled_walk.read_text())
+    clip = write(tmp_path, "long.bvh", text)
+    refused(capsys, ["info", clip], clip, words=["frames x joints"])
