@@ -75,10 +75,9 @@ def dask_client(workers: int, scheduler: str | None = None):
 
 
 def check_outputs(jobs: list[dict]) -> None:
-    """Before any work, the output rule (:func:`motionlap.toolkit.io.check_outputs`) over every
-    job's
-    outputs: none is an input of any job, no two jobs write one file, each can be written
-    (its folder OUT/<target>/ is made here when missing)."""
+    """Before any work, the output rule (:func:`motionlap.toolkit.io.check_outputs`) over
+    every job's outputs: none is an input of any job, no two jobs write one file, each can
+    be written (its folder OUT/<target>/ is made here when missing)."""
     inputs = [p for j in jobs for p in j["inputs"].values()]
     io.check_outputs([(path, f"job {job['id']}: {name}") for job in jobs
                       for name, path in job["outputs"].items()], inputs, make_folders=True)

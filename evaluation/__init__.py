@@ -3,8 +3,8 @@
 Imports toolkit only (see tests/test_architecture.py). Modules, from the
 bottom up:
 
-* :mod:`motionlap.evaluation.baselines`: the per-frame spatial Laplacian, any editor through the
-  edit rules;
+* :mod:`motionlap.evaluation.baselines`: the per-frame spatial Laplacian, any editor
+  through the edit rules;
 * :mod:`motionlap.evaluation.warping`: motion warping (IK layers blended in time);
 * :mod:`motionlap.evaluation.measures`: the metrics of one edited clip;
 * :mod:`motionlap.evaluation.methods`: every method on one edit, the baselines' tuning;
@@ -14,6 +14,6 @@ bottom up:
 * :mod:`motionlap.evaluation.results`: results.md and the claims checked;
 * :mod:`motionlap.evaluation.evaluate`: ``motionlap evaluate``, all of it in one run;
 * :mod:`motionlap.evaluation.progress`: progress lines on stderr;
-* :mod:`motionlap.evaluation.cli`, :mod:`motionlap.evaluation.bench`: the commands and the bench
-  section.
+* :mod:`motionlap.evaluation.cli`, :mod:`motionlap.evaluation.bench`: the commands and the
+  bench section.
 """

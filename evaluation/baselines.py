@@ -96,8 +96,8 @@ def apply_edits_with(editor_factory, motion: Motion, spec: EditSpec,
                      positions: np.ndarray | None = None,
                      track_energy: bool = False, up: str = "+Y",
                      contacts: Contacts | None = None) -> EditOutcome:
-    """:func:`motionlap.toolkit.edits.apply_edits` with another editor (same chunk rules, same
-    rows).
+    """:func:`motionlap.toolkit.edits.apply_edits` with another editor (same chunk rules,
+    same rows).
 
     The session (:class:`motionlap.toolkit.edits.EditSession`) builds the rows that do
     not depend on the editor: the user's constraints, the held chunk

@@ -120,9 +120,8 @@ def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray) -> None:
 
 
 def mesh_writer(V: np.ndarray, F: np.ndarray, fmt: str):
-    """A payload for :func:`motionlap.toolkit.io.write_outputs`: writes the mesh as ``fmt`` when
-    called
-    with the open binary file (so a long sequence is not held in memory at once)."""
+    """A payload for :func:`motionlap.toolkit.io.write_outputs`: writes the mesh as ``fmt``
+    when called with the open binary file (so a long sequence is not held in memory at once)."""
     trimesh = _trimesh()
 
     def write(fh):

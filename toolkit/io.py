@@ -61,10 +61,9 @@ def input_files(inputs) -> list[str]:
     """Every file the inputs stand for: each path (``CLIP.glb#NAME`` is ``CLIP.glb``) and the
     files it brings with it (:func:`companions`), once each."""
     table, out = None, []
-    for p in inputs:
-        if p is None or os.fspath(p) == "":
-            continue
-        path = split_fragment(os.fspath(p))[0]
+    paths = dict.fromkeys(split_fragment(os.fspath(p))[0] for p in inputs
+                          if p is not None and os.fspath(p) != "")
+    for path in paths:       # each file once: a batch names one character in many jobs
         out.append(path)
         ext = os.path.splitext(path)[1].lower()
         if os.path.isfile(path):

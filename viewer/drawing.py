@@ -158,9 +158,8 @@ def world_objects(o3d, objects: dict, body_height: float) -> list[tuple[str, obj
 
 # ------------------------------------------------------------- a rigged character
 def character_groups(parts) -> list[list[int]]:
-    """Parts of a character (:class:`motionlap.skinning.rig_live.RigPart`) drawn as one geometry
-    each
-    group: those of one material (the same texture and colour).
+    """Parts of a character (:class:`motionlap.skinning.rig_live.RigPart`) drawn as one
+    geometry each group: those of one material (the same texture and colour).
 
     Fewer geometries are fewer uploads a frame (a VALID avatar's 8 primitives
     have 2 materials).
