@@ -67,7 +67,8 @@ def main() -> int:
     shared, out = Path(args.shared), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mocap, meshes = shared / "mocap", shared / "meshes"
-    from motionlap.toolkit.cli import main as cli
+    from motionlap.skinning.files import retarget_files
+    from motionlap.toolkit.errors import MotionlapError
 
     people = {"adult": "mh_adult_male", "child": "mh_child"}
     jobs = [("walk_adult", ["cmu_02_01_walk.bvh"], ["adult"]),
@@ -75,13 +76,16 @@ def main() -> int:
             ("pair", ["cmu_20_03_link_arms_walk_subjA.bvh", "cmu_21_03_link_arms_walk_subjB.bvh"],
              ["child", "adult"])]
     for name, clips, who in jobs:
-        argv = ["retarget", *[str(mocap / c) for c in clips], "--scale", CMU_TO_M,
-                "--method", args.method, "--report", str(out / f"{name}.report.json")]
-        for i, w in enumerate(who):
-            argv += ["--to", str(meshes / f"{people[w]}_skeleton.json"),
-                     "--mesh", str(meshes / f"{people[w]}.obj"),
-                     "-o", str(out / f"{name}_{i}_{w}.bvh"), "-o", str(out / f"{name}_{i}_{w}.glb")]
-        if cli(argv) != 0:
+        try:
+            retarget_files([str(mocap / c) for c in clips],
+                           [str(meshes / f"{people[w]}_skeleton.json") for w in who],
+                           [str(out / f"{name}_{i}_{w}.{ext}") for ext in ("bvh", "glb")
+                            for i, w in enumerate(who)],
+                           meshes=[str(meshes / f"{people[w]}.obj") for w in who],
+                           method=args.method, scale=float(CMU_TO_M),
+                           report=str(out / f"{name}.report.json"), quiet=True)
+        except MotionlapError as e:
+            print(f"retarget_demo: {e.format()}", file=sys.stderr)
             return 1
     # side by side: the two walkers at a contact frame, and the pair
     from motionlap.skinning.live import LiveMesh

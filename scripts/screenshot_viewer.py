@@ -80,8 +80,8 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             edits = Path(tmp) / "start.json"
             start_edits(edits, m.num_frames, frame)
-            view = subprocess.Popen([sys.executable, "-m", "motionlap", "view", args.clip,
-                                     "--edits", str(edits),
+            view = subprocess.Popen([sys.executable, "-m", "motionlap.toolkit.cli", "view",
+                                     args.clip, "--edits", str(edits),
                                      "--focus", f"RightFoot@{frame}", "--out", tmp,
                                      "--restore", "no", "--ghosts", "12",
                                      "--width", str(WIDTH), "--height", str(HEIGHT)],

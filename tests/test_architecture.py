@@ -102,9 +102,13 @@ def test_the_layers_are_imported_by_their_one_name():
 
 
 def test_only_the_command_line_imports_a_cli_module():
-    """A layer's ``cli.py`` holds its commands; what they call lives in the library."""
-    bad = [f"{mod} imports {name}" for mod, imported in project_modules().items()
-           if not mod.endswith((".cli", ".__main__")) for name in imported
+    """A layer's ``cli.py`` holds its commands; what they call lives in the library, which
+    the layers and the scripts call directly."""
+    modules = dict(project_modules())
+    modules.update({f"scripts.{p.stem}": imports_of(p, f"scripts.{p.stem}")
+                    for p in sorted((REPO_ROOT / "scripts").glob("*.py"))})
+    bad = [f"{mod} imports {name}" for mod, imported in modules.items()
+           if not mod.endswith(".cli") for name in imported
            if layer_of(name) and name.rsplit(".", 1)[-1] == "cli"]
     assert not bad, bad
 
@@ -165,8 +169,8 @@ def test_flake8_is_clean():
 
 @pytest.mark.parametrize("command", COMMANDS)
 def test_help_lists_every_layers_command(command):
-    r = subprocess.run([sys.executable, "-m", "motionlap", "--help"], capture_output=True,
-                       text=True, cwd=REPO_ROOT)
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "--help"],
+                       capture_output=True, text=True, cwd=REPO_ROOT)
     assert r.returncode == 0, r.stderr
     listed = {line.split()[0] for line in r.stdout.splitlines()
               if line.startswith("    ") and line.split()}

@@ -52,8 +52,8 @@ def _bench_once(clip: Path, frames: str, size, env: dict, tmp: str, name: str) -
     counts = Path(tmp) / name
     counts.mkdir()
     flags = [] if size is None else ["--size", f"{size[0]}x{size[1]}"]
-    r = subprocess.run([sys.executable, "-m", "motionlap", "view", os.fspath(clip), "--frames",
-                        frames, "--restore", "no", *flags, "--out", tmp,
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "view", os.fspath(clip),
+                        "--frames", frames, "--restore", "no", *flags, "--out", tmp,
                         "--bench-json", os.fspath(out)],
                        env=_mesa_counters(env, counts), capture_output=True, text=True,
                        timeout=600)

@@ -221,7 +221,7 @@ def test_scheduler_with_a_worker_killed_mid_run(dask_cluster, mocap_dir, meshes_
     address, workers = dask_cluster
     clips = [mocap_dir / c for c in QUICK_CLIPS]
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "motionlap",
+    cmd = [sys.executable, "-m", "motionlap.toolkit.cli",
            *batch_args(clips, meshes_dir, out, "--scheduler", address),
            *(["--ship-inputs"] if ship else [])]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -307,7 +307,7 @@ def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, character
     targets = [characters_dir / "kaykit_manny" / "manny_med_mod.gltf",
                characters_dir / "cesium_man" / "CesiumMan.glb"]
     out = tmp_path / "out"
-    argv = [sys.executable, "-m", "motionlap", "batch", "retarget", *clips,
+    argv = [sys.executable, "-m", "motionlap.toolkit.cli", "batch", "retarget", *clips,
             *[a for t in targets for a in ("--to", str(t))], "--out", str(out),
             "--scale", CMU_TO_M, "--workers", "2", "-q"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

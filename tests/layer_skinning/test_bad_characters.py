@@ -90,7 +90,7 @@ CASES = {
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "motionlap", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", *map(str, args)],
                           capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
 
 
@@ -254,14 +254,14 @@ def test_a_fifo_as_a_joint_map_or_a_job_file_is_refused_without_waiting(manny, c
     path, _ = manny
     fifo = tmp_path / "map.json"
     os.mkfifo(fifo)
-    r = subprocess.run([sys.executable, "-m", "motionlap", "retarget",
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "retarget",
                         str(cmu_clip("cmu_02_01_walk.bvh")), "--to", str(path), "-o",
                         str(tmp_path / "o.glb"), "--map", str(fifo), "--scale", "0.056444"],
                        capture_output=True, text=True, timeout=120)
     _one_line(r, "map.json", "regular file")
     jobs = tmp_path / "jobs.json"
     os.mkfifo(jobs)
-    r = subprocess.run([sys.executable, "-m", "motionlap", "batch", str(jobs), "--out",
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "batch", str(jobs), "--out",
                         str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     _one_line(r, "jobs.json", "regular file")
 
@@ -308,7 +308,7 @@ def test_a_glTF_animation_with_a_very_late_key_is_refused_before_it_is_sampled(m
     path, doc = manny
     _add_animation(doc, [0.0, 1 / 30, 2 / 30, 1e4], np.tile([0, 0, 0, 1], (4, 1)))
     path.write_text(json.dumps(doc))
-    r = subprocess.run([sys.executable, "-m", "motionlap", "info", f"{path}#late"],
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "info", f"{path}#late"],
                        capture_output=True, text=True, timeout=120)
     _one_line(r, "frames x joints", str(path))
 

@@ -11,7 +11,7 @@ from motionlap.toolkit.paths import REPO_ROOT
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "motionlap", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", *map(str, args)],
                           capture_output=True, text=True, cwd=REPO_ROOT, timeout=600)
 
 

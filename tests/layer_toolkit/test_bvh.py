@@ -158,7 +158,7 @@ def test_bad_input_names_file_and_line(bundled_walk, tmp_path, case):
 
 def test_cli_bad_file_exit_2_no_traceback(bundled_walk, tmp_path):
     path, _ = _corrupt(bundled_walk, tmp_path, lambda lines: lines[:-30])
-    r = subprocess.run([sys.executable, "-m", "motionlap", "info", str(path)],
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "info", str(path)],
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and str(path) in r.stderr

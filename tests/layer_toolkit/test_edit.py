@@ -155,7 +155,7 @@ def test_cli_edit_writes_positions_npz(bundled_walk, tmp_path):
     m = read_bvh(path)
     doc = foot_edit(m.num_frames, m.skeleton.height(), 80)
     npz = tmp_path / "p.npz"
-    r = subprocess.run([sys.executable, "-m", "motionlap", "edit", str(path), "--edits",
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "edit", str(path), "--edits",
                         str(write_json(tmp_path / "e.json", doc)), "-o", str(tmp_path / "o.bvh"),
                         "--positions", str(npz)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

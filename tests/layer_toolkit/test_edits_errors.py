@@ -17,7 +17,7 @@ GOOD = {"frames": [1, 100], "constraints": [
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "motionlap", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", *map(str, args)],
                           capture_output=True, text=True)
 
 

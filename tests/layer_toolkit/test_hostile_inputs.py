@@ -75,7 +75,7 @@ def refused_in_time(argv, name, words=(), timeout=120):
     ``timeout`` only catches a hang or a blow-up to minutes (the process is
     killed and the test fails); it is not a speed claim: ``make bench`` times.
     """
-    r = subprocess.run([sys.executable, "-m", "motionlap", *map(str, argv)],
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", *map(str, argv)],
                        capture_output=True, text=True, timeout=timeout)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1, r.stderr

@@ -84,7 +84,7 @@ class Viewer:
         self.display = display
         env = {**os.environ, "DISPLAY": display}
         flags = [] if size is None else ["--width", str(size[0]), "--height", str(size[1])]
-        cmd = [sys.executable, "-m", "motionlap", "view", str(clip), "--out", str(out),
+        cmd = [sys.executable, "-m", "motionlap.toolkit.cli", "view", str(clip), "--out", str(out),
                *flags, *extra]
         for attempt in range(3):
             self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
@@ -300,7 +300,7 @@ def test_virtual_display_never_runs_on_a_server_started_by_someone_else(display,
 
 def test_no_display_is_a_clear_error(cmu_clip):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    r = subprocess.run([sys.executable, "-m", "motionlap", "view", str(cmu_clip(CLIP))],
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "view", str(cmu_clip(CLIP))],
                        env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "xvfb" in r.stderr and "Traceback" not in r.stderr
@@ -314,7 +314,7 @@ def test_no_opengl_driver_is_a_clear_error_or_falls_back_to_vulkan(display, cmu_
 
     broken = {**os.environ, "DISPLAY": display, "LIBGL_DRIVERS_PATH": "/nonexistent",
               o.BACKEND_ENV: "opengl"}
-    r = subprocess.run([sys.executable, "-m", "motionlap", "view", str(cmu_clip(CLIP))],
+    r = subprocess.run([sys.executable, "-m", "motionlap.toolkit.cli", "view", str(cmu_clip(CLIP))],
                        env=broken, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "libgl1-mesa-dri" in r.stderr and "Traceback" not in r.stderr
