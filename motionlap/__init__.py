@@ -301,18 +301,11 @@ def render(motion: Motion, output: str | os.PathLike, edits: str | os.PathLike |
     frame : int, optional
         PNG: the frame drawn strong (default: the middle of the edited frames).
     """
-    from motionlap.toolkit.edits import read_edits_document, parse_edits
-    from motionlap.viewer.render import render_clip
+    from motionlap.toolkit.edits import load_edits_document
+    from motionlap.viewer.render import live_character, render_clip
 
-    document = None
-    if edits is not None:
-        name, document = read_edits_document(edits)
-        parse_edits(document, motion.skeleton, motion.num_frames, path=name)
-    live = None
-    if character is not None:
-        from motionlap.skinning.rig_live import LiveRig
-        from motionlap.viewer.drawing import decode_image
-
-        live = LiveRig(os.fspath(character), motion.skeleton, motion, decode=decode_image)
+    document = None if edits is None else \
+        load_edits_document(edits, motion.skeleton, motion.num_frames)
+    live = None if character is None else live_character(character, motion)
     render_clip(motion, document, os.fspath(output), width=width, height=height,
                 ghost_every=ghosts, frame=frame, character=live)

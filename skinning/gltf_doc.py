@@ -55,10 +55,6 @@ DECODED_EXTENSIONS = {"EXT_meshopt_compression", "KHR_mesh_quantization",
 GEOMETRY_EXTENSIONS = {"EXT_meshopt_compression", "KHR_draco_mesh_compression",
                        "KHR_mesh_quantization"}
 MAX_FILE_BYTES = 1 << 30
-#: The largest magnitude of a number of a node's transform or a material's factor: the
-#: limit of every length the tool reads (glTF files are metres or centimetres; the
-#: shared characters stay under 100; a scale of 1e200 broke an SVD).
-MAX_VALUE = MAX_ABS_VALUE
 #: Nodes of one document (joints, meshes, cameras...): each is read and walked.
 MAX_NODES = 100_000
 #: The largest accessor without a buffer view (its elements are zeros, or sparse values on
@@ -157,9 +153,10 @@ def _is(value, kind: str) -> bool:
     if kind in (_INDEX, _COUNT):
         return integer and 0 <= value < 2 ** 53
     if kind == _NUMBERS:
-        # a transform's values squared stay finite (1e200 broke the SVD of a decomposition)
+        # the limit of every length the tool reads (glTF is metres or centimetres: the shared
+        # characters stay under 100; a scale of 1e200 broke the SVD of a decomposition)
         return isinstance(value, list) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= MAX_VALUE
+            isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= MAX_ABS_VALUE
             for v in value)
     if kind == _TEXTS:
         return isinstance(value, list) and all(isinstance(v, str) for v in value)
@@ -480,19 +477,8 @@ class GltfDocument:
         return data, MIME_OF_SUFFIX.get(file.suffix.lower(), "")
 
     def uri_file(self, uri: str, where: str) -> Path:
-        """The file a (non-``data:``) URI names, beside the document: percent-decoded,
-        symbolic links resolved, and inside the document's folder (unless
-        :data:`ALLOW_OUTSIDE_ENV` allows otherwise)."""
-        folder = Path(self.path).resolve().parent
-        name = unquote(uri)
-        if "\0" in name:
-            raise self.fail(f"{where}: a URI with a NUL byte")
-        file = (folder / name).resolve()
-        if os.environ.get(ALLOW_OUTSIDE_ENV) != "1" and not file.is_relative_to(folder):
-            raise self.fail(f"{where}: the URI {uri[:80]!r} names a file outside the "
-                            f"character's folder ({folder}): expected one beside it or below "
-                            "(motionlap --allow-outside-files reads it anyway)")
-        return file
+        """The file a (non-``data:``) URI of the document names (:func:`uri_file`)."""
+        return uri_file(self.path, uri, where)
 
     def image_bytes(self, i: int) -> tuple[bytes, str]:
         """The encoded bytes of ``images[i]`` and its MIME type (guessed when not given)."""
@@ -654,24 +640,56 @@ class GltfDocument:
         return out
 
 
+def uri_file(document: str | os.PathLike, uri: str, where: str) -> Path:
+    """The file a (non-``data:``) URI of ``document`` names, beside it: percent-decoded,
+    symbolic links resolved, and inside the document's folder (unless
+    :data:`~motionlap.toolkit.inputs.ALLOW_OUTSIDE_ENV` allows otherwise)."""
+    folder = Path(document).resolve().parent
+    name = unquote(uri)
+    if "\0" in name:
+        raise MotionlapError(f"{where}: a URI with a NUL byte", os.fspath(document))
+    file = (folder / name).resolve()
+    if os.environ.get(ALLOW_OUTSIDE_ENV) != "1" and not file.is_relative_to(folder):
+        raise MotionlapError(f"{where}: the URI {uri[:80]!r} names a file outside the "
+                             f"character's folder ({folder}): expected one beside it or below "
+                             "(motionlap --allow-outside-files reads it anyway)",
+                             os.fspath(document))
+    return file
+
+
+def _document_json(path: str) -> dict:
+    """The JSON of a glTF file alone: a ``.gltf``, or a GLB's first chunk (its binary chunk,
+    which may be most of the file, is not read)."""
+    check_regular_file(path, MAX_FILE_BYTES)
+    with open(path, "rb") as fh:        # a regular file (checked): opening it cannot block
+        head = fh.read(20)
+        if head[:4] != GLB_MAGIC:
+            return _parse_json(head + fh.read(), path)
+        size, kind = struct.unpack_from("<II", head, 12) if len(head) == 20 else (0, None)
+        if kind != CHUNK_JSON:
+            raise MotionlapError("GLB without a JSON chunk first", path)
+        return _parse_json(fh.read(size), path)
+
+
 def referenced_files(path: str | os.PathLike) -> list[str]:
     """The files a ``.gltf``/``.glb``/``.vrm`` names by URI (buffers, images), for the output
-    rule: an output never overwrites them (entry point ``motionlap.companions``).
+    rule: an output never overwrites them (entry point ``motionlap.companions``). Only the
+    document's JSON is read.
 
     A file that cannot be read as glTF names none (its reader will say why).
     """
+    path = os.fspath(path)
     try:
-        doc = GltfDocument(path)
+        doc = _document_json(path)
     except MotionlapError:
         return []
     out = []
     for key in ("buffers", "images"):
-        items = doc.json.get(key)
-        for item in items if isinstance(items, list) else []:
-            uri = item.get("uri") if isinstance(item, dict) else None
-            if isinstance(uri, str) and not uri.startswith("data:"):
+        for item in doc.get(key, []):   # the schema checked: lists of objects, uris strings
+            uri = item.get("uri")
+            if uri is not None and not uri.startswith("data:"):
                 try:
-                    out.append(os.fspath(doc.uri_file(uri, key)))
+                    out.append(os.fspath(uri_file(path, uri, key)))
                 except MotionlapError:
                     continue     # refused when read
     return out

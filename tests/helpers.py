@@ -35,6 +35,13 @@ def shared_path(path: Path) -> Path:
     return path
 
 
+def not_installed(monkeypatch, top: str) -> None:
+    """As if package ``top`` were not installed, its submodules too (``import_module`` returns
+    a submodule another test imported without looking at its parent)."""
+    for name in [n for n in sys.modules if n == top or n.startswith(top + ".")] + [top]:
+        monkeypatch.setitem(sys.modules, name, None)
+
+
 def require_tools(*tools: str, install: str) -> None:
     """Skip without these programs (``install`` says how to get them), fail so in CI
     (:data:`REQUIRE_EXTRAS_ENV`: the set-up installs them)."""

@@ -47,9 +47,10 @@ def test_pyproject_declares_cli_packages_and_extras():
 def test_a_missing_extra_skips_here_and_fails_in_ci(monkeypatch):
     import pytest
 
-    from helpers import REQUIRE_EXTRAS_ENV, REQUIRE_SHARED_ENV, missing_shared, require_extra
+    from helpers import (REQUIRE_EXTRAS_ENV, REQUIRE_SHARED_ENV, missing_shared, not_installed,
+                         require_extra)
 
-    monkeypatch.setitem(sys.modules, "igl", None)   # as if libigl were not installed
+    not_installed(monkeypatch, "igl")
     monkeypatch.delenv(REQUIRE_EXTRAS_ENV, raising=False)
     with pytest.raises(pytest.skip.Exception, match=r"the \[skinning\] extra"):
         require_extra("igl", "skinning")

@@ -413,6 +413,8 @@ class EditorWindow:
         self._original_keep = sc.simplify_paths(self.original_vertices[a:b + 1],
                                                 self.draw_tolerance)
         self._edited_keep = sc.PathSimplifier(self.draw_tolerance)
+        self._original_box = sc.bounding_box(self.original_vertices[a:b + 1])
+        self._ground_drawn = None
 
     def _refresh_solution(self):
         """Geometry that depends on the solution (after every solve).
@@ -445,14 +447,11 @@ class EditorWindow:
     def _draw_ground(self, V, ground, height: float):
         """The ground grid under the chunk's box (edited and original), drawn again only when
         the box crosses a line of the grid (a drag moves it little)."""
-        a, b = self.session.frames
-        if getattr(self, "_original_box", (None,))[0] != (a, b):
-            self._original_box = ((a, b), *sc.bounding_box(self.original_vertices[a:b + 1]))
         lo, hi = sc.bounding_box(V)
-        lo, hi = np.minimum(lo, self._original_box[1]), np.maximum(hi, self._original_box[2])
+        lo, hi = np.minimum(lo, self._original_box[0]), np.maximum(hi, self._original_box[1])
         spacing = drawing.GROUND_SPACING * height
         key = (ground, tuple(np.floor(lo / spacing)), tuple(np.ceil(hi / spacing)))
-        if key == getattr(self, "_ground_drawn", None):
+        if key == self._ground_drawn:
             return
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                             for z in (lo[2], hi[2])])

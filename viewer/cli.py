@@ -89,11 +89,9 @@ def _character_for_view(args, motion):
     """``--character``: the rigged glTF character the clip moves (:class:`LiveRig`), or None."""
     if not args.character:
         return None
-    from motionlap.skinning.rig_live import LiveRig
+    from .render import live_character
 
-    from .drawing import decode_image
-
-    return LiveRig(args.character, motion.skeleton, motion, decode=decode_image)
+    return live_character(args.character, motion)
 
 
 def check_view_outputs(clip: str, edits: str | None, out: str | None) -> None:

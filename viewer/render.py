@@ -288,12 +288,17 @@ def render_file(clip: str, output: str, edits: str | None = None, width: int = 1
         raise MotionlapError("expected an output ending in .png or .mp4", output)
     motion = load_motion(clip, scale, **options)
     document = load_edits_document(edits, motion.skeleton, motion.num_frames) if edits else None
-    live = None
-    if character:
-        from motionlap.skinning.rig_live import LiveRig
-
-        from .drawing import decode_image
-
-        live = LiveRig(character, motion.skeleton, motion, decode=decode_image)
+    live = live_character(character, motion) if character else None
     render_clip(motion, document, output, width=width, height=height, ghost_every=ghosts,
                 frame=frame, verbose=verbose, character=live)
+
+
+def live_character(path: str | os.PathLike, motion):
+    """The rigged character at ``path`` on the clip's joints, its textures decoded for
+    drawing (:class:`motionlap.skinning.rig_live.LiveRig`): what ``render``, ``view`` and
+    :func:`motionlap.render` draw with ``character``."""
+    from motionlap.skinning.rig_live import LiveRig
+
+    from .drawing import decode_image
+
+    return LiveRig(os.fspath(path), motion.skeleton, motion, decode=decode_image)

@@ -1,21 +1,14 @@
 """Optional packages: one helper imports every extra and says what to install."""
-import sys
-
 import numpy as np
 import pytest
 
+from helpers import not_installed
 from motionlap.toolkit.errors import EXTRA_OF, MissingDependency, optional_import
 
 
 def test_an_installed_package_is_imported():
     assert optional_import("numpy", "arrays") is np
     assert optional_import("numpy.linalg", "arrays") is np.linalg
-
-
-def not_installed(monkeypatch, top: str) -> None:
-    """As if package ``top`` were not installed, even where other tests imported it."""
-    for name in [n for n in sys.modules if n == top or n.startswith(top + ".")] + [top]:
-        monkeypatch.setitem(sys.modules, name, None)
 
 
 def test_a_missing_package_names_itself_and_its_extra(monkeypatch):

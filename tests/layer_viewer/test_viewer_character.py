@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from helpers import require_tools, shared_path
+from helpers import not_installed, require_tools, shared_path
 
 from motionlap.skinning.gltf_doc import quat_xyzw_to_matrix
 from motionlap.skinning.rig import load_rig
@@ -219,12 +219,9 @@ def test_a_texture_that_cannot_be_decoded_falls_back_to_the_base_colour_once(
 
 def test_without_pillow_png_and_jpeg_textures_are_read_by_open3d(characters_dir, monkeypatch):
     """The viewer's decoder of last resort (:func:`motionlap.viewer.drawing.decode_image`)."""
-    import sys
-
     from motionlap.viewer.drawing import decode_image
 
-    for name in [n for n in sys.modules if n.startswith("PIL.")] + ["PIL"]:
-        monkeypatch.setitem(sys.modules, name, None)    # import PIL (and PIL.Image) fails
+    not_installed(monkeypatch, "PIL")                  # import PIL (and PIL.Image) fails
     for where, clip in ((MANNY, f"{character(characters_dir, MANNY_ANIMS)}#Rig_Medium|Idle_A"),
                         (CESIUM, f"{character(characters_dir, CESIUM)}#animation0")):
         live = LiveRig(character(characters_dir, where), load_motion(clip).skeleton,
