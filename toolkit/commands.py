@@ -29,11 +29,13 @@ def clip_info(motion, path: str, up: str = "+Y") -> dict:
     sk = motion.skeleton
     orders = sorted({sk.rotation_order(j) for j in range(sk.num_joints) if sk.rotation_order(j)})
     P = motion.positions()
-    feet = [int(j) for js in foot_joints(sk).values() for j in js]
-    g = skeleton_graph(sk, P, carried=carry_plan(motion, P, feet))
+    feet = foot_joints(sk)
+    kept = [int(j) for js in feet.values() for j in js]
+    g = skeleton_graph(sk, P, carried=carry_plan(motion, P, kept))
     carried = g.carried
     merged = [sk.names[j] for j in range(1, sk.num_joints) if not carried[j] and
               g.joint_vertex[j] == g.joint_vertex[sk.parents[j]]]
+    height = sk.height(up)
     return {
         "file": os.fspath(path),
         "frames": motion.num_frames,
@@ -44,14 +46,14 @@ def clip_info(motion, path: str, up: str = "+Y") -> dict:
         "end_sites": int(sk.end_site.sum()),
         "channels": sk.num_channels(),
         "rotation_orders": orders,
-        "height": sk.height(up),
+        "height": height,
         "up_axis": up,
         "graph_joints": g.num_vertices,
         "carried_joints": int(carried.sum()),
         "graph_vertices": g.num_vertices * motion.num_frames,
         "merged_zero_offset_joints": merged,
-        "feet": {k: [sk.names[j] for j in v] for k, v in foot_joints(sk).items()},
-        "pose_jumps": pose_jumps(P, sk.height(up)).tolist(),
+        "feet": {k: [sk.names[j] for j in v] for k, v in feet.items()},
+        "pose_jumps": pose_jumps(P, height).tolist(),
         "joint_names": sk.names,
     }
 
