@@ -229,10 +229,11 @@ def bench_edits_parse(motion, constraints: int = 100_000) -> dict:
     return {"constraints": constraints, "bytes": size, "parse_s": seconds}
 
 
-def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict]:
+def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict, object]:
     """One edit the way ``motionlap edit`` runs it (:func:`motionlap.toolkit.edits.apply_edits`):
     the median of its report's ``timings.solve_s`` (the alternation, everything it keeps
-    included), and what it did (iterations, converged, the factorization, the whole edit)."""
+    included), what it did (iterations, converged, the factorization, the whole edit), and
+    the last run's EditOutcome."""
     from .edits import apply_edits, parse_edits
 
     spec = parse_edits(doc, motion.skeleton, motion.num_frames)
@@ -251,7 +252,7 @@ def _edit_time(motion, doc: dict, repeats: int) -> tuple[float, dict]:
                    "rows": k.rows, "kept_runs": sum(not r.free for r in outcome.planted),
                    "free_runs": sum(r.free for r in outcome.planted),
                    "rde": float(outcome.result.rde_history[-1]),
-                   "graph_joints": int(outcome.editor.Jg)}
+                   "graph_joints": int(outcome.editor.Jg)}, outcome
 
 
 def tile_motion(motion, frames: int):
@@ -283,8 +284,8 @@ def bench_default_edit(motion, frames: int, repeats: int) -> dict:
                            {"frames": [F - 1, F - 1], "fixed": True},
                            {"joint": foot, "frame": frame,
                             "offset": [0.0, 0.05 * h, 0.09 * h]}]}
-    solve, info = _edit_time(m, doc, repeats)
-    off, _ = _edit_time(m, dict(doc, contacts="off", ground=False), repeats)
+    solve, info, _ = _edit_time(m, doc, repeats)
+    off, _, _ = _edit_time(m, dict(doc, contacts="off", ground=False), repeats)
     return {"frames": F, "solve_s": solve, **info, "off_solve_s": off,
             "kept_over_off": solve / off if off > 0 else None}
 
@@ -350,10 +351,63 @@ def bench_kept_edits(motion, repeats: int) -> dict:
     for name, doc, plain in (("foot_contacts", foot, dict(foot, **off)),
                              ("hips_ground", hips, dict(hips, **off)),
                              ("hand_objects", objects, dict(objects, **off))):
-        kept_s, kept = _edit_time(motion, doc, repeats)
-        plain_s, _ = _edit_time(motion, plain, repeats)
+        kept_s, kept, _ = _edit_time(motion, doc, repeats)
+        plain_s, _, _ = _edit_time(motion, plain, repeats)
         out[name] = {"kept_s": kept_s, "without_s": plain_s, "extra_s": kept_s - plain_s,
                      "kept_over_without": kept_s / plain_s if plain_s > 0 else None, **kept}
+    return out
+
+
+def run_slides(original: np.ndarray, edited: np.ndarray, contacts, frames: tuple[int, int],
+               up: np.ndarray) -> np.ndarray:
+    """Per contact run inside ``frames``: its horizontal travel edited minus original, (r,)."""
+    a, b = frames
+    out = []
+    for i, s, e in contacts.runs():
+        s, e = max(s, a), min(e, b)
+        if e > s:
+            j = contacts.joints[i]
+            travel = []
+            for X in (original, edited):
+                p = X[s:e + 1, j]
+                p = p - (p @ up)[:, None] * up
+                travel.append(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+            out.append(travel[1] - travel[0])
+    return np.array(out)
+
+
+def bench_turn(motion, repeats: int) -> dict:
+    """The paper's showcase edit with the defaults (contacts and the ground kept): a
+    one-second stretch from mid-clip, its first frame fixed, its last turned 90 degrees
+    about the vertical through the hips there, with each rotation control. Per mode: the
+    pose distortion (mean over the stretch, relative to the height), the most a planted
+    run inside it slides more than in the original (relative to the height), the RDE and
+    the report's solve time."""
+    from .contacts import detect_contacts
+    from .metrics import pose_distortion, relative_distance_error
+    from .skeleton import up_vector
+
+    fps = max(int(round(1.0 / motion.frame_time)), 2)
+    F, h = motion.num_frames, motion.skeleton.height()
+    a = max(min(F // 2 - fps // 2, F - 1 - fps), 0)
+    b = min(a + fps, F - 1)
+    P = motion.positions()
+    contacts = detect_contacts(P, motion.skeleton, motion.frame_time)
+    out = {"frames": [a, b]}
+    for mode in ("slerp", "fit", "none"):
+        doc = {"frames": [a, b], "rotation": mode, "constraints": [
+            {"frames": [a, a], "fixed": True},
+            {"frame": b, "rotate": {"axis": [0, 1, 0], "degrees": 90,
+                                    "pivot": P[b, 0].tolist()}}]}
+        solve, info, outcome = _edit_time(motion, doc, repeats)
+        Q = outcome.positions
+        extra = run_slides(P, Q, contacts, (a, b), up_vector("+Y"))
+        out[mode] = {"pose_distortion": float(pose_distortion(P[a:b + 1], Q[a:b + 1], h).mean()),
+                     "extra_slide_max": float(extra.max(initial=0.0) / h),
+                     "runs": len(extra),
+                     "rde": relative_distance_error(Q[a:b + 1], motion.skeleton),
+                     "solve_s": solve, "iterations": info["iterations"],
+                     "converged": info["converged"]}
     return out
 
 
@@ -401,6 +455,8 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
     if many is not None:
         log(f"many joints per frame ({many.name})")
         results["many_joints"] = bench_many_joints(read_bvh(many), 1, log)
+    log("a 90-degree turn of one second (the defaults, each rotation control)")
+    results["turn"] = bench_turn(motion, repeats)
     log("EDITS.json of 100,000 constraints")
     results["edits_parse"] = bench_edits_parse(motion)
     results["targets"]["edits_parse_100k_s"] = 2.0

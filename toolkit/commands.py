@@ -230,7 +230,7 @@ def cmd_edit(args) -> int:
         contacts = kept["contacts"]
         print(f"  contacts {contacts['mode']}: {contacts['kept_runs']} runs held in place, "
               f"{len(contacts['moved_runs'])} moved with the edit, {len(contacts['free_runs'])} "
-              f"carried by it, {len(contacts['released_runs'])} released by a turn; ground "
+              f"carried by it; ground "
               + ("off" if ground is None else f"{ground['height']:.4g}"))
     active = report["kept"].get("active_set", {})
     if not active.get("converged", True):

@@ -64,6 +64,11 @@ BOUNDARY_WEIGHT_FACTOR = 10.0
 #: The user's moving targets (offset, position, rotate) are held this much firmer than
 #: their weight asks.
 MOVING_TARGET_FACTOR = 30.0
+#: The links that hold a free stance to itself are this much firmer than a held contact:
+#: nothing corrects them, and under a turn the leg pulls the foot round (at the contact
+#: weight a stance slid 0.6 cm more than the original over a 90-degree turn; at twice it,
+#: at most 0.15 cm).
+LINK_WEIGHT_FACTOR = 2.0
 #: An edit whose bones end this far off their lengths (mean, relative) could not keep what
 #: it was asked to keep: an error rather than a stretched skeleton.
 MAX_KEPT_RDE = 1e-2
@@ -693,7 +698,6 @@ class EditOutcome:
     kept: KeptSolve | None = None           # the alternation's iterations and what is left
     ground: float | None = None             # the ground height kept (None: no ground)
     contact_mode: str = "keep"              # the spec's "contacts"
-    released: list = field(default_factory=list)  # (joint, (first, last)) runs a turn released
 
 
 #: Constraint rows an edit may make per graph vertex (after repeats are merged): past
@@ -911,7 +915,7 @@ class EditSession:
             vs = (f - g0) * Jg + np.arange(Jg)
             parts.append((vs, editor.original[vs], np.full((Jg, 3), boundary_w)))
             keys.setdefault(f - g0, np.eye(3))
-        self.planted, self.released = [], []
+        self.planted = []
         n_held = 0
         if spec.contacts == "keep":
             held, links = self._contact_rows(spec, g0)
@@ -1007,7 +1011,7 @@ class EditSession:
             kept = self._contacts_kept
             move_runs(kept, joint_constraints)
             self._contacts_built = self._contact_arrays(kept, g0, P)
-        self.planted, self.released = kept.runs, kept.released
+        self.planted = kept.runs
         return self._contacts_built
 
     def _contact_arrays(self, kept, g0: int, P: np.ndarray):
@@ -1033,7 +1037,8 @@ class EditSession:
             np.zeros(shape, dtype=dtype)  # noqa: E731
         held = (cat(verts, 0, np.int64), cat(targets, (0, 3)), cat(weights, (0, 3)))
         pairs = cat(pairs, (0, 2), np.int64)
-        links = (pairs, cat(vectors, (0, 3)), np.full(len(pairs), w), cat(frames, 0, np.int64))
+        links = (pairs, cat(vectors, (0, 3)), np.full(len(pairs), LINK_WEIGHT_FACTOR * w),
+                 cat(frames, 0, np.int64))
         return held, links
 
     def ground_height(self, spec: EditSpec) -> float | None:
@@ -1112,8 +1117,7 @@ class EditSession:
                 out[rest] = P[rest] @ R.T + t
         return EditOutcome(out, P, self.editor, (a, b), (g0, g1), self.user_vertices,
                            self.user_targets, self.requested, result, self.contacts,
-                           self.planted, kept, self.ground_height(self.spec), self.spec.contacts,
-                           self.released)
+                           self.planted, kept, self.ground_height(self.spec), self.spec.contacts)
 
 
 def apply_edits(motion: Motion, spec: EditSpec, positions: np.ndarray | None = None,

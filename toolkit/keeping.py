@@ -498,14 +498,11 @@ class ContactRows:
         Runs held by links between their successive frames and one height row.
     runs : list of PlantedRun
         Every run kept, held or free.
-    released : list of (joint, (first, last))
-        Runs not kept: between a turn and the rest of the chunk.
     """
 
     held: list = field(default_factory=list)
     free: list = field(default_factory=list)
     runs: list = field(default_factory=list)
-    released: list = field(default_factory=list)
 
 
 def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
@@ -522,9 +519,9 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
       where the edit carries them, so the edited swing can reach its target.
     * A run that a whole-frame constraint covers moves rigidly with it (a
       ``rotate`` turns the planted foot with the body); a run between such
-      frames is moved by the blend of their translations, and released when
-      they turn the body (held, even to itself, the foot would have to pivot
-      under the slerped turn).
+      frames is moved by the blend of their translations; when they turn the
+      body, it is free (held to itself, where the turn carries it: the stance
+      does not slide, the leg turns over it).
 
     Parameters
     ----------
@@ -598,11 +595,7 @@ def _keep_run(P, j, run, frames, anchors, d, free, out: ContactRows, by: int = -
         blended_transform(anchors, float(frames.mean()))
     targets = P[frames, j] @ R.T + t + d
     if not inside and np.abs(R - np.eye(3)).max() > 1e-9:
-        # between a turn and the rest: the slerped frames turn the body over the foot, and
-        # no planted place agrees with them (held, even to itself, the foot would have to
-        # pivot); the turn wins
-        out.released.append((j, (s, e)))
-        return
+        free = True     # between a turn and the rest: where the turn carries it
     if free and not np.any(d):
         mid = len(frames) // 2
         out.free.append((j, frames, int(frames[mid]), targets[mid]))

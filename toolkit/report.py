@@ -99,8 +99,6 @@ def kept_report(outcome: EditOutcome, written: np.ndarray, skeleton, up_axis: st
     out["contacts"]["free_runs"] = free
     out["contacts"]["free_slide_max"] = slide
     out["contacts"]["free_height_change_max"] = lift
-    out["contacts"]["released_runs"] = [{"joint": skeleton.names[j], "frames": list(fr)}
-                                        for j, fr in outcome.released]
     kept = outcome.kept
     if kept is not None:
         out["active_set"] = {"iterations": kept.iterations, "updates": kept.updates,

@@ -579,8 +579,6 @@ def kept_text(outcome) -> str:
     :class:`motionlap.toolkit.edits.EditOutcome`)."""
     if outcome.contact_mode == "keep":
         line = f"contacts kept: {len(outcome.planted)} runs held"
-        if outcome.released:
-            line += f", {len(outcome.released)} released"
     else:
         line = "contacts off"
     line += "\n" + ("no ground" if outcome.ground is None else f"ground at {outcome.ground:.3g}")

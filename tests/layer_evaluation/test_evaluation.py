@@ -91,8 +91,10 @@ def test_gaussian_weights_slide_the_unedited_foot_no_more_than_uniform(walk_comp
 
 def test_rotation_control_limits_the_distortion_of_a_turn(cmu_clip):
     m = read_bvh(cmu_clip("cmu_12_03_walk.bvh"))
-    # the paper's claim in the paper's setting (its Gaussian temporal weights)
-    doc = {"frames": [1, 150], "temporal": {"alpha": 10.0, "beta": 5.0}, "constraints": [
+    # the paper's claim in the paper's setting (its Gaussian temporal weights, nothing kept
+    # but the bones)
+    doc = {"frames": [1, 150], "temporal": {"alpha": 10.0, "beta": 5.0},
+           "contacts": "off", "ground": False, "constraints": [
         {"frames": [1, 1], "fixed": True},
         {"frame": 150, "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot_at": [75, "Hips"]}}]}
     P = m.positions()

@@ -91,10 +91,12 @@ def test_offset_zero_gives_the_bundled_walk_back(bundled_walk, tmp_path):
     check_offset_zero(bundled_walk, tmp_path)
 
 
-def turn_edit(a, rotation):
-    # the paper's claim in the paper's setting: its Gaussian temporal weights
+def turn_edit(a, rotation, **keep):
+    # the paper's claim in the paper's setting: its Gaussian temporal weights, nothing kept
+    # but the bones (``keep`` overrides: the defaults keep contacts and the ground)
     return {"frames": [a, a + 119], "rotation": rotation, "iterations": 30,
             "temporal": {"alpha": 10.0, "beta": 5.0},
+            **{"contacts": "off", "ground": False, **keep},
             "constraints": [{"frames": [a, a], "fixed": True},
                             {"frame": a + 119,
                              "rotate": {"axis": [0, 1, 0], "degrees": 90, "pivot": "Hips"}}]}
@@ -119,6 +121,30 @@ def test_rotation_control_prevents_distortion_of_a_turn(cmu_clip, clip, start):
 
 def test_rotation_control_prevents_distortion_of_a_turn_of_the_bundled_walk(bundled_walk):
     check_turn_distortion(bundled_walk, 100)
+
+
+@pytest.mark.parametrize("clip,start", [("cmu_02_01_walk.bvh", 100), ("cmu_12_03_walk.bvh", 200)])
+def test_a_turn_with_the_defaults_keeps_every_stance_planted(cmu_clip, clip, start):
+    # contacts and the ground kept (the defaults): the stances inside the turn go where it
+    # carries them without sliding, and the leg turns over the planted foot
+    m = load_motion(cmu_clip(clip))
+    h = m.skeleton.height()
+    edited = edit_motion(m, turn_edit(start, "slerp", contacts="keep", ground=True))
+    P, Q = m.positions(), edited.outcome.positions
+    a, b = start, start + 119
+    runs = 0
+    for i, s, e in edited.outcome.contacts.runs():
+        s, e = max(s, a), min(e, b)
+        if e <= s:
+            continue
+        j = edited.outcome.contacts.joints[i]
+        slide = [np.linalg.norm(np.diff(X[s:e + 1, j][:, [0, 2]], axis=0), axis=1).sum()
+                 for X in (P, Q)]
+        assert slide[1] <= slide[0] + 0.003 * h, (m.skeleton.names[j], s, e, slide)
+        runs += 1
+    assert runs >= 4
+    assert edited.report["rde"] <= 1e-4
+    assert edited.report["metrics"]["pose_distortion_mean"] <= 0.02
 
 
 def test_turn_carries_the_rest_of_the_clip_and_keeps_it_continuous(bundled_walk):

@@ -111,10 +111,10 @@ def test_panel_lines():
     assert sc.renderer_text("NVIDIA GeForce RTX 3060/PCIe/SSE2", False, (1280, 800), False) == \
         "renderer NVIDIA GeForce RTX 3060/PCIe/SSE2: 1280x800"
     kept = types.SimpleNamespace(converged=True, iterations=3, worst={"ground": 0.0})
-    out = types.SimpleNamespace(contact_mode="keep", planted=[1, 2], released=[3], ground=-0.5,
+    out = types.SimpleNamespace(contact_mode="keep", planted=[1, 2], ground=-0.5,
                                 kept=kept)
     assert sc.kept_text(out) == \
-        "contacts kept: 2 runs held, 1 released\nground at -0.5, 3 iterations"
+        "contacts kept: 2 runs held\nground at -0.5, 3 iterations"
     out.contact_mode, out.ground = "off", None
     out.kept = types.SimpleNamespace(converged=False, iterations=12,
                                      worst={"ground": 0.01, "crate": 0.25})
