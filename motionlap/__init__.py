@@ -47,7 +47,8 @@ from motionlap.toolkit.errors import MotionlapError
 from motionlap.toolkit.skeleton import Motion, Skeleton
 from motionlap.skinning.files import Retargeted
 
-__all__ = ["load", "save", "edit", "contacts", "load_character", "retarget", "skin", "render",
+__all__ = ["load", "save", "edit", "mirror", "contacts", "load_character", "retarget", "skin",
+           "render",
            "Motion", "Skeleton", "Edited", "Retargeted", "EditSession", "MotionlapError"]
 __version__ = "0.1.0"
 
@@ -159,6 +160,32 @@ def edit(motion: Motion, edits: str | os.PathLike | dict, up: str = "+Y") -> Edi
     from motionlap.toolkit.commands import edit_motion
 
     return edit_motion(motion, edits, up)
+
+
+def mirror(motion: Motion, up: str = "+Y") -> Motion:
+    """The other side of a clip: left and right exchanged across the body's sagittal plane,
+    as ``motionlap mirror`` does (:func:`motionlap.toolkit.mirror.mirror_motion`).
+
+    Parameters
+    ----------
+    motion : Motion
+    up : str
+        The clip's up axis.
+
+    Returns
+    -------
+    Motion
+        The same skeleton; every bone along the reflection of its counterpart's (positions
+        reflected exactly where left and right bones have the same lengths).
+
+    Raises
+    ------
+    MotionlapError
+        When the body's left cannot be told from its right.
+    """
+    from motionlap.toolkit.mirror import mirror_motion
+
+    return mirror_motion(motion, up)
 
 
 def contacts(motion: Motion, up: str = "+Y") -> dict:

@@ -150,3 +150,32 @@ def validator_or_skip():
             raise
         pytest.skip(f"could not install gltf-validator with npm: {e}")
     return validator
+
+
+# ------------------------------------------------------------------ mirror
+def fitted_reflection(A, B):
+    """The reflection (an improper orthogonal map and a shift) taking points A onto B best."""
+    ca, cb = A.mean(0), B.mean(0)
+    U, _, Vt = np.linalg.svd((A - ca).T @ (B - cb))
+    d = -np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return lambda X: (X - ca) @ R.T + cb
+
+
+def reflected_input(m, Q):
+    """The input with sides exchanged and reflected by the reflection that best takes its
+    central joints (hips, spine, head: their own counterparts) onto the output's."""
+    from motionlap.toolkit.mirror import mirror_pairs
+
+    P, pairs = m.positions(), mirror_pairs(m.skeleton)
+    central = np.flatnonzero(pairs == np.arange(len(pairs)))
+    reflect = fitted_reflection(P[:, central].reshape(-1, 3), Q[:, central].reshape(-1, 3))
+    return reflect(P[:, pairs])
+
+
+def bone_angles(A, B, sk):
+    par = sk.parents
+    ch = np.flatnonzero((par >= 0) & (np.linalg.norm(sk.offsets, axis=1) > 1e-6))
+    a, b = A[:, ch] - A[:, par[ch]], B[:, ch] - B[:, par[ch]]
+    cos = (a * b).sum(-1) / np.linalg.norm(a, axis=-1) / np.linalg.norm(b, axis=-1)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
