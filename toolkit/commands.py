@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MotionlapError
-from .io import add_clip_options, check_outputs, clip_options, load_motion, split_fragment, \
-    write_outputs
+from .io import SCALE_HELP, add_clip_options, check_outputs, clip_options, load_motion, \
+    split_fragment, write_outputs
 from .jsonio import dumps
 
 
@@ -245,32 +245,6 @@ def cmd_edit(args) -> int:
     return 0
 
 
-# -------------------------------------------------------------------- mirror
-def mirror_files(clip: str, output: str, up: str = "+Y", scale: float = 1.0,
-                 **options) -> dict:
-    """``motionlap mirror`` as a function: left and right exchanged
-    (:func:`motionlap.toolkit.mirror.mirror_motion`), written to ``output``; returns
-    what was paired: ``{"frames", "pairs": {joint: other side's joint}, "central": [...]}``."""
-    from .mirror import mirror_motion, mirror_pairs
-
-    check_outputs([(output, "-o")], [clip, options.get("asf")])
-    motion = load_motion(clip, scale, **options)
-    mirrored = mirror_motion(motion, up)
-    write_outputs([(output, mirrored)])
-    names, pairs = motion.skeleton.names, mirror_pairs(motion.skeleton)
-    return {"frames": motion.num_frames,
-            "pairs": {names[j]: names[k] for j, k in enumerate(pairs) if j < k},
-            "central": [names[j] for j, k in enumerate(pairs) if j == k]}
-
-
-def cmd_mirror(args) -> int:
-    done = mirror_files(args.clip, args.output, args.up, args.scale, **clip_options(args))
-    if not args.quiet:
-        print(f"{args.output}: {done['frames']} frames mirrored, {len(done['pairs'])} joint "
-              f"pairs exchanged, {len(done['central'])} central joints")
-    return 0
-
-
 # --------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
     from .bench import run_bench
@@ -287,12 +261,11 @@ def cmd_bench(args) -> int:
 
 
 # ------------------------------------------------------------------ parser
-SCALE_HELP = "multiply lengths by this on reading (CMU units to metres: 0.056444)"
-
-
 def register(sub) -> None:
-    """Add ``info``, ``edit``, ``mirror`` and ``bench`` to the root parser's subparsers."""
+    """Add ``info``, ``edit``, the whole-clip edits (:mod:`motionlap.toolkit.clip_commands`)
+    and ``bench`` to the root parser's subparsers."""
     from .bench import bench_sections
+    from .clip_commands import register as register_clip_commands
 
     q = sub.add_parser("info", help="describe a clip: frames, joints, channels, graph size")
     q.add_argument("clip")
@@ -316,15 +289,7 @@ def register(sub) -> None:
     add_clip_options(q)
     q.set_defaults(func=cmd_edit)
 
-    q = sub.add_parser("mirror", help="exchange left and right across the body's sagittal "
-                                      "plane (the other side of a clip)")
-    q.add_argument("clip")
-    q.add_argument("-o", "--output", required=True, help="mirrored clip")
-    q.add_argument("--up", default="+Y", help="up axis of the clip (default +Y)")
-    q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
-    q.add_argument("-q", "--quiet", action="store_true")
-    add_clip_options(q)
-    q.set_defaults(func=cmd_mirror)
+    register_clip_commands(sub)
 
     q = sub.add_parser("bench", help="time build, factor, solve and update; JSON output")
     q.add_argument("--json", help="write the results here (default: print)")

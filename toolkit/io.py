@@ -74,6 +74,10 @@ def input_files(inputs) -> list[str]:
     return list(dict.fromkeys(out))
 
 
+#: The help of every command's ``--scale``.
+SCALE_HELP = "multiply lengths by this on reading (CMU units to metres: 0.056444)"
+
+
 def add_clip_options(parser) -> None:
     """Add ``--asf`` and ``--animation`` (:data:`CLIP_OPTIONS`) to a command that reads clips."""
     for name, text in CLIP_OPTIONS.items():

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from motionlap.toolkit.commands import SCALE_HELP, edit_motion
+from motionlap.toolkit.commands import edit_motion
+from motionlap.toolkit.io import SCALE_HELP
 from motionlap.toolkit.contacts import detect_contacts
 from motionlap.toolkit.edits import load_edits_document
 from motionlap.toolkit.errors import MotionlapError

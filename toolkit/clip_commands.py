@@ -1,0 +1,80 @@
+"""The whole-clip edits on the command line: ``mirror``, ``retime``.
+
+Each reads one clip (any format :func:`motionlap.toolkit.io.load_motion`
+reads), writes one (atomically, never over an input) and prints a line of
+what it did.
+"""
+from __future__ import annotations
+
+from .errors import MotionlapError
+from .io import SCALE_HELP, add_clip_options, check_outputs, clip_options, load_motion, \
+    write_outputs
+
+
+def _read(args):
+    check_outputs([(args.output, "-o")], [args.clip, getattr(args, "asf", None)])
+    return load_motion(args.clip, args.scale, **clip_options(args))
+
+
+def mirror_file(clip: str, output: str, up: str = "+Y", scale: float = 1.0,
+                **options) -> dict:
+    """``motionlap mirror`` as a function: left and right exchanged
+    (:func:`motionlap.toolkit.mirror.mirror_motion`), written to ``output``; returns what
+    was paired: ``{"frames", "pairs": {joint: the other side's joint}, "central": [...]}``."""
+    from .mirror import mirror_motion, mirror_pairs
+
+    check_outputs([(output, "-o")], [clip, options.get("asf")])
+    motion = load_motion(clip, scale, **options)
+    write_outputs([(output, mirror_motion(motion, up))])
+    names, pairs = motion.skeleton.names, mirror_pairs(motion.skeleton)
+    return {"frames": motion.num_frames,
+            "pairs": {names[j]: names[k] for j, k in enumerate(pairs) if j < k},
+            "central": [names[j] for j, k in enumerate(pairs) if j == k]}
+
+
+def cmd_mirror(args) -> int:
+    done = mirror_file(args.clip, args.output, args.up, args.scale, **clip_options(args))
+    if not args.quiet:
+        print(f"{args.output}: {done['frames']} frames mirrored, {len(done['pairs'])} joint "
+              f"pairs exchanged, {len(done['central'])} central joints")
+    return 0
+
+
+def cmd_retime(args) -> int:
+    from .retime import retime_motion, retime_speed
+
+    if (args.speed is None) == (args.duration is None):
+        raise MotionlapError("retime: give --speed or --duration (one of them)")
+    motion = _read(args)
+    out = retime_motion(motion, args.speed, args.duration)
+    write_outputs([(args.output, out)])
+    if not args.quiet:
+        speed, _ = retime_speed(motion.num_frames, motion.frame_time, args.speed, args.duration)
+        print(f"{args.output}: {motion.num_frames} -> {out.num_frames} frames at "
+              f"{1 / motion.frame_time:.4g} fps ({(out.num_frames - 1) * out.frame_time:.3f} s, "
+              f"speed {speed:.4g})")
+    return 0
+
+
+def _common(q, output_help: str) -> None:
+    q.add_argument("clip")
+    q.add_argument("-o", "--output", required=True, help=output_help)
+    q.add_argument("--up", default="+Y", help="up axis of the clip (default +Y)")
+    q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
+    q.add_argument("-q", "--quiet", action="store_true")
+    add_clip_options(q)
+
+
+def register(sub) -> None:
+    """Add the whole-clip edits to the root parser's subparsers."""
+    q = sub.add_parser("mirror", help="exchange left and right across the body's sagittal "
+                                      "plane (the other side of a clip)")
+    _common(q, "mirrored clip")
+    q.set_defaults(func=cmd_mirror)
+
+    q = sub.add_parser("retime", help="play a clip faster or slower at the same frame rate")
+    _common(q, "retimed clip")
+    q.add_argument("--speed", type=float, help="2: twice as fast (half the frames)")
+    q.add_argument("--duration", type=float,
+                   help="seconds from the first frame to the last, instead of --speed")
+    q.set_defaults(func=cmd_retime)
