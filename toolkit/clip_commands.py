@@ -1,4 +1,4 @@
-"""The whole-clip edits on the command line: ``mirror``, ``retime``.
+"""The whole-clip edits on the command line: ``mirror``, ``retime``, ``loop``.
 
 Each reads one clip (any format :func:`motionlap.toolkit.io.load_motion`
 reads), writes one (atomically, never over an input) and prints a line of
@@ -6,9 +6,12 @@ what it did.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from .errors import MotionlapError
 from .io import SCALE_HELP, add_clip_options, check_outputs, clip_options, load_motion, \
-    write_outputs
+    parse_frames, write_outputs
+from .jsonio import dumps
 
 
 def _read(args):
@@ -56,6 +59,30 @@ def cmd_retime(args) -> int:
     return 0
 
 
+def cmd_loop(args) -> int:
+    from .loop import loop_motion
+
+    check_outputs([(args.output, "-o"), (args.report, "--report")],
+                  [args.clip, getattr(args, "asf", None)])
+    motion = load_motion(args.clip, args.scale, **clip_options(args))
+    first, last = parse_frames(args.frames, motion.num_frames)
+    loop = loop_motion(motion, first, last, args.up, search=args.search)
+    outputs = [(args.output, loop.motion)]
+    if args.report:
+        outputs.append((args.report, dumps(loop.report)))
+    write_outputs(outputs)
+    if not args.quiet:
+        h = motion.skeleton.height(args.up)
+        moved = "" if (first, last) == (loop.first, loop.last) else \
+            f" (searched from {first}:{last})"
+        print(f"{args.output}: frames {loop.first}:{loop.last}{moved}, "
+              f"{loop.motion.num_frames} frames a cycle; the seam jumped "
+              f"{100 * loop.seam_jump / h:.1f}% of the height; each cycle travels "
+              f"{np.linalg.norm(loop.travel):.4g} units and turns {loop.turn_degrees:.1f} degrees; "
+              f"RDE {loop.report['rde']:.1e}")
+    return 0
+
+
 def _common(q, output_help: str) -> None:
     q.add_argument("clip")
     q.add_argument("-o", "--output", required=True, help=output_help)
@@ -78,3 +105,12 @@ def register(sub) -> None:
     q.add_argument("--duration", type=float,
                    help="seconds from the first frame to the last, instead of --speed")
     q.set_defaults(func=cmd_retime)
+
+    q = sub.add_parser("loop", help="make frames A:B a seamless cycle (planted feet, exact "
+                                    "bones, the root's travel kept)")
+    _common(q, "the cycle (B - A + 1 frames; played in a loop, B is followed by A)")
+    q.add_argument("--frames", required=True, help="the loop's first and last frame A:B")
+    q.add_argument("--search", action="store_true",
+                   help="move A and B (within half a second) to where the poses match best")
+    q.add_argument("--report", help="write the edit's REPORT.json here")
+    q.set_defaults(func=cmd_loop)

@@ -57,7 +57,9 @@ DEFAULT_WEIGHTS = _DEFAULTS["weights"]
 DEFAULT_TEMPORAL = _DEFAULTS["temporal"]
 TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "tolerance",
             "constraints", "distances", "contacts", "ground", "objects", "avoid"}
-CONTACT_MODES = ("keep", "off")
+#: ``keep``: planted runs held where they were unless the edit moves them; ``carry``: every
+#: run held to itself, where the edit carries it (a loop, a stitch, a new path); ``off``.
+CONTACT_MODES = ("keep", "carry", "off")
 #: The keys of a constraint beside its kind's (:data:`CONSTRAINT_KINDS`).
 CONSTRAINT_COMMON_KEYS = {"joint", "frame", "frames", "weight"}
 BOUNDARY_WEIGHT_FACTOR = 10.0
@@ -917,7 +919,7 @@ class EditSession:
             keys.setdefault(f - g0, np.eye(3))
         self.planted = []
         n_held = 0
-        if spec.contacts == "keep":
+        if spec.contacts != "off":
             held, links = self._contact_rows(spec, g0)
             parts.append(held)
             n_held = len(held[0])
@@ -998,13 +1000,14 @@ class EditSession:
             # moves is carried to the new displacement by move_runs)
             return (j, c0, c1, bool(np.any(d)))
 
-        key = (spec.frames, g0, g1, whole.tobytes(),
+        key = (spec.frames, spec.contacts, g0, g1, whole.tobytes(),
                tuple((f, a.R.tobytes(), a.t.tobytes()) for f, a in sorted(anchors.items())),
                tuple(shape_of(*c) for c in joint_constraints))
         if self._contacts_key != key:
             self._contacts_key = key
             kept = contact_rows(self.contacts, P, spec.frames,
-                                [anchors[f] for f in sorted(anchors)], joint_constraints, whole)
+                                [anchors[f] for f in sorted(anchors)], joint_constraints, whole,
+                                carry=spec.contacts == "carry")
             self._contacts_built = self._contact_arrays(kept, g0, P)
             self._contacts_kept = kept
         else:

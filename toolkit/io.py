@@ -74,6 +74,20 @@ def input_files(inputs) -> list[str]:
     return list(dict.fromkeys(out))
 
 
+def parse_frames(text: str | None, num_frames: int) -> tuple[int, int] | None:
+    """``--frames FIRST:LAST`` (0-based, inclusive) checked against the clip; None if absent."""
+    if text is None:
+        return None
+    try:
+        a, b = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise MotionlapError(f"--frames: expected FIRST:LAST, found {text!r}") from None
+    if not 0 <= a <= b < num_frames:
+        raise MotionlapError(f"--frames: expected 0 <= first <= last < {num_frames}, "
+                             f"found {a}:{b}")
+    return a, b
+
+
 #: The help of every command's ``--scale``.
 SCALE_HELP = "multiply lengths by this on reading (CMU units to metres: 0.056444)"
 

@@ -507,7 +507,7 @@ class ContactRows:
 
 def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
                  anchors: list[Anchor], joint_constraints: list[tuple[int, int, int, np.ndarray]],
-                 whole_frames: np.ndarray) -> ContactRows:
+                 whole_frames: np.ndarray, carry: bool = False) -> ContactRows:
     """The rows that keep the contacts of an edit.
 
     * A run that no user constraint touches is held where it was (moved
@@ -537,6 +537,10 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
         The user's constraints on single joints (a ``fixed`` one moves by zero).
     whole_frames : (F,) bool
         Frames the user constrains as a whole: no contact rows there.
+    carry : bool
+        Every run free (held to itself, where the edit carries it), except
+        where user constraints on its joint say where it is: an edit of the
+        whole clip's place (a loop, a stitch, a new path) moves every stance.
 
     Returns
     -------
@@ -571,7 +575,7 @@ def contact_rows(contacts: Contacts, P: np.ndarray, chunk: tuple[int, int],
                     own |= (frames >= c0) & (frames <= c1)
             frames = frames[~own]
             if len(frames):
-                _keep_run(P, j, (s, e), frames, anchors, d, g in free_stances, out, by)
+                _keep_run(P, j, (s, e), frames, anchors, d, carry or g in free_stances, out, by)
     return out
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from motionlap.toolkit.commands import edit_motion
-from motionlap.toolkit.io import SCALE_HELP
+from motionlap.toolkit.io import SCALE_HELP, parse_frames
 from motionlap.toolkit.contacts import detect_contacts
 from motionlap.toolkit.edits import load_edits_document
 from motionlap.toolkit.errors import MotionlapError
@@ -42,19 +42,6 @@ def parse_focus(text: str, skeleton, num_frames: int) -> tuple[int, str]:
     except KeyError:
         raise MotionlapError(f"--focus: {skeleton.unknown_joint(joint)}") from None
     return f, skeleton.names[j]
-
-
-def parse_frames(text: str | None, num_frames: int):
-    if text is None:
-        return None
-    try:
-        a, b = (int(x) for x in text.split(":"))
-    except ValueError:
-        raise MotionlapError(f"--frames: expected FIRST:LAST, found {text!r}") from None
-    if not 0 <= a <= b < num_frames:
-        raise MotionlapError(f"--frames: expected 0 <= first <= last < {num_frames}, "
-                             f"found {a}:{b}")
-    return a, b
 
 
 def parse_size(text: str | None, width: int | None, height: int | None):

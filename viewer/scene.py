@@ -577,8 +577,9 @@ def renderer_text(name: str | None, software: bool, size: tuple[int, int], asked
 def kept_text(outcome) -> str:
     """The panel's lines about what an edit kept (an
     :class:`motionlap.toolkit.edits.EditOutcome`)."""
-    if outcome.contact_mode == "keep":
-        line = f"contacts kept: {len(outcome.planted)} runs held"
+    if outcome.contact_mode != "off":
+        how = "kept" if outcome.contact_mode == "keep" else "carried"
+        line = f"contacts {how}: {len(outcome.planted)} runs held"
     else:
         line = "contacts off"
     line += "\n" + ("no ground" if outcome.ground is None else f"ground at {outcome.ground:.3g}")

@@ -1,0 +1,96 @@
+"""``motionlap loop``: frames A..B made a seamless cycle through the Laplacian."""
+import numpy as np
+import pytest
+
+from motionlap.toolkit.bvh import read_bvh
+from motionlap.toolkit.cli import main
+from motionlap.toolkit.contacts import detect_contacts
+from motionlap.toolkit.loop import loop_motion
+from motionlap.toolkit.metrics import relative_distance_error
+from motionlap.toolkit.rotations import axis_angle_to_matrix
+
+
+def body_frame(m):
+    """Joints relative to the root, turned to the root's heading (Y up): (F, J, 3)."""
+    P = m.positions()
+    G, _ = m.global_transforms()
+    fwd = G[:, 0] @ np.array([0.0, 0.0, 1.0])
+    yaw = np.degrees(np.arctan2(fwd[:, 0], fwd[:, 2]))
+    R = axis_angle_to_matrix(np.array([0.0, 1.0, 0.0]), -yaw)
+    return np.einsum("fab,fjb->fja", R, P - P[:, :1])
+
+
+def frame_accelerations(X, cyclic):
+    """Per frame, the RMS over joints of the second difference (played in a loop if cyclic)."""
+    if cyclic:
+        X = np.concatenate([X[-1:], X, X[:1]])
+    a = np.linalg.norm(X[2:] - 2 * X[1:-1] + X[:-2], axis=2)
+    return np.sqrt((a ** 2).mean(axis=1))
+
+
+def seam_ratio(stretch, looped):
+    """The largest frame acceleration of the loop played in a loop, over the stretch's own
+    99th percentile (in the body's frame)."""
+    p99 = np.percentile(frame_accelerations(body_frame(stretch), False), 99)
+    return frame_accelerations(body_frame(looped), True).max() / p99
+
+
+def extra_slide(stretch, looped):
+    P, Q = stretch.positions(), looped.positions()
+    c = detect_contacts(P, stretch.skeleton, stretch.frame_time)
+    worst = 0.0
+    for col, s, e in c.runs():
+        j = c.joints[col]
+        travel = [np.linalg.norm(np.diff(X[s:e + 1, j][:, [0, 2]], axis=0), axis=1).sum()
+                  for X in (P, Q)]
+        worst = max(worst, travel[1] - travel[0])
+    return worst
+
+
+def test_the_bundled_walk_loops_seamlessly_where_its_poses_meet(bundled_walk):
+    m = read_bvh(bundled_walk)
+    h, fps = m.skeleton.height(), round(1 / m.frame_time)
+    loop = loop_motion(m, 10, 10 + 2 * fps - 1, search=True)
+    stretch = m.slice(loop.first, loop.last + 1)
+    assert loop.motion.num_frames == loop.last - loop.first + 1
+    assert abs(loop.first - 10) <= fps // 2 and abs(loop.last - (10 + 2 * fps - 1)) <= fps // 2
+    assert seam_ratio(stretch, loop.motion) <= 2.0
+    assert seam_ratio(stretch, stretch) > 2.0 or loop.seam_jump < 1e-3 * h
+    assert relative_distance_error(loop.motion.positions(), m.skeleton) <= 1e-4
+    assert extra_slide(stretch, loop.motion) <= 0.003 * h
+    # the walk walks on: a cycle travels what the root did from A to the frame after B
+    P = m.positions()
+    step = P[loop.last + 1, 0] - P[loop.first, 0]
+    assert np.linalg.norm((loop.travel - step)[[0, 2]]) <= 0.02 * h
+
+
+def test_a_cmu_walk_loop_with_search_on_the_command_line(cmu_clip, tmp_path, capsys):
+    clip = cmu_clip("cmu_12_03_walk.bvh")
+    out = tmp_path / "loop.bvh"
+    assert main(["loop", str(clip), "--frames", "100:339", "--search", "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "searched from 100:339" in said
+    m, back = read_bvh(clip), read_bvh(out)
+    first = int(said.split("frames ")[1].split(":")[0])
+    stretch = m.slice(first, first + back.num_frames)
+    assert seam_ratio(stretch, back) <= 2.0
+    assert extra_slide(stretch, back) <= 0.006 * m.skeleton.height()
+
+
+def test_a_plain_loop_takes_out_most_of_the_seam(cmu_clip):
+    # a 2-second stretch that ends in another phase of the gait than it starts
+    m = read_bvh(cmu_clip("cmu_12_03_walk.bvh"))
+    loop = loop_motion(m, 100, 339)
+    stretch = m.slice(100, 340)
+    before, after = seam_ratio(stretch, stretch), seam_ratio(stretch, loop.motion)
+    assert before > 10.0 and after * 5 <= before, (before, after)
+
+
+@pytest.mark.parametrize("frames,word", [("100:150", "at least 1 s"), ("100", "FIRST:LAST"),
+                                         ("300:100", "first <= last"), ("0:9999", "last <")])
+def test_a_bad_loop_is_one_line_and_exit_2(bundled_walk, tmp_path, capsys, frames, word):
+    out = tmp_path / "out.bvh"
+    assert main(["loop", str(bundled_walk), "--frames", frames, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and word in err[0], err
+    assert not out.exists()
