@@ -47,8 +47,8 @@ from motionlap.toolkit.errors import MotionlapError
 from motionlap.toolkit.skeleton import Motion, Skeleton
 from motionlap.skinning.files import Retargeted
 
-__all__ = ["load", "save", "edit", "mirror", "contacts", "load_character", "retarget", "skin",
-           "render",
+__all__ = ["load", "save", "edit", "mirror", "retime", "loop", "stitch", "contacts",
+           "load_character", "retarget", "skin", "render",
            "Motion", "Skeleton", "Edited", "Retargeted", "EditSession", "MotionlapError"]
 __version__ = "0.1.0"
 
@@ -186,6 +186,48 @@ def mirror(motion: Motion, up: str = "+Y") -> Motion:
     from motionlap.toolkit.mirror import mirror_motion
 
     return mirror_motion(motion, up)
+
+
+def retime(motion: Motion, speed: float | None = None, duration: float | None = None) -> Motion:
+    """The clip at another speed and the same frame rate, as ``motionlap retime`` does
+    (:func:`motionlap.toolkit.retime.retime_motion`): ``speed`` 2 is twice as fast, or
+    ``duration`` the seconds from its first frame to its last. Frames that fall on input
+    frames are those frames; between them rotations are slerped."""
+    from motionlap.toolkit.retime import retime_motion
+
+    return retime_motion(motion, speed, duration)
+
+
+def loop(motion: Motion, first: int, last: int, up: str = "+Y", search: bool = False):
+    """Frames ``first..last`` made a seamless cycle, as ``motionlap loop`` does
+    (:func:`motionlap.toolkit.loop.loop_motion`).
+
+    Returns
+    -------
+    Loop
+        ``.motion`` the cycle (``last - first + 1`` frames), ``.first``/``.last`` the loop
+        points used (``search`` moves them to where the poses meet), ``.travel`` and
+        ``.turn_degrees`` what one cycle moves the root, ``.report`` the edit's report.
+    """
+    from motionlap.toolkit.loop import loop_motion
+
+    return loop_motion(motion, first, last, up, search)
+
+
+def stitch(motions: list[Motion], blend: float = 0.5, up: str = "+Y"):
+    """Clips of one skeleton joined, each continuing the one before it where it stands and
+    faces, the seams solved with the Laplacian, as ``motionlap stitch`` does
+    (:func:`motionlap.toolkit.stitch.stitch_motions`).
+
+    Returns
+    -------
+    Stitched
+        ``.motion`` the joined clip, ``.seams`` where each clip was joined and how far it
+        was turned and moved.
+    """
+    from motionlap.toolkit.stitch import stitch_motions
+
+    return stitch_motions(motions, blend, up)
 
 
 def contacts(motion: Motion, up: str = "+Y") -> dict:

@@ -1,4 +1,4 @@
-"""The whole-clip edits on the command line: ``mirror``, ``retime``, ``loop``.
+"""The whole-clip edits on the command line: ``mirror``, ``retime``, ``loop``, ``stitch``.
 
 Each reads one clip (any format :func:`motionlap.toolkit.io.load_motion`
 reads), writes one (atomically, never over an input) and prints a line of
@@ -83,6 +83,29 @@ def cmd_loop(args) -> int:
     return 0
 
 
+def cmd_stitch(args) -> int:
+    from .stitch import DEFAULT_BLEND_SECONDS, stitch_motions
+
+    check_outputs([(args.output, "-o"), (args.report, "--report")],
+                  [*args.clips, getattr(args, "asf", None)])
+    motions = [load_motion(c, args.scale, **clip_options(args)) for c in args.clips]
+    blend = DEFAULT_BLEND_SECONDS if args.blend is None else args.blend
+    done = stitch_motions(motions, blend, args.up, names=list(args.clips))
+    outputs = [(args.output, done.motion)]
+    if args.report:
+        outputs.append((args.report, dumps({"seams": [
+            {"frame": s.frame, "turn_degrees": s.turn_degrees, "moved": s.moved.tolist(),
+             "jump": s.jump, "edit": s.report} for s in done.seams]})))
+    write_outputs(outputs)
+    if not args.quiet:
+        h = motions[0].skeleton.height(args.up)
+        seams = "; ".join(f"at frame {s.frame} turned {s.turn_degrees:.1f} degrees, moved "
+                          f"{np.linalg.norm(s.moved):.4g}, jump {100 * s.jump / h:.1f}% of the "
+                          f"height" for s in done.seams)
+        print(f"{args.output}: {done.motion.num_frames} frames from {len(motions)} clips ({seams})")
+    return 0
+
+
 def _common(q, output_help: str) -> None:
     q.add_argument("clip")
     q.add_argument("-o", "--output", required=True, help=output_help)
@@ -114,3 +137,16 @@ def register(sub) -> None:
                    help="move A and B (within half a second) to where the poses match best")
     q.add_argument("--report", help="write the edit's REPORT.json here")
     q.set_defaults(func=cmd_loop)
+
+    q = sub.add_parser("stitch", help="join clips: each continues the one before where it "
+                                      "stands and faces, the seam solved with the Laplacian")
+    q.add_argument("clips", nargs="+", metavar="CLIP", help="two clips or more, in order")
+    q.add_argument("-o", "--output", required=True, help="the stitched clip")
+    q.add_argument("--blend", type=float,
+                   help="seconds on each side of a seam that may change (default 0.5)")
+    q.add_argument("--up", default="+Y", help="up axis of the clips (default +Y)")
+    q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
+    q.add_argument("--report", help="write the seams and their edits (JSON) here")
+    q.add_argument("-q", "--quiet", action="store_true")
+    add_clip_options(q)
+    q.set_defaults(func=cmd_stitch)
