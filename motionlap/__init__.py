@@ -47,7 +47,8 @@ from motionlap.toolkit.errors import MotionlapError
 from motionlap.toolkit.skeleton import Motion, Skeleton
 from motionlap.skinning.files import Retargeted
 
-__all__ = ["load", "save", "edit", "mirror", "retime", "loop", "stitch", "contacts",
+__all__ = ["load", "save", "edit", "mirror", "retime", "loop", "stitch", "follow_path",
+           "contacts",
            "load_character", "retarget", "skin", "render",
            "Motion", "Skeleton", "Edited", "Retargeted", "EditSession", "MotionlapError"]
 __version__ = "0.1.0"
@@ -228,6 +229,30 @@ def stitch(motions: list[Motion], blend: float = 0.5, up: str = "+Y"):
     from motionlap.toolkit.stitch import stitch_motions
 
     return stitch_motions(motions, blend, up)
+
+
+def follow_path(motion: Motion, points, up: str = "+Y") -> Motion:
+    """The clip walked along another path on the ground, as ``motionlap path`` does
+    (:func:`motionlap.toolkit.ground_path.follow_path`).
+
+    Parameters
+    ----------
+    motion : Motion
+    points : (n, 3) float
+        The path in clip units (heights ignored), walked from the first frame to the last
+        by arc length.
+    up : str
+
+    Returns
+    -------
+    Motion
+        Facing along the new path, feet planted (their places moved with it), bones exact.
+    """
+    import numpy as np
+
+    from motionlap.toolkit.ground_path import follow_path as follow
+
+    return follow(motion, np.asarray(points, dtype=np.float64), up)[0]
 
 
 def contacts(motion: Motion, up: str = "+Y") -> dict:

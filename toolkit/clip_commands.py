@@ -1,4 +1,5 @@
-"""The whole-clip edits on the command line: ``mirror``, ``retime``, ``loop``, ``stitch``.
+"""The whole-clip edits on the command line: ``mirror``, ``retime``, ``loop``, ``stitch``,
+``path``.
 
 Each reads one clip (any format :func:`motionlap.toolkit.io.load_motion`
 reads), writes one (atomically, never over an input) and prints a line of
@@ -106,6 +107,26 @@ def cmd_stitch(args) -> int:
     return 0
 
 
+def cmd_path(args) -> int:
+    from .ground_path import follow_path, read_path
+
+    check_outputs([(args.output, "-o"), (args.report, "--report")],
+                  [args.clip, args.path, getattr(args, "asf", None)])
+    points = read_path(args.path)
+    motion = load_motion(args.clip, args.scale, **clip_options(args))
+    written, report = follow_path(motion, points, args.up)
+    outputs = [(args.output, written)]
+    if args.report:
+        outputs.append((args.report, dumps(report)))
+    write_outputs(outputs)
+    if not args.quiet:
+        print(f"{args.output}: {written.num_frames} frames along {len(points)} path points; "
+              f"RDE {report['rde']:.1e}, pose distortion "
+              f"{report['metrics']['pose_distortion_mean']:.2g} of the height, "
+              f"{len(report['kept']['contacts']['free_runs'])} stances carried")
+    return 0
+
+
 def _common(q, output_help: str) -> None:
     q.add_argument("clip")
     q.add_argument("-o", "--output", required=True, help=output_help)
@@ -150,3 +171,12 @@ def register(sub) -> None:
     q.add_argument("-q", "--quiet", action="store_true")
     add_clip_options(q)
     q.set_defaults(func=cmd_stitch)
+
+    q = sub.add_parser("path", help="bend a walk onto another path on the ground (feet "
+                                    "planted, facing along it)")
+    _common(q, "the clip along the new path")
+    q.add_argument("--path", required=True,
+                   help='PATH.json: {"points": [[x, y, z], ...]} in clip units, heights '
+                        "ignored, walked from the first frame to the last by arc length")
+    q.add_argument("--report", help="write the edit's REPORT.json here")
+    q.set_defaults(func=cmd_path)
