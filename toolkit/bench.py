@@ -411,6 +411,45 @@ def bench_turn(motion, repeats: int) -> dict:
     return out
 
 
+def bench_clip_edits(motion, frames: int = 4000) -> dict:
+    """The whole-clip edits on a ``frames``-frame tiling of the clip (one run each: every one is
+    one factorization and the alternation's solves): seconds, and the edit's iterations where
+    it solves with the Laplacian."""
+    from .ground_path import follow_path, ground_track
+    from .loop import loop_motion
+    from .mirror import mirror_motion
+    from .retime import retime_motion
+    from .skeleton import up_vector
+    from .stitch import stitch_motions
+
+    m = tile_motion(motion, frames)
+    fps = max(int(round(1.0 / m.frame_time)), 1)
+    out = {"frames": m.num_frames}
+
+    def timed(name, fn):
+        t0 = time.perf_counter()
+        report = fn()
+        out[name] = {"s": time.perf_counter() - t0}
+        if isinstance(report, dict):
+            out[name]["iterations"] = report["iterations"]
+            out[name]["vertices"] = report["vertices"]
+
+    timed("mirror", lambda: mirror_motion(m) and None)
+    timed("retime_half_speed", lambda: retime_motion(m, speed=0.5) and None)
+    timed("loop_2s_search", lambda: loop_motion(m, fps, 3 * fps - 1, search=True).report)
+    half = m.num_frames // 2
+    timed("stitch_two_halves", lambda: stitch_motions(
+        [m.slice(0, half), m.slice(half, m.num_frames)]).seams[0].report)
+    u = up_vector("+Y")
+    track, heading = ground_track(m.positions()[:, 0], m.frame_time, u)
+    left = np.cross(u, heading[0])
+    a = np.linspace(0.0, np.pi / 3, 400)
+    r = max(np.linalg.norm(np.diff(track, axis=0), axis=1).sum(), 1e-9) / (np.pi / 3)
+    arc = track[0] + r * np.sin(a)[:, None] * heading[0] + r * (1 - np.cos(a))[:, None] * left
+    timed("path_60_degree_arc", lambda: follow_path(m, arc)[1])
+    return out
+
+
 def run_bench(quick: bool = False, clip: str | None = None, progress: bool = True,
               sections: list[str] = ()) -> dict:
     """Run every measurement, and the named layers' sections; returns the JSON-ready dict."""
@@ -457,6 +496,8 @@ def run_bench(quick: bool = False, clip: str | None = None, progress: bool = Tru
         results["many_joints"] = bench_many_joints(read_bvh(many), 1, log)
     log("a 90-degree turn of one second (the defaults, each rotation control)")
     results["turn"] = bench_turn(motion, repeats)
+    log("the whole-clip edits (mirror, retime, loop, stitch, path) on 4,000 frames")
+    results["clip_edits"] = bench_clip_edits(motion)
     log("EDITS.json of 100,000 constraints")
     results["edits_parse"] = bench_edits_parse(motion)
     results["targets"]["edits_parse_100k_s"] = 2.0

@@ -87,13 +87,13 @@ def seam_transform(P: np.ndarray, first: int, after_last: np.ndarray,
     return yaw_fit(P[first], after_last, up)
 
 
-def body_frame_poses(P: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Each frame's joints relative to its root, turned to one heading: (F, J, 3)."""
+def body_frame_poses(P: np.ndarray, up: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Each frame's joints relative to its root, turned to the heading of ``reference`` (a
+    root-relative pose (J, 3)): (F, J, 3)."""
     rel = P - P[:, :1]
     out = np.empty_like(rel)
-    ref = rel[0]
     for f in range(len(P)):     # one 2-D fit per frame: cheap, and clear
-        R, _ = yaw_fit(rel[f], ref, up)
+        R, _ = yaw_fit(rel[f], reference, up)
         out[f] = rel[f] @ R.T
     return out
 
@@ -108,10 +108,12 @@ def find_loop_points(P: np.ndarray, first: int, last: int, frame_time: float,
     min_len = int(np.ceil(MIN_LOOP_SECONDS / frame_time))
     A = np.arange(max(first - w, 1), min(first + w, F - 2) + 1)
     Bn = np.arange(max(last - w, 0) + 1, min(last + w, F - 2) + 1)   # the frame after b
-    poses = body_frame_poses(P, up)
-    vel = poses[1:] - poses[:-1]
-    cost = np.linalg.norm(poses[A][:, None] - poses[Bn][None], axis=3).mean(axis=2) + \
-        4.0 * np.linalg.norm(vel[A - 1][:, None] - vel[Bn - 1][None], axis=3).mean(axis=2)
+    # the poses of the candidate frames and the frames before them (their velocities)
+    ref = P[first] - P[first, :1]
+    pa, pb = (body_frame_poses(P[np.concatenate([X - 1, X])], up, ref) for X in (A, Bn))
+    va, vb = pa[len(A):] - pa[:len(A)], pb[len(Bn):] - pb[:len(Bn)]
+    cost = np.linalg.norm(pa[len(A):][:, None] - pb[len(Bn):][None], axis=3).mean(axis=2) + \
+        4.0 * np.linalg.norm(va[:, None] - vb[None], axis=3).mean(axis=2)
     cost[(Bn[None] - 1) - A[:, None] + 1 < min_len] = np.inf
     if not np.isfinite(cost).any():
         return first, last
