@@ -152,7 +152,43 @@ def _one_line(e: BaseException) -> str:
     return f"internal error: {type(e).__name__}: {text}"[:500]
 
 
-def run_job(job: dict, shipped: dict[str, bytes] | None = None) -> dict:
+#: The folder of a batch's output where each finished job leaves its record (read by the next
+#: run, so that a job finished after the last summary was written is not redone).
+FINISHED_DIR = "batch.finished"
+
+
+def job_record(job: dict, key: str, result: dict) -> dict:
+    """The record of a job in ``batch.json``: the job, its key, and what running it gave."""
+    out = {"id": job["id"], "kind": job["kind"], "key": key, "inputs": job["inputs"],
+           "params": job["params"], "outputs": job["outputs"]}
+    out.update({k: v for k, v in result.items() if k != "files"})
+    if out["status"] != "ok":
+        out["outputs"] = {}
+    return out
+
+
+def finished_records(folder: str) -> list[dict]:
+    """The records finished jobs left in ``folder`` (unreadable ones skipped: redone)."""
+    out = []
+    try:
+        names = sorted(os.listdir(folder))
+    except OSError:
+        return out
+    for name in names:
+        if not name.endswith(".json"):
+            continue
+        try:
+            rec = json.loads(Path(folder, name).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(rec, dict) and isinstance(rec.get("id"), str) and \
+                isinstance(rec.get("key"), str) and rec.get("status") == "ok":
+            out.append(rec)
+    return out
+
+
+def run_job(job: dict, shipped: dict[str, bytes] | None = None, finished: str | None = None,
+            key: str | None = None) -> dict:
     """Run one job; returns its record (never raises for the job's own failure).
 
     Parameters
@@ -164,6 +200,11 @@ def run_job(job: dict, shipped: dict[str, bytes] | None = None) -> dict:
         written to a private folder, the job runs there, and the outputs come
         back in the record's ``files`` (output name -> bytes) for the client
         to write.
+    finished : str, optional
+        Where to leave the record of a job that succeeded (a file of
+        :data:`FINISHED_DIR`), written atomically after its outputs.
+    key : str, optional
+        The job's key (:func:`job_key`), for that record.
 
     Returns
     -------
@@ -182,6 +223,11 @@ def run_job(job: dict, shipped: dict[str, bytes] | None = None) -> dict:
     except Exception as e:  # bad input or a bug: this job's record, the others go on
         record.update(status="error", error=_one_line(e))
     record["seconds"] = time.perf_counter() - t0
+    if finished is not None and record["status"] == "ok":
+        from motionlap.toolkit.atomic import write_text_atomic
+        from motionlap.toolkit.jsonio import dumps
+
+        write_text_atomic(finished, dumps(job_record(job, key, record)))
     return record
 
 

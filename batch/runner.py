@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -29,7 +30,7 @@ from motionlap.toolkit import io
 from motionlap.toolkit.io import write_outputs
 from motionlap.toolkit.jsonio import dumps
 
-from .jobs import job_key, run_job
+from .jobs import FINISHED_DIR, finished_records, job_key, job_record, run_job
 
 SUMMARY = "batch.json"
 #: environment of every local worker process: one BLAS/OpenMP thread each
@@ -104,15 +105,6 @@ def _done_before(job: dict, key: str, before: dict | None) -> bool:
     return not before.get("transient", False)
 
 
-def _record(job: dict, key: str, result: dict) -> dict:
-    out = {"id": job["id"], "kind": job["kind"], "key": key, "inputs": job["inputs"],
-           "params": job["params"], "outputs": job["outputs"]}
-    out.update({k: v for k, v in result.items() if k != "files"})
-    if out["status"] != "ok":
-        out["outputs"] = {}
-    return out
-
-
 def _write_summary(out_dir: str, records: dict[str, dict], started: float, settings: dict):
     jobs = list(records.values())
     doc = {"summary": {"jobs": len(jobs), "ok": sum(r["status"] == "ok" for r in jobs),
@@ -151,7 +143,13 @@ def run_batch(jobs: list[dict], out_dir: str, workers: int | None = None,
                              "tcp://HOST:PORT (or tls://, ws://, wss://, ucx://)")
     check_outputs(jobs)
     os.makedirs(out_dir, exist_ok=True)
+    finished = os.path.join(out_dir, FINISHED_DIR)
+    os.makedirs(finished, exist_ok=True)
     before = {} if force else previous_records(out_dir)
+    if not force:   # a job a worker finished after the last summary (a Ctrl+C) is not redone
+        for rec in finished_records(finished):
+            if before.get(rec["id"], {}).get("key") != rec["key"]:
+                before[rec["id"]] = rec
     records, todo = {}, []
     for job in jobs:
         key = job_key(job)
@@ -174,7 +172,9 @@ def run_batch(jobs: list[dict], out_dir: str, workers: int | None = None,
     for job in jobs:  # a worker killed mid-write leaves its temporary file: not an output
         for path in job["outputs"].values():
             remove_stale_temporaries(path)
-    return _write_summary(out_dir, records, started, settings)
+    summary = _write_summary(out_dir, records, started, settings)
+    shutil.rmtree(finished, ignore_errors=True)     # every record is in the summary now
+    return summary
 
 
 def _known(records: dict) -> dict:
@@ -195,11 +195,14 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
             shipped = {k: Path(p).read_bytes() for k, p in job["inputs"].items()
                        if os.path.isfile(p)} if ship_inputs else None
             if ship_inputs and len(shipped) < len(job["inputs"]):
-                records[job["id"]] = _record(job, key, {
+                records[job["id"]] = job_record(job, key, {
                     "status": "error", "seconds": 0.0, "error": "missing input: " + ", ".join(
                         p for p in job["inputs"].values() if not os.path.isfile(p))})
                 continue
-            fut = client.submit(run_job, job, shipped, key=f"motionlap-{key[:16]}", pure=False)
+            # on a shared filesystem a finished job leaves its record beside the outputs
+            done = None if ship_inputs else os.path.join(out_dir, FINISHED_DIR, f"{key}.json")
+            fut = client.submit(run_job, job, shipped, done, key, key=f"motionlap-{key[:16]}",
+                                pure=False)
             futures[fut] = (job, key)
         failed = sum(r is not None and r["status"] != "ok" for r in records.values())
         with tqdm(total=len(todo), initial=len(todo) - len(futures), unit="job",
@@ -217,7 +220,7 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
                 if ship_inputs and result["status"] == "ok":
                     write_outputs([(job["outputs"][k], data)
                                    for k, data in result["files"].items()])
-                records[job["id"]] = _record(job, key, result)
+                records[job["id"]] = job_record(job, key, result)
                 failed += result["status"] != "ok"
                 bar.set_postfix(failed=failed)
                 bar.update(1)

@@ -65,8 +65,9 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MotionlapError
-from .inputs import (MAX_ABS_VALUE, MAX_CHILDREN, MAX_CLIP_BYTES, MAX_CLIP_SAMPLES,
-                     MAX_FRAME_TIME, MAX_JOINTS, MIN_FRAME_TIME, decode_text, read_bytes)
+from .inputs import (MAX_ABS_VALUE, MAX_AMC_LINES, MAX_CHILDREN, MAX_CLIP_BYTES,
+                     MAX_CLIP_SAMPLES, MAX_FRAME_TIME, MAX_JOINTS, MIN_FRAME_TIME, decode_text,
+                     read_bytes)
 from .rotations import axis_rotation, matrix_to_euler
 from .skeleton import JOINT_CHANNELS, ROOT_CHANNELS, Motion, Skeleton, end_site_name
 
@@ -678,8 +679,10 @@ def _token_counts(raw: bytes, n_lines: int) -> np.ndarray:
     starts = np.flatnonzero(~space[1:] & space[:-1]) + 1
     if not space[0]:
         starts = np.concatenate([[0], starts])
-    newline_before = np.cumsum(b == 10)
-    return np.bincount(newline_before[starts], minlength=n_lines)
+    # the line of each word: how many newlines come before it (searched, not a cumulative
+    # sum over every byte: that is 8 bytes a byte of the file)
+    line_of_word = np.searchsorted(np.flatnonzero(b == 10), starts)
+    return np.bincount(line_of_word, minlength=n_lines)
 
 
 def _frame_table(lines: _Lines, asf: AsfSkeleton, fr: _AmcFrames) -> np.ndarray:
@@ -832,9 +835,10 @@ def read_amc(path: str | os.PathLike, asf: str | os.PathLike | None = None) -> M
     skel = read_asf(asf)
     text = _read_text(path, "an AMC motion file")
     # one line per bone per frame: the line count bounds the frames x joints before any split
-    if text.count("\n") > MAX_CLIP_SAMPLES:
+    if text.count("\n") > min(MAX_AMC_LINES, MAX_CLIP_SAMPLES):
         raise MotionlapError(f"{text.count(chr(10)):,} lines: expected at most "
-                             f"{MAX_CLIP_SAMPLES:,} (frames x bones)", path)
+                             f"{min(MAX_AMC_LINES, MAX_CLIP_SAMPLES):,} (one per bone per "
+                             "frame)", path)
     lines = _Lines(path, text)
     fr = _amc_frames(lines, skel)
     table = _frame_table(lines, skel, fr)

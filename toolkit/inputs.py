@@ -40,9 +40,13 @@ MAX_JOINTS = 10_000
 #: key rate, checked before the samples are made (each is a 4x4 transform or more).
 MAX_SAMPLED_KEYS = 2_000_000
 #: Frames x joints of a clip read from text (BVH, AMC), checked from its header or its
-#: line count before the frames are parsed: about 1 GB of rotations and positions (a
-#: 31-joint CMU take of 35 minutes at 120 frames/s).
-MAX_CLIP_SAMPLES = 8_000_000
+#: line count before the frames are parsed: a 31-joint CMU take of 18 minutes at 120
+#: frames/s. ``info`` on a BVH of 7.6 million peaked at 3.0 GB; at this, about 1.6 GB.
+MAX_CLIP_SAMPLES = 4_000_000
+#: Lines of an AMC (one per bone per frame), checked before a line is split: each is read
+#: into Python strings to be checked (about 0.7 kB a line at the peak: 2 million lines,
+#: 66,666 frames of CMU's 30 bones, 9 minutes at 120 frames/s, peaked at 1.5 GB).
+MAX_AMC_LINES = 2_000_000
 #: Most children of one joint. The solver's normal matrix holds L^T L, which
 #: links every two neighbours of a vertex: a joint with k children costs k^2
 #: entries per frame (a root with 3,000 children: 9 million per frame, gigabytes

@@ -124,6 +124,41 @@ def test_changed_input_is_redone_and_force_redoes_all(bundled_walk, tmp_path):
     assert not any(r.get("cached") for r in third)
 
 
+def test_a_job_finished_after_the_last_summary_is_not_redone(bundled_walk, tmp_path):
+    # Ctrl+C while workers finish: their records are in OUT/batch.finished, not in batch.json
+    edits = tmp_path / "pin.json"
+    edits.write_text(json.dumps({"constraints": [{"frames": [0, 0], "fixed": True}]}))
+    clips = []
+    for name in ("a", "b"):
+        clips.append(tmp_path / f"{name}.bvh")
+        clips[-1].write_bytes(bundled_walk.read_bytes())
+    out = tmp_path / "out"
+    args = ["batch", "edit", *map(str, clips), "--edits", str(edits), "--out", str(out), "-q",
+            "--workers", "1"]
+    assert main(args) == 0
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")}
+    assert len(stamps) == 2
+    # as if stopped before the summary was written: the records the workers left are there
+    summary = json.loads((out / "batch.json").read_text())["jobs"]
+    (out / "batch.json").unlink()
+    (out / "batch.finished").mkdir()
+    for r in summary:
+        (out / "batch.finished" / f"{r['key']}.json").write_text(json.dumps(r))
+    assert main(args) == 0
+    again = json.loads((out / "batch.json").read_text())["jobs"]
+    assert all(r.get("cached") for r in again), again
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")} == stamps
+    assert not (out / "batch.finished").exists()        # all in the summary again
+    # and a worker leaves that record as soon as its job has succeeded
+    from motionlap.batch.jobs import edit_job, job_key, run_job
+
+    job = edit_job(str(clips[0]), str(edits), str(tmp_path / "solo"))
+    os.makedirs(os.path.dirname(job["outputs"]["bvh"]), exist_ok=True)
+    left = tmp_path / "solo.json"
+    assert run_job(job, None, str(left), job_key(job))["status"] == "ok"
+    assert json.loads(left.read_text())["key"] == job_key(job)
+
+
 def test_jobs_file_and_errors_before_any_work(bundled_walk, tmp_path, capsys):
     jobs = tmp_path / "jobs.json"
     edits = tmp_path / "pin.json"
