@@ -495,3 +495,14 @@ def test_a_clip_of_too_many_frames_is_refused_before_its_frames_are_read(bundled
     text = re.sub(r"Frames:\s*\d+", f"Frames: {MAX_CLIP_SAMPLES}", bundled_walk.read_text())
     clip = write(tmp_path, "long.bvh", text)
     refused(capsys, ["info", clip], clip, words=["frames x joints"])
+
+
+def test_an_amc_of_too_many_lines_is_refused_before_a_line_is_split(mocap_dir, tmp_path,
+                                                                    capsys):
+    """Each AMC line is read into strings to be checked (0.7 kB a line at the peak): past
+    MAX_AMC_LINES it is one line, counted first (a 100 MB AMC peaked at 3 GB)."""
+    from motionlap.toolkit.inputs import MAX_AMC_LINES
+
+    write(tmp_path, "01.asf", (mocap_dir / "asfamc" / "01.asf").read_text())
+    clip = write(tmp_path, "01_99.amc", ":FULLY-SPECIFIED\n:DEGREES\n" + "1\n" * MAX_AMC_LINES)
+    refused(capsys, ["info", clip], clip, words=["lines", f"{MAX_AMC_LINES:,}"])
