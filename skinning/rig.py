@@ -247,14 +247,33 @@ def _skin_joints(doc: GltfDocument) -> tuple[list[int], list[tuple[int, list[int
 def _connect(doc: GltfDocument, joints: list[int]) -> list[int]:
     """The joints plus the nodes that connect them into one tree (a common ancestor)."""
     js = set(joints)
+    parents = np.asarray(doc.parents, dtype=np.int64)
+    # every node's depth and whether a joint is above it, parents first: linear in the nodes
+    # (walking each joint's chain to the root is quadratic in a long chain)
+    depth = np.full(len(parents), -1, dtype=np.int64)
+    for n in range(len(parents)):
+        path = []
+        while n >= 0 and depth[n] < 0:
+            path.append(n)
+            n = int(parents[n])
+        d = -1 if n < 0 else int(depth[n])
+        for m in reversed(path):
+            d += 1
+            depth[m] = d
+    is_joint = np.zeros(len(parents), dtype=bool)
+    is_joint[list(js)] = True
+    joint_above = np.zeros(len(parents), dtype=bool)
+    for n in np.argsort(depth, kind="stable"):
+        p = parents[n]
+        joint_above[n] = p >= 0 and (is_joint[p] or joint_above[p])
 
     def chain(n):
         out = [n]
-        while doc.parents[out[-1]] >= 0:
-            out.append(int(doc.parents[out[-1]]))
+        while parents[out[-1]] >= 0:
+            out.append(int(parents[out[-1]]))
         return out
 
-    roots = [n for n in joints if not any(a in js for a in chain(n)[1:])]
+    roots = [n for n in joints if not joint_above[n]]
     if len(roots) > 1:
         common = set(chain(roots[0]))
         for r in roots[1:]:
@@ -271,8 +290,7 @@ def _connect(doc: GltfDocument, joints: list[int]) -> list[int]:
                 js.add(a)
         js.add(top)
     # parents before children: order by depth, then file order
-    depth = {n: len(chain(n)) for n in js}
-    return sorted(js, key=lambda n: (depth[n], n))
+    return sorted(js, key=lambda n: (int(depth[n]), n))
 
 
 def _kind_of(value) -> str:
@@ -494,6 +512,8 @@ def load_rig(path: str | os.PathLike, require_legs: bool = True, humanoid: bool 
     """
     doc = GltfDocument(path)
     joints, per_skin = _skin_joints(doc)
+    if len(joints) > MAX_JOINTS:
+        raise doc.fail(f"{len(joints)} joints: expected at most {MAX_JOINTS}")
     nodes = _connect(doc, joints)
     index = {n: k for k, n in enumerate(nodes)}
     if len(nodes) > MAX_JOINTS:      # the limit of every skeleton (BVH, ASF, SKELETON.json)

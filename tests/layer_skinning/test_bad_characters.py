@@ -78,6 +78,18 @@ def _undecodable_data_uri(doc, folder):
     doc["buffers"][0]["uri"] = "data:application/octet-stream;base64"   # no ',' and no data
 
 
+def _joint_chain(doc, folder, k=12_000):
+    # a braid of joints hanging from the head, past MAX_JOINTS (10,000) by default
+    start = len(doc["nodes"])
+    doc["nodes"].extend({"name": f"braid{i}", "translation": [0.0, -1e-5, -1e-5],
+                         "children": [start + i + 1]} for i in range(k))
+    doc["nodes"][-1].pop("children")
+    head = next(i for i, n in enumerate(doc["nodes"]) if n.get("name", "").lower() == "head")
+    doc["nodes"][head].setdefault("children", []).append(start)
+    doc["skins"][0]["joints"].extend(range(start, start + k))
+    doc["skins"][0].pop("inverseBindMatrices", None)
+
+
 CASES = {
     "no skin": (_no_skin, "no skin"),
     "buffer file is a FIFO": (_buffer_is_a_fifo, "expected a regular file"),
@@ -86,6 +98,7 @@ CASES = {
     "NaN inverse bind matrices": (_nan_bind_matrices, "non-finite"),
     "required extension it cannot decode": (_unknown_required_extension, "KHR_mesh_made_up"),
     "undecodable meshopt data": (_corrupt_meshopt, "meshopt"),
+    "12,000 joints in a chain": (_joint_chain, "expected at most 10000"),
 }
 
 
