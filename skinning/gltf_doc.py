@@ -463,8 +463,10 @@ class GltfDocument:
             if not comma:
                 raise self.fail(f"{where}: a data URI without its ','")
             try:
-                data = (base64.b64decode(payload, validate=False) if head.endswith(";base64")
-                        else unquote(payload).encode("latin-1"))
+                # strict: characters outside the alphabet or a wrong padding are an error,
+                # not bytes skipped (whitespace, which some writers wrap with, is dropped)
+                data = (base64.b64decode("".join(payload.split()), validate=True)
+                        if head.endswith(";base64") else unquote(payload).encode("latin-1"))
             except (ValueError, UnicodeEncodeError):
                 raise self.fail(f"{where}: undecodable data URI") from None
             return data, head[5:].split(";")[0]

@@ -78,6 +78,11 @@ def _undecodable_data_uri(doc, folder):
     doc["buffers"][0]["uri"] = "data:application/octet-stream;base64"   # no ',' and no data
 
 
+def _bad_base64_padding(doc, folder):
+    # data after the padding: a lenient decoder keeps 8 bytes and drops the rest
+    doc["images"][0]["uri"] = "data:image/png;base64,iVBORw0KGgo=A"
+
+
 def _joint_chain(doc, folder, k=12_000):
     # a braid of joints hanging from the head, past MAX_JOINTS (10,000) by default
     start = len(doc["nodes"])
@@ -99,6 +104,7 @@ CASES = {
     "required extension it cannot decode": (_unknown_required_extension, "KHR_mesh_made_up"),
     "undecodable meshopt data": (_corrupt_meshopt, "meshopt"),
     "12,000 joints in a chain": (_joint_chain, "expected at most 10000"),
+    "a data URI with bytes after its padding": (_bad_base64_padding, "undecodable data URI"),
 }
 
 
