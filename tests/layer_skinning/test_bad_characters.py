@@ -104,7 +104,6 @@ CASES = {
     "required extension it cannot decode": (_unknown_required_extension, "KHR_mesh_made_up"),
     "undecodable meshopt data": (_corrupt_meshopt, "meshopt"),
     "12,000 joints in a chain": (_joint_chain, "expected at most 10000"),
-    "a data URI with bytes after its padding": (_bad_base64_padding, "undecodable data URI"),
 }
 
 
@@ -129,6 +128,20 @@ def test_a_broken_character_is_one_line_and_nothing_is_written(manny, cmu_clip, 
     assert not out.exists()
     r = _run("info", path)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_a_texture_in_a_bad_data_uri_is_refused_where_it_is_read(manny, cmu_clip):
+    # retarget writes the character's textures into its output: it reads them (info does not)
+    path, doc = manny
+    _bad_base64_padding(doc, path.parent)
+    path.write_text(json.dumps(doc))
+    out = path.parent / "out.glb"
+    r = _run("retarget", cmu_clip("cmu_02_01_walk.bvh"), "--to", path, "-o", out,
+             "--scale", "0.056444")
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "images[0]: undecodable data URI" in lines[0] and str(path) in lines[0]
+    assert not out.exists()
 
 
 def _snake_gltf(path):
