@@ -14,6 +14,7 @@ import io
 import json
 import os
 import random
+import shutil
 import signal
 from pathlib import Path
 
@@ -470,3 +471,56 @@ def test_fuzz_asf_amc_reader(mocap_dir, tmp_path):
         if broke:
             failures.append(f"case {case} ({target.name}: {what}): {broke}")
     report("ASF/AMC", failures, cases)
+
+
+def test_fuzz_jobs_file_reader(small_clip, tmp_path):
+    """A JOBS.json of an edit and a retarget with fields changed, or its text: `batch` either
+    runs (exit 0, or 1 when a job failed: its record says why) or prints one line and starts
+    nothing; the output folder holds nothing of a refused file."""
+    require_extra("distributed", "batch")
+    rng = random.Random(SEED + 17)
+    clip = tmp_path / "walk.bvh"
+    clip.write_bytes(small_clip.read_bytes())
+    edits, lift = tmp_path / "e.json", tmp_path / "lift.json"
+    edits.write_text(json.dumps({"constraints": [{"frames": [0, 0], "fixed": True}]}))
+    lift.write_text(json.dumps({"constraints": [
+        {"joint": "RightFoot", "frame": 5, "offset": [0, 1, 0]}]}))
+    doc = {"jobs": [{"edit": {"clip": "walk.bvh", "edits": "e.json", "scale": 1.0,
+                              "up": "+Y"}},
+                    {"edit": {"clip": "walk.bvh", "edits": "lift.json"}}]}
+    failures = []
+    cases = max(CASES // 4, 8)              # a job file that holds starts a Dask cluster
+    for case in range(cases):
+        if case % 4 == 3:
+            text, what = mutate_text(json.dumps(doc, indent=1), rng)
+        else:
+            mutated, what = mutate_json(doc, rng)
+            text = dump_json(mutated)
+        jobs = tmp_path / "jobs.json"
+        jobs.write_text(text)
+        out = tmp_path / "out"
+        before = {p: p.read_bytes() for p in (clip, edits, lift, jobs)}
+        rc, _, err, broken = run_cli(["batch", str(jobs), "--out", str(out), "--workers", "1",
+                                      "-q"])
+        lines = err.strip("\n").split("\n")
+        if broken:
+            failures.append(f"case {case} ({what}): {broken}")
+        elif rc not in (0, 1, 2):
+            failures.append(f"case {case} ({what}): exit {rc}")
+        elif any(p.read_bytes() != b for p, b in before.items()):
+            failures.append(f"case {case} ({what}): an input changed")
+        elif rc == 2 and "usage:" not in err and (
+                len(lines) != 1 or not lines[0].startswith("motionlap: ")):
+            failures.append(f"case {case} ({what}): not one motionlap: line: {err[:300]!r}")
+        elif rc == 2 and out.exists() and any(out.rglob("*")):
+            failures.append(f"case {case} ({what}): a refused job file left "
+                            f"{sorted(p.name for p in out.rglob('*'))}")
+        elif rc in (0, 1):
+            try:
+                strict_json((out / "batch.json").read_text())
+            except (OSError, ValueError) as e:
+                failures.append(f"case {case} ({what}): batch.json: {e}")
+        if os.environ.get("MOTIONLAP_FUZZ_VERBOSE"):
+            print(case, what, rc, lines[-1][:120])
+        shutil.rmtree(out, ignore_errors=True)
+    report("JOBS.json", failures, cases)
