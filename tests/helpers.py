@@ -179,3 +179,20 @@ def bone_angles(A, B, sk):
     a, b = A[:, ch] - A[:, par[ch]], B[:, ch] - B[:, par[ch]]
     cos = (a * b).sum(-1) / np.linalg.norm(a, axis=-1) / np.linalg.norm(b, axis=-1)
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+# ------------------------------------------------------------------ contacts
+def run_extra_slides(original, edited, contacts, frames=None):
+    """Per contact run (inside ``frames``, (first, last), when given): ``(joint, first, last,
+    travel before, travel after)``, the horizontal (Y up) travel of the joint over the run."""
+    out = []
+    for col, s, e in contacts.runs():
+        if frames is not None:
+            s, e = max(s, frames[0]), min(e, frames[1])
+        if e <= s:
+            continue
+        j = int(contacts.joints[col])
+        before, after = (float(np.linalg.norm(np.diff(X[s:e + 1, j][:, [0, 2]], axis=0),
+                                              axis=1).sum()) for X in (original, edited))
+        out.append((j, s, e, before, after))
+    return out

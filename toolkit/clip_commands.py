@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import MotionlapError
 from .io import SCALE_HELP, add_clip_options, check_outputs, clip_options, load_motion, \
     parse_frames, write_outputs
 from .jsonio import dumps
 
 
-def _read(args):
-    check_outputs([(args.output, "-o")], [args.clip, getattr(args, "asf", None)])
+def _read(args, outputs=("output",), inputs=()):
+    """The clip of a command, once its outputs (``args`` attributes, by name) are checked
+    against its inputs (the clip, its ``--asf``, and ``inputs``)."""
+    flags = {"output": "-o", "report": "--report"}
+    check_outputs([(getattr(args, a), flags[a]) for a in outputs],
+                  [args.clip, getattr(args, "asf", None), *inputs])
     return load_motion(args.clip, args.scale, **clip_options(args))
 
 
@@ -25,12 +28,13 @@ def mirror_file(clip: str, output: str, up: str = "+Y", scale: float = 1.0,
     """``motionlap mirror`` as a function: left and right exchanged
     (:func:`motionlap.toolkit.mirror.mirror_motion`), written to ``output``; returns what
     was paired: ``{"frames", "pairs": {joint: the other side's joint}, "central": [...]}``."""
-    from .mirror import mirror_motion, mirror_pairs
+    from .mirror import mirror_motion, mirror_sides
 
     check_outputs([(output, "-o")], [clip, options.get("asf")])
     motion = load_motion(clip, scale, **options)
-    write_outputs([(output, mirror_motion(motion, up))])
-    names, pairs = motion.skeleton.names, mirror_pairs(motion.skeleton)
+    sides = mirror_sides(motion.skeleton)
+    write_outputs([(output, mirror_motion(motion, up, sides))])
+    names, pairs = motion.skeleton.names, sides.pairs
     return {"frames": motion.num_frames,
             "pairs": {names[j]: names[k] for j, k in enumerate(pairs) if j < k},
             "central": [names[j] for j, k in enumerate(pairs) if j == k]}
@@ -47,13 +51,11 @@ def cmd_mirror(args) -> int:
 def cmd_retime(args) -> int:
     from .retime import retime_motion, retime_speed
 
-    if (args.speed is None) == (args.duration is None):
-        raise MotionlapError("retime: give --speed or --duration (one of them)")
     motion = _read(args)
-    out = retime_motion(motion, args.speed, args.duration)
+    speed, _ = retime_speed(motion.num_frames, motion.frame_time, args.speed, args.duration)
+    out = retime_motion(motion, speed)
     write_outputs([(args.output, out)])
     if not args.quiet:
-        speed, _ = retime_speed(motion.num_frames, motion.frame_time, args.speed, args.duration)
         print(f"{args.output}: {motion.num_frames} -> {out.num_frames} frames at "
               f"{1 / motion.frame_time:.4g} fps ({(out.num_frames - 1) * out.frame_time:.3f} s, "
               f"speed {speed:.4g})")
@@ -63,9 +65,7 @@ def cmd_retime(args) -> int:
 def cmd_loop(args) -> int:
     from .loop import loop_motion
 
-    check_outputs([(args.output, "-o"), (args.report, "--report")],
-                  [args.clip, getattr(args, "asf", None)])
-    motion = load_motion(args.clip, args.scale, **clip_options(args))
+    motion = _read(args, ("output", "report"))
     first, last = parse_frames(args.frames, motion.num_frames)
     loop = loop_motion(motion, first, last, args.up, search=args.search)
     outputs = [(args.output, loop.motion)]
@@ -110,10 +110,8 @@ def cmd_stitch(args) -> int:
 def cmd_path(args) -> int:
     from .ground_path import follow_path, read_path
 
-    check_outputs([(args.output, "-o"), (args.report, "--report")],
-                  [args.clip, args.path, getattr(args, "asf", None)])
+    motion = _read(args, ("output", "report"), (args.path,))
     points = read_path(args.path)
-    motion = load_motion(args.clip, args.scale, **clip_options(args))
     written, report = follow_path(motion, points, args.up)
     outputs = [(args.output, written)]
     if args.report:

@@ -165,7 +165,8 @@ def loop_motion(motion: Motion, first: int, last: int, up: str = "+Y",
     # the two frames at each end: the half-way pose of the frame after the last and the
     # first carried by the cycle, and the clip's own steps beside it, so that across the
     # seam the steps (and their change) are the clip's
-    nxt = carried(motion, min(last + 1, F - 1), np.eye(3), np.zeros(3))
+    k = min(last + 1, F - 1)
+    nxt = (motion.rotations[k], motion.translations[k].copy())
     if last + 1 >= F:       # the clip ends there: its last step once more
         nxt[1][0] = 2 * motion.translations[last, 0] - motion.translations[last - 1, 0]
     mid = halfway_pose(carried(motion, first, R, t), nxt)

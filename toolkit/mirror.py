@@ -21,6 +21,7 @@ are fitted.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -74,6 +75,25 @@ def reflection(normal: np.ndarray) -> np.ndarray:
     return np.eye(3) - 2.0 * np.outer(n, n)
 
 
+@dataclass
+class Sides:
+    """A skeleton's two sides (:func:`mirror_sides`).
+
+    Attributes
+    ----------
+    pairs : (J,) int
+        Each joint's counterpart (itself for a central joint).
+    rest_reflection : (3, 3) float
+        The reflection across the rest pose's sagittal plane.
+    hmap : HumanoidMap
+        The skeleton's human-bone map.
+    """
+
+    pairs: np.ndarray
+    rest_reflection: np.ndarray
+    hmap: object
+
+
 def mirror_pairs(skeleton: Skeleton) -> np.ndarray:
     """Each joint's counterpart on the other side (itself for a central joint).
 
@@ -92,6 +112,12 @@ def mirror_pairs(skeleton: Skeleton) -> np.ndarray:
     MotionlapError
         When the sides cannot be told, or the pairs found do not mirror the hierarchy.
     """
+    return mirror_sides(skeleton).pairs
+
+
+def mirror_sides(skeleton: Skeleton) -> Sides:
+    """The pairs of :func:`mirror_pairs` with what found them (the rest pose's reflection,
+    the human-bone map), so that a mirror computes them once."""
     J = skeleton.num_joints
     parents = skeleton.parents
     left, hmap = _rest_left(skeleton)
@@ -151,10 +177,10 @@ def mirror_pairs(skeleton: Skeleton) -> np.ndarray:
         raise MotionlapError(f"cannot mirror: the left and right sides do not match at "
                              f"{', '.join(bad[:5])}{' ...' if len(bad) > 5 else ''} (each "
                              f"side's joints must hang from the other side's counterparts)")
-    return pairs
+    return Sides(pairs, Mr, hmap)
 
 
-def mirror_motion(motion: Motion, up: str = "+Y") -> Motion:
+def mirror_motion(motion: Motion, up: str = "+Y", sides: Sides | None = None) -> Motion:
     """Left and right exchanged across the body's sagittal plane (see the module's text).
 
     Parameters
@@ -162,6 +188,8 @@ def mirror_motion(motion: Motion, up: str = "+Y") -> Motion:
     motion : Motion
     up : str
         The clip's up axis (the plane is vertical).
+    sides : Sides, optional
+        :func:`mirror_sides` of the clip's skeleton, when the caller has them.
 
     Returns
     -------
@@ -181,9 +209,8 @@ def mirror_motion(motion: Motion, up: str = "+Y") -> Motion:
     from .body import body_frame
 
     sk = motion.skeleton
-    pairs = mirror_pairs(sk)
-    rest_left, hmap = _rest_left(sk)
-    Mr = reflection(rest_left)
+    sides = mirror_sides(sk) if sides is None else sides
+    pairs, Mr, hmap = sides.pairs, sides.rest_reflection, sides.hmap
     P = motion.positions()
     u = up_vector(up)
     _, _, left = body_frame(P[0], hmap)
@@ -202,7 +229,7 @@ def mirror_motion(motion: Motion, up: str = "+Y") -> Motion:
             dst = sk.offsets[pairs[kids]] @ Mr.T
             C[j] = kabsch(src, dst, center=False)
     G, _ = motion.global_transforms()
-    Gm = np.einsum("ab,fjbc,cd,jde->fjae", M, G[:, pairs], Mr, C)
+    Gm = M @ G[:, pairs] @ (Mr @ C)             # G'_j = M G_p M_r C_j
     local = Gm.copy()
     has_parent = sk.parents >= 0
     par = sk.parents[has_parent]

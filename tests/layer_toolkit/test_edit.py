@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import bvhio_positions, write_json
+from helpers import bvhio_positions, run_extra_slides, write_json
 from motionlap.toolkit.bvh import read_bvh, write_bvh
 from motionlap.toolkit.cli import main
 from motionlap.toolkit.commands import edit_motion
@@ -132,17 +132,10 @@ def test_a_turn_with_the_defaults_keeps_every_stance_planted(cmu_clip, clip, sta
     edited = edit_motion(m, turn_edit(start, "slerp", contacts="keep", ground=True))
     P, Q = m.positions(), edited.outcome.positions
     a, b = start, start + 119
-    runs = 0
-    for i, s, e in edited.outcome.contacts.runs():
-        s, e = max(s, a), min(e, b)
-        if e <= s:
-            continue
-        j = edited.outcome.contacts.joints[i]
-        slide = [np.linalg.norm(np.diff(X[s:e + 1, j][:, [0, 2]], axis=0), axis=1).sum()
-                 for X in (P, Q)]
-        assert slide[1] <= slide[0] + 0.003 * h, (m.skeleton.names[j], s, e, slide)
-        runs += 1
-    assert runs >= 4
+    runs = run_extra_slides(P, Q, edited.outcome.contacts, (a, b))
+    for j, s, e, before, after in runs:
+        assert after <= before + 0.003 * h, (m.skeleton.names[j], s, e, before, after)
+    assert len(runs) >= 4
     assert edited.report["rde"] <= 1e-4
     assert edited.report["metrics"]["pose_distortion_mean"] <= 0.02
 

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from helpers import run_extra_slides
 from motionlap.toolkit.bvh import read_bvh
 from motionlap.toolkit.cli import main
 from motionlap.toolkit.contacts import detect_contacts
@@ -38,13 +39,8 @@ def seam_ratio(stretch, looped):
 def extra_slide(stretch, looped):
     P, Q = stretch.positions(), looped.positions()
     c = detect_contacts(P, stretch.skeleton, stretch.frame_time)
-    worst = 0.0
-    for col, s, e in c.runs():
-        j = c.joints[col]
-        travel = [np.linalg.norm(np.diff(X[s:e + 1, j][:, [0, 2]], axis=0), axis=1).sum()
-                  for X in (P, Q)]
-        worst = max(worst, travel[1] - travel[0])
-    return worst
+    return max((after - before for *_, before, after in run_extra_slides(P, Q, c)),
+               default=0.0)
 
 
 def test_the_bundled_walk_loops_seamlessly_where_its_poses_meet(bundled_walk):

@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from helpers import run_extra_slides
 from motionlap.toolkit.bvh import read_bvh
 from motionlap.toolkit.cli import main
 from motionlap.toolkit.contacts import detect_contacts
@@ -41,11 +42,8 @@ def check_bent(m, out, dense, degrees):
     facing = np.degrees(np.arctan2(np.cross(f0, f1) @ UP, f0 @ f1))
     assert degrees - 15 <= facing <= degrees + 15, facing
     c = detect_contacts(P, m.skeleton, m.frame_time)
-    for col, s, e in c.runs():
-        j = c.joints[col]
-        travel = [np.linalg.norm(np.diff(X[s:e + 1, j][:, [0, 2]], axis=0), axis=1).sum()
-                  for X in (P, Q)]
-        assert travel[1] <= travel[0] + 0.003 * h, (m.skeleton.names[j], s, e, travel)
+    for j, s, e, before, after in run_extra_slides(P, Q, c):
+        assert after <= before + 0.003 * h, (m.skeleton.names[j], s, e, before, after)
     assert pose_distortion(P, Q, h).mean() <= 0.01
     assert relative_distance_error(Q, m.skeleton) <= 1e-4
 
