@@ -436,6 +436,7 @@ def bench_clip_edits(motion, frames: int = 4000) -> dict:
 
     timed("mirror", lambda: mirror_motion(m) and None)
     timed("retime_half_speed", lambda: retime_motion(m, speed=0.5) and None)
+    timed("loop_2s", lambda: loop_motion(m, fps, 3 * fps - 1).report)
     timed("loop_2s_search", lambda: loop_motion(m, fps, 3 * fps - 1, search=True).report)
     half = m.num_frames // 2
     timed("stitch_two_halves", lambda: stitch_motions(

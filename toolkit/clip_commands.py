@@ -76,6 +76,9 @@ def cmd_loop(args) -> int:
         h = motion.skeleton.height(args.up)
         moved = "" if (first, last) == (loop.first, loop.last) else \
             f" (searched from {first}:{last})"
+        if loop.speed != 1.0:
+            moved = (f" time-warped to their cycle: frames {loop.first}:{loop.played_last} "
+                     f"played at speed {loop.speed:.3f}")
         print(f"{args.output}: frames {loop.first}:{loop.last}{moved}, "
               f"{loop.motion.num_frames} frames a cycle; the seam jumped "
               f"{100 * loop.seam_jump / h:.1f}% of the height; each cycle travels "
@@ -153,7 +156,8 @@ def register(sub) -> None:
     _common(q, "the cycle (B - A + 1 frames; played in a loop, B is followed by A)")
     q.add_argument("--frames", required=True, help="the loop's first and last frame A:B")
     q.add_argument("--search", action="store_true",
-                   help="move A and B (within half a second) to where the poses match best")
+                   help="move A and B (within half a second) to where the poses match best "
+                        "(without it the stretch is time-warped to its cycle)")
     q.add_argument("--report", help="write the edit's REPORT.json here")
     q.set_defaults(func=cmd_loop)
 

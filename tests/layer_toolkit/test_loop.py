@@ -73,13 +73,55 @@ def test_a_cmu_walk_loop_with_search_on_the_command_line(cmu_clip, tmp_path, cap
     assert extra_slide(stretch, back) <= 0.006 * m.skeleton.height()
 
 
-def test_a_plain_loop_takes_out_most_of_the_seam(cmu_clip):
-    # a 2-second stretch that ends in another phase of the gait than it starts
+def warped_extra_slide(m, loop):
+    """The largest extra slide of the clip's contact runs over the frames the loop plays,
+    each run taken to the loop's frames through the time warp."""
+    P, Q = m.positions()[loop.first:loop.played_last + 1], loop.motion.positions()
+    c = detect_contacts(P, m.skeleton, m.frame_time)
+    worst = 0.0
+    for col, s, e in c.runs():
+        s2, e2 = int(np.ceil(s / loop.speed)), min(int(np.floor(e / loop.speed)), len(Q) - 1)
+        if e2 > s2:
+            j = int(c.joints[col])
+            before, after = (float(np.linalg.norm(np.diff(X[a:b + 1, j][:, [0, 2]], axis=0),
+                                                  axis=1).sum())
+                             for X, a, b in ((P, s, e), (Q, s2, e2)))
+            worst = max(worst, after - before)
+    return worst
+
+
+@pytest.mark.parametrize("name,first", [("cmu_12_03_walk.bvh", 100), ("cmu_02_01_walk.bvh", 5)])
+def test_a_plain_loop_is_time_warped_to_its_cycle(cmu_clip, name, first):
+    # a 2-second stretch that ends in another phase of the gait than it starts: no edit
+    # joins the two with the feet planted, so the stretch's cycle is played over its frames
+    m = read_bvh(cmu_clip(name))
+    last = first + 239
+    loop = loop_motion(m, first, last)
+    stretch = m.slice(first, last + 1)
+    assert (loop.first, loop.last, loop.motion.num_frames) == (first, last, 240)
+    assert loop.speed != 1.0 and loop.played_last != last
+    assert abs(loop.speed - (loop.played_last + 1 - first) / 240) < 1e-12
+    assert seam_ratio(stretch, stretch) > 10.0
+    assert seam_ratio(stretch, loop.motion) <= 2.0
+    assert warped_extra_slide(m, loop) <= 0.006 * m.skeleton.height()
+    assert relative_distance_error(loop.motion.positions(), m.skeleton) <= 1e-4
+
+
+def test_a_stretch_that_is_a_cycle_is_barely_warped(cmu_clip):
     m = read_bvh(cmu_clip("cmu_12_03_walk.bvh"))
-    loop = loop_motion(m, 100, 339)
-    stretch = m.slice(100, 340)
-    before, after = seam_ratio(stretch, stretch), seam_ratio(stretch, loop.motion)
-    assert before > 10.0 and after * 5 <= before, (before, after)
+    found = loop_motion(m, 100, 339, search=True)
+    assert found.speed == 1.0
+    loop = loop_motion(m, found.first, found.last)
+    assert abs(loop.speed - 1.0) <= 0.03, loop.speed
+
+
+def test_the_command_says_how_it_warped(cmu_clip, tmp_path, capsys):
+    out = tmp_path / "loop.bvh"
+    assert main(["loop", str(cmu_clip("cmu_12_03_walk.bvh")), "--frames", "100:339",
+                 "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "time-warped to their cycle: frames 100:" in said and "played at speed" in said
+    assert read_bvh(out).num_frames == 240
 
 
 @pytest.mark.parametrize("frames,word", [("100:150", "at least 1 s"), ("100", "FIRST:LAST"),
