@@ -130,7 +130,8 @@ class Edited:
         The solve itself: ``positions`` and ``original`` (F, J, 3) float, the chunk,
         the contacts held.
     source : Motion
-        The clip before the edit.
+        The clip the constraints are relative to: the clip as read, or walked along the
+        document's ``path`` first.
     """
 
     motion: object
@@ -163,13 +164,28 @@ def edit_motion(motion, edits: str | os.PathLike | dict, up: str = "+Y",
     from .report import edit_report
 
     spec = parse_edits(edits, motion.skeleton, motion.num_frames)
+    walked = None
+    if spec.path is not None:
+        motion, walked = follow_spec_path(motion, spec, up)
     outcome = apply_edits(motion, spec, up=up)
     changed = np.flatnonzero(np.any(outcome.positions != outcome.original, axis=(1, 2)))
     written = motion_from_positions(motion, outcome.positions, changed)
     report = edit_report(motion, outcome, written, up)
+    if walked is not None:
+        report["path"] = walked
     if name is not None:
         report["clip"] = name
     return Edited(written, report, outcome, motion)
+
+
+def follow_spec_path(motion, spec, up: str = "+Y"):
+    """The clip walked along an EDITS.json's ``path`` (what its constraints are relative
+    to), and what that edit did: ``(Motion, {"points", "iterations", "rde"})``."""
+    from .ground_path import follow_path
+
+    walked, report = follow_path(motion, spec.path, up)
+    return walked, {"points": len(spec.path), "iterations": report["iterations"],
+                    "rde": report["rde"]}
 
 
 def edit_files(clip: str, edits: str, output: str, report: str | None = None,

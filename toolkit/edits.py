@@ -56,7 +56,7 @@ _DEFAULTS = SolverSettings().edits_json()
 DEFAULT_WEIGHTS = _DEFAULTS["weights"]
 DEFAULT_TEMPORAL = _DEFAULTS["temporal"]
 TOP_KEYS = {"frames", "weights", "temporal", "rotation", "iterations", "tolerance",
-            "constraints", "distances", "contacts", "ground", "objects", "avoid"}
+            "constraints", "distances", "contacts", "ground", "objects", "avoid", "path"}
 #: ``keep``: planted runs held where they were unless the edit moves them; ``carry``: every
 #: run held to itself, where the edit carries it (a loop, a stitch, a new path); ``off``.
 CONTACT_MODES = ("keep", "carry", "off")
@@ -298,6 +298,9 @@ class EditSpec:
     # (joint, frame, object name, length or None, end "a" or "b" the joint was written at)
     object_distances: list[tuple[int, int, str, float | None, str]] = field(default_factory=list)
     avoid: list[Avoid] = field(default_factory=list)
+    # the root's new ground track, (n, 3) clip units (``"path": {"points": ...}``): the clip
+    # is walked along it (:func:`motionlap.toolkit.ground_path.follow_path`) before the rest
+    path: np.ndarray | None = None
 
     def to_json(self, skeleton: Skeleton) -> dict:
         distances = [{"a": [skeleton.names[ja], fa], "b": [skeleton.names[jb], fb],
@@ -318,6 +321,7 @@ class EditSpec:
             "constraints": [c.to_json(skeleton) for c in self.constraints],
             "distances": distances,
             "avoid": [a.to_json(skeleton) for a in self.avoid],
+            **({} if self.path is None else {"path": {"points": self.path.tolist()}}),
         }
 
 
@@ -672,7 +676,19 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
     if contacts not in CONTACT_MODES:
         r.fail(doc, "contacts", f"expected one of {list(CONTACT_MODES)}, found {_show(contacts)}")
     return EditSpec(frames, settings, constraints, pairs, r.path, contacts, _read_ground(r, doc),
-                    objects, to_objects, avoid)
+                    objects, to_objects, avoid, _read_path(r, doc))
+
+
+def _read_path(r: _Reader, doc: dict) -> np.ndarray | None:
+    """``"path": {"points": [[x, y, z], ...]}`` (as a PATH.json), or None."""
+    from .ground_path import path_points
+
+    if "path" not in doc:
+        return None
+    value = doc["path"]
+    if not isinstance(value, dict) or set(value) != {"points"}:
+        r.fail(value, "path", 'expected {"points": [[x, y, z], ...]}', doc)
+    return path_points(value["points"], lambda message: r.fail(value, "path", message, doc))
 
 
 def load_edits_document(path, skeleton, num_frames):

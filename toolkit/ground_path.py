@@ -49,7 +49,13 @@ def read_path(path) -> np.ndarray:
     unknown = set(doc) - {"points"}
     if unknown:
         fail(f"unknown key {sorted(unknown)[0]!r} (expected \"points\")")
-    pts = doc["points"]
+    return path_points(doc["points"], fail)
+
+
+def path_points(pts, fail) -> np.ndarray:
+    """A path's ``points`` (a PATH.json's, or EDITS.json's ``"path"``) checked: a list of 2
+    to :data:`MAX_PATH_POINTS` ``[x, y, z]`` finite numbers, (n, 3) float; ``fail(message)``
+    raises for the first that is not."""
     if not isinstance(pts, list) or not 2 <= len(pts) <= MAX_PATH_POINTS:
         fail(f"points: expected a list of 2 to {MAX_PATH_POINTS:,} [x, y, z] points")
     for i, p in enumerate(pts):

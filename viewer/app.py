@@ -2,7 +2,11 @@
 
 Left-click on a vertex (a joint at a frame: on the current skeleton, a ghost
 or a trajectory) selects it; dragging it moves its target in the camera plane
-and the clip re-solves while the mouse moves. A click elsewhere turns the
+and the clip re-solves while the mouse moves. The root's ground track is drawn
+on the ground (dark orange) with a handle every second: dragging a handle
+bends the track there, and on release the clip walks the new path
+(EDITS.json ``path``, :func:`motionlap.toolkit.ground_path.follow_path`),
+the constraints re-solved on it. A click elsewhere turns the
 camera (Open3D's own controls: drag to orbit, wheel to zoom, right-drag to
 pan). Keys:
 
@@ -14,7 +18,7 @@ K                  keep the foot contacts on / off
 Delete, Backspace  remove the constraint on the selected vertex
 Ctrl+Z / Ctrl+Y    undo / redo
 Ctrl+S             save EDITS.json and the edited BVH
-G, T               ghosts, trajectories on / off
+G, T               ghosts, trajectories (and the ground track) on / off
 M                  the mesh or character on / off (to see the joints inside it)
 Ctrl+Q, Escape     quit (the session is autosaved)
 =================  =========================================
@@ -38,6 +42,10 @@ PICK_RADIUS_PX = 8
 # pixel whenever the whole body is in view)
 DRAW_TOLERANCE = 1e-3
 STATUS_LINES = 5    # solve (2), contacts, ground, the active set when it stopped short
+#: The ground track has a handle every this many seconds of the clip (its ends included).
+PATH_HANDLE_SECONDS = 1.0
+#: A dragged track is walked through a point every this many seconds (EDITS.json ``path``).
+PATH_POINT_SECONDS = 0.05
 
 
 def _rect(r) -> list[int]:
@@ -134,6 +142,7 @@ class EditorWindow:
         self._live: dict[str, int] = {}
         self.selected: tuple[int, int] | None = None   # (frame, local vertex)
         self.drag = None
+        self.path_drag = None       # {"handle": k, "moves": (k, 3)} while a handle is dragged
         self.ctrl = self.shift = False
         self.fps = 1.0 / session.motion.frame_time
         self.num_frames = session.motion.num_frames
@@ -427,6 +436,7 @@ class EditorWindow:
         self._draw_chunk(self.edited_vertices)
         self._draw_controls(self.edited_vertices)
         self._draw_world(self.edited_vertices)
+        self._draw_path()
         self._show_status()
 
     def _draw_world(self, V):
@@ -443,6 +453,33 @@ class EditorWindow:
         self._put("contacts", free, "contacts", self.show_trajectories)
         self._put("kept", kept, "kept", self.show_trajectories)
         self._draw_objects(s.spec.objects, h)
+
+    def _path_plane(self) -> float:
+        """The height the ground track is drawn and dragged at: the edit's ground, else the
+        clip's floor."""
+        from motionlap.toolkit.contacts import floor_height
+
+        ground = self.session.outcome.ground
+        return float(ground) if ground is not None else floor_height(self.session.positions)
+
+    def _draw_path(self, moves=None):
+        """The root's ground track and its handles (``moves`` (k, 3): the handles moved by a
+        drag, the track drawn bent with them)."""
+        s = self.session
+        track = s.ground_track()
+        count = max(int(round((s.motion.num_frames - 1) * s.motion.frame_time
+                              / PATH_HANDLE_SECONDS)) + 1, 3)
+        at, handles = sc.path_handles(track, count)
+        if moves is not None:
+            track, handles = sc.moved_track(track, at, moves), handles + moves
+        lift = (self._path_plane() + 2e-3 * s.motion.skeleton.height()) * sc.UP
+        self.path_track, self.path_at, self.path_handles = track, at, handles
+        n = len(track)
+        lines = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)
+        self._put("path", self._lineset(track + lift, lines, sc.PATH), "edges",
+                  self.show_trajectories)
+        self._put("path_handles", self._points(handles + lift, np.tile(sc.PATH, (count, 1))),
+                  "controls", self.show_trajectories)
 
     def _draw_ground(self, V, ground, height: float):
         """The ground grid under the chunk's box (edited and original), drawn again only when
@@ -696,7 +733,11 @@ class EditorWindow:
                 # where the panel's toggles are (window pixels), for scripted clicks
                 "widgets": {name: _rect(box.frame) for name, box in (
                     ("keep_contacts", self.contacts_box), ("ghosts", self.ghost_box),
-                    ("trajectories", self.traj_box))}}
+                    ("trajectories", self.traj_box))},
+                # the ground track's handles, window pixels (where a scripted drag grabs one)
+                "path_handles": (sc.project(self.path_handles + self._path_plane() * sc.UP,
+                                            view, proj, r.width, r.height)[0]
+                                 + [r.x, r.y]).tolist()}
 
     # ------------------------------------------------------------- picking
     def pick_at(self, x: float, y: float):
@@ -716,12 +757,84 @@ class EditorWindow:
             return None
         return a + i // Jg, i % Jg
 
+    def path_handle_at(self, x: float, y: float, within: float = PICK_RADIUS_PX):
+        """(handle index, its distance in pixels) of the ground track's handle nearest window
+        pixel (x, y) within ``within`` pixels, or None (the track hidden: None)."""
+        if not self.show_trajectories:
+            return None
+        r = self.widget.frame
+        view, proj = self.camera_matrices()
+        lift = self._path_plane() * sc.UP
+        px, z = sc.project(self.path_handles + lift, view, proj, r.width, r.height)
+        d = np.hypot(px[:, 0] - (x - r.x), px[:, 1] - (y - r.y))
+        d[~(np.isfinite(z) & (np.abs(z) <= 1))] = np.inf
+        k = int(np.argmin(d))
+        return (k, float(d[k])) if d[k] <= within else None
+
+    def _grab_path(self, x, y) -> bool:
+        """Start dragging the ground track's handle under (x, y) when it is nearer than any
+        vertex; False if there is none."""
+        handle = self.path_handle_at(x, y)
+        if handle is None:
+            return False
+        hit = self.pick_at(x, y)
+        if hit is not None:
+            r = self.widget.frame
+            view, proj = self.camera_matrices()
+            px, _ = sc.project(self.edited_vertices[hit[0], hit[1]][None], view, proj,
+                               r.width, r.height)
+            if np.hypot(px[0, 0] - (x - r.x), px[0, 1] - (y - r.y)) < handle[1]:
+                return False
+        self.path_drag = {"handle": handle[0], "start": self.path_handles[handle[0]].copy(),
+                          "moves": np.zeros_like(self.path_handles), "moved": False}
+        return True
+
+    def _drag_path_to(self, x, y):
+        d = self.path_drag
+        r = self.widget.frame
+        view, proj = self.camera_matrices()
+        hit = sc.ray_on_plane((x - r.x, y - r.y), view, proj, r.width, r.height, sc.UP,
+                              self._path_plane())
+        if hit is None:
+            return
+        move = hit - d["start"]
+        d["moves"][d["handle"]] = move - (move @ sc.UP) * sc.UP     # along the ground
+        d["moved"] = True
+        self._draw_path(d["moves"])
+        self._redraw()
+
+    def _release_path(self):
+        """Walk the clip along the dragged track (one edit; undo gives the last path back)."""
+        d, self.path_drag = self.path_drag, None
+        if not d["moved"]:
+            return
+        s = self.session
+        track = sc.moved_track(s.ground_track(), self.path_at, d["moves"])
+        step = max(int(round(PATH_POINT_SECONDS / s.motion.frame_time)), 1)
+        keep = np.unique(np.concatenate([np.arange(0, len(track), step), [len(track) - 1]]))
+        try:
+            s.set_path(track[keep])
+        except Exception as e:      # a path that turns back on itself: said, nothing changed
+            print(f"motionlap: {e}", file=sys.stderr, flush=True)
+        self._after_path()
+
+    def _after_path(self):
+        """Everything drawn from the clip under the constraints again (a new path)."""
+        self._static_original()
+        self._edited_keep.forget()
+        self._after_edit()
+
     def _on_mouse(self, e):
         gui = self.gui
         T = gui.MouseEvent.Type
         if e.type == T.BUTTON_DOWN and e.is_button_down(gui.MouseButton.LEFT):
-            if not self._grab(e.x, e.y):
-                return gui.Widget.EventCallbackResult.IGNORED
+            if self._grab_path(e.x, e.y) or self._grab(e.x, e.y):
+                return gui.Widget.EventCallbackResult.CONSUMED
+            return gui.Widget.EventCallbackResult.IGNORED
+        if self.path_drag is not None and e.type in (T.DRAG, T.BUTTON_UP):
+            self._drag_path_to(e.x, e.y)
+            if e.type == T.BUTTON_UP:
+                self._release_path()
             return gui.Widget.EventCallbackResult.CONSUMED
         if e.type == T.DRAG and self.drag is not None:
             self._drag_to(e.x, e.y)
@@ -835,7 +948,8 @@ class EditorWindow:
 
     def _toggle_trajectories(self, on):
         self.show_trajectories = on
-        self._show(("orig_traj", "edit_traj", "contacts", "kept"), on, self.traj_box)
+        self._show(("orig_traj", "edit_traj", "contacts", "kept", "path", "path_handles"), on,
+                   self.traj_box)
 
     def _set_contacts(self, keep):
         """Keep the foot contacts or not (EDITS.json ``contacts``) and re-solve."""
@@ -861,11 +975,11 @@ class EditorWindow:
 
     def _undo(self):
         if self.session.undo():
-            self._after_edit()
+            self._after_path()      # the path may be what changed
 
     def _redo(self):
         if self.session.redo():
-            self._after_edit()
+            self._after_path()
 
     def _after_edit(self):
         self.contacts_box.checked = self.session.keeps_contacts   # undo may have changed it
@@ -951,7 +1065,7 @@ class EditorWindow:
             self.window.close_dialog()
             self.session.load_document(document)
             self._sync_settings()
-            self._after_edit()
+            self._after_path()
 
         yes.set_on_clicked(restore)
         no.set_on_clicked(self.window.close_dialog)

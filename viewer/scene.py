@@ -4,7 +4,8 @@ Colours follow the paper's figures: the original motion grey, the edited one
 green, fixed control points blue, moving ones red; the selected vertex yellow.
 What the edit keeps besides: the feet's contact frames orange on their
 trajectories, those the edit holds magenta; the ground a beige grid; the
-world's objects teal.
+world's objects teal; the root's ground track (the path a walk is bent onto)
+dark orange, with its handles.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ CONTACT = np.array([0.98, 0.55, 0.05])
 KEPT = np.array([0.80, 0.05, 0.75])
 GROUND = np.array([0.80, 0.72, 0.55])
 OBJECT = np.array([0.00, 0.55, 0.60])
+PATH = np.array([0.95, 0.45, 0.10])
 UP = np.array([0.0, 1.0, 0.0])
 
 
@@ -612,3 +614,68 @@ def check_ghosts(every: int) -> None:
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise MotionlapError(f"ghosts (--ghosts): expected a whole number of frames >= 1, "
                              f"found {every}")
+
+
+def arc_lengths(points: np.ndarray) -> np.ndarray:
+    """Distance walked along a polyline at each of its points: (n,) float, from 0."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
+def path_handles(track: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` handles spread evenly by arc length along a ground track, its ends included.
+
+    Parameters
+    ----------
+    track : (n, 3) float
+    count : int
+        At least 2.
+
+    Returns
+    -------
+    at : (count,) float
+        Each handle's arc length along the track.
+    points : (count, 3) float
+        Where they are.
+    """
+    s = arc_lengths(track)
+    at = np.linspace(0.0, s[-1], count)
+    return at, np.stack([np.interp(at, s, track[:, i]) for i in range(3)], axis=1)
+
+
+def moved_track(track: np.ndarray, at: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """A ground track with its handles moved: each point moved by the moves of the handles
+    on either side of it, blended by arc length with a smoothstep (``3t^2 - 2t^3``: the bent
+    track has no corner at a handle, and a handle drags the track to its neighbours, no
+    farther).
+
+    Parameters
+    ----------
+    track : (n, 3) float
+    at : (k,) float
+        The handles' arc lengths (increasing, :func:`path_handles`).
+    moves : (k, 3) float
+
+    Returns
+    -------
+    (n, 3) float
+    """
+    s = arc_lengths(track)
+    i = np.clip(np.searchsorted(at, s, side="right") - 1, 0, len(at) - 2)
+    t = np.clip((s - at[i]) / np.maximum(at[i + 1] - at[i], 1e-300), 0.0, 1.0)
+    w = (t * t * (3.0 - 2.0 * t))[:, None]
+    return track + (1.0 - w) * moves[i] + w * moves[i + 1]
+
+
+def ray_on_plane(pixel: tuple[float, float], view: np.ndarray, projection: np.ndarray,
+                 width: float, height: float, normal: np.ndarray, offset: float
+                 ) -> np.ndarray | None:
+    """Where the ray under ``pixel`` meets the plane ``normal . x = offset`` (None when it
+    runs along the plane or meets it behind the camera)."""
+    a = unproject(pixel, -1.0, view, projection, width, height)   # the near plane
+    b = unproject(pixel, 0.5, view, projection, width, height)
+    d = b - a
+    along = float(d @ normal)
+    if abs(along) < 1e-12 * max(np.linalg.norm(d), 1e-300):
+        return None
+    t = (offset - a @ normal) / along
+    return None if t < 0 else a + t * d

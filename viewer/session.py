@@ -3,7 +3,8 @@
 Constraints are kept as EDITS.json entries (the format ``motionlap edit``
 replays), and so is what the edit keeps besides them: the foot contacts, the
 ground, the objects of the world, ``avoid`` and the distances (to joints and
-to objects). Every change re-solves through one
+to objects), and the root's ``path`` (the clip walked along it first; the
+constraints are relative to that walk). Every change re-solves through one
 :class:`motionlap.toolkit.edits.EditSession` that stays alive, so a drag is
 back-substitution. Undo/redo keep snapshots of the constraints and of the
 world keys; every committed change is autosaved.
@@ -20,6 +21,7 @@ import numpy as np
 
 from motionlap.toolkit.atomic import write_text_atomic
 from motionlap.toolkit.edits import EditSession, parse_edits
+from motionlap.toolkit.ground_path import follow_path, ground_track
 from motionlap.toolkit.io import write_outputs
 from motionlap.toolkit.jsonio import dumps
 from motionlap.toolkit.skeleton import Motion
@@ -52,6 +54,11 @@ def _world_of(doc: dict) -> dict:
     return {k: copy.deepcopy(doc.get(k, v)) for k, v in DEFAULT_WORLD.items()}
 
 
+def _path_of(doc: dict) -> np.ndarray | None:
+    path = doc.get("path")
+    return None if path is None else np.array(path["points"], dtype=np.float64)
+
+
 def output_paths(clip: str | os.PathLike, out_dir: str | os.PathLike | None) -> dict[str, Path]:
     """Where a session saves: ``NAME.edits.json``, ``NAME.edited.bvh`` (and autosave)."""
     clip = Path(clip)
@@ -81,10 +88,11 @@ class ViewerSession:
     def __init__(self, clip, motion: Motion, edits: dict | None = None,
                  frames: tuple[int, int] | None = None, out_dir=None):
         self.clip = Path(clip)
-        self.motion = motion
-        self.positions = motion.positions()
+        self.clip_motion = motion       # as read; self.motion is it walked along the path
         self.paths = output_paths(clip, out_dir)
         doc = copy.deepcopy(edits) if edits else {}
+        self.path = _path_of(doc)
+        self._walk()
         self.settings = _settings_of(doc)
         F = motion.num_frames
         self.frames = tuple(frames or doc.get("frames") or (0, F - 1))
@@ -117,6 +125,8 @@ class ViewerSession:
         doc["constraints"] = copy.deepcopy(self.constraints)
         if self.distances:
             doc["distances"] = copy.deepcopy(self.distances)
+        if self.path is not None:
+            doc["path"] = {"points": self.path.tolist()}
         return doc
 
     def load_document(self, doc: dict) -> None:
@@ -128,6 +138,7 @@ class ViewerSession:
         self.distances = list(copy.deepcopy(doc.get("distances", [])))
         self.world = _world_of(doc)
         self.settings = _settings_of(doc)
+        self._set_path(_path_of(doc))
         self.solve(fresh=True)
         self.autosave()
 
@@ -195,12 +206,49 @@ class ViewerSession:
 
     def _snapshot(self) -> dict:
         return copy.deepcopy({"constraints": self.constraints, "distances": self.distances,
-                              "world": self.world})
+                              "world": self.world, "path": self.path})
 
     def _restore(self, snapshot: dict) -> None:
         self.constraints = snapshot["constraints"]
         self.distances = snapshot["distances"]
         self.world = snapshot["world"]
+        self._set_path(snapshot["path"])
+
+    # ---------------------------------------------------------------- path
+    def _walk(self) -> None:
+        """The clip the constraints are relative to: as read, or walked along the path."""
+        self.motion = self.clip_motion if self.path is None else \
+            follow_path(self.clip_motion, self.path)[0]
+        self.positions = self.motion.positions()
+        self.session = None     # another clip under the constraints: a new solve
+
+    def _set_path(self, path) -> None:
+        same = (path is None and self.path is None) or (
+            path is not None and self.path is not None and np.array_equal(path, self.path))
+        if not same:
+            self.path = None if path is None else np.array(path, dtype=np.float64)
+            self._walk()
+
+    def ground_track(self) -> np.ndarray:
+        """The root's path on the ground, (n, 3) (heights 0): the clip's own ground track
+        (:func:`motionlap.toolkit.ground_path.ground_track`, a point per frame), or the path
+        it was given."""
+        if self.path is not None:
+            return self.path.copy()
+        return ground_track(self.clip_motion.positions()[:, 0], self.clip_motion.frame_time,
+                            np.array([0.0, 1.0, 0.0]))[0]
+
+    def set_path(self, points) -> None:
+        """Walk the clip along ``points`` ((n, 3), heights ignored; None: its own track),
+        undoably, and re-solve the constraints on that walk."""
+        self.checkpoint()
+        try:
+            self._set_path(points)
+        except Exception:
+            self._restore(self.undo_stack.pop())    # a path it cannot walk leaves no trace
+            raise
+        self.solve(fresh=True)
+        self.autosave()
 
     def checkpoint(self) -> None:
         """Remember the constraints and the world before a change (for undo)."""

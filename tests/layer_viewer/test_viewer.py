@@ -120,8 +120,8 @@ class Viewer:
         vals = dict(line.split("=") for line in geo.splitlines() if "=" in line)
         return int(vals["X"]), int(vals["Y"])
 
-    def drag(self, dx, dy, steps=6, shot=None):
-        cx, cy = W // 2, H // 2
+    def drag(self, dx, dy, steps=6, shot=None, start=(W // 2, H // 2)):
+        cx, cy = int(round(start[0])), int(round(start[1]))
         x(self.display, "mousemove", "--window", self.wid, cx, cy)
         time.sleep(0.3)
         x(self.display, "mousedown", 1)
@@ -214,6 +214,45 @@ def test_drag_a_foot_save_and_see_it(display, cmu_clip, tmp_path):
     assert len(xs) > 30, "no highlighted vertex on screen"
     assert abs(xs.mean() - ox - (W // 2 + 60)) < 25 and abs(ys.mean() - oy - H // 2) < 25
     assert not ((pixels(before)[..., 2] < 60) & (pixels(before)[..., 0] > 220)).sum() > 30
+
+
+@needs_x
+def test_drag_a_handle_of_the_ground_track_and_the_walk_follows(display, cmu_clip, tmp_path):
+    clip = cmu_clip(CLIP)
+    stem = Path(CLIP).stem
+    v = Viewer(display, clip, tmp_path, "--restore", "no")
+    v.save(tmp_path, stem)
+    view = json.loads((tmp_path / f"{stem}.view.json").read_text())
+    handles = np.array(view["path_handles"])
+    k = len(handles) // 2
+    settle(display, tmp_path / "before.png")
+    v.drag(0, 70, start=handles[k], shot=tmp_path / "during.png")
+    edits = v.save(tmp_path, stem)
+    settle(display, tmp_path / "after.png")
+    ox, oy = v.origin()
+    log = v.close()
+    assert "path" in edits and not edits["constraints"], (edits, log)
+    m = read_bvh(clip)
+    P0, P1 = m.positions(), read_bvh(tmp_path / f"{stem}.edited.bvh").positions()
+    h = m.skeleton.height()
+    # the handle's part of the walk moved, the ends stayed, and the feet are on the ground
+    frame = int(round(k / (len(handles) - 1) * (m.num_frames - 1)))
+    assert np.linalg.norm((P1[frame, 0] - P0[frame, 0])[[0, 2]]) > 0.05 * h, log
+    assert np.linalg.norm((P1[0, 0] - P0[0, 0])[[0, 2]]) < 0.01 * h
+    # towards the camera: the screen's down on the ground
+    right = np.array(view["camera_right"])
+    towards = np.cross(right, [0.0, 1.0, 0.0])     # -forward, on the ground
+    assert (P1[frame, 0] - P0[frame, 0]) @ towards > 0.05 * h
+    assert main(["edit", str(clip), "--edits", str(tmp_path / f"{stem}.edits.json"),
+                 "-o", str(tmp_path / "replay.bvh"), "-q"]) == 0
+    assert np.abs(read_bvh(tmp_path / "replay.bvh").positions() - P1).max() < 1e-4 * h
+    # the track is drawn (dark orange) where the handle was dragged to
+    img = pixels(tmp_path / "during.png")
+    orange = (np.abs(img[..., 0] - 242) < 14) & (np.abs(img[..., 1] - 115) < 20) & \
+        (img[..., 2] < 60)
+    ys, xs = np.nonzero(orange)
+    near = np.hypot(xs - ox - handles[k, 0], ys - oy - handles[k, 1] - 70) < 20
+    assert near.sum() > 20, "the dragged handle is not drawn where the mouse is"
 
 
 @needs_x
