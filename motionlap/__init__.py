@@ -215,20 +215,22 @@ def loop(motion: Motion, first: int, last: int, up: str = "+Y", search: bool = F
     return loop_motion(motion, first, last, up, search)
 
 
-def stitch(motions: list[Motion], blend: float = 0.5, up: str = "+Y"):
+def stitch(motions: list[Motion], blend: float = 0.5, up: str = "+Y",
+           transitions: bool = True):
     """Clips of one skeleton joined, each continuing the one before it where it stands and
     faces, the seams solved with the Laplacian, as ``motionlap stitch`` does
-    (:func:`motionlap.toolkit.stitch.stitch_motions`).
+    (:func:`motionlap.toolkit.stitch.stitch_motions`); ``transitions=False`` joins them
+    where they end and start (``--keep-frames``).
 
     Returns
     -------
     Stitched
-        ``.motion`` the joined clip, ``.seams`` where each clip was joined and how far it
-        was turned and moved.
+        ``.motion`` the joined clip, ``.seams`` where each clip was joined, how far it
+        was turned and moved, and the frames left out for a better transition.
     """
     from motionlap.toolkit.stitch import stitch_motions
 
-    return stitch_motions(motions, blend, up)
+    return stitch_motions(motions, blend, up, transitions=transitions)
 
 
 def follow_path(motion: Motion, points, up: str = "+Y") -> Motion:

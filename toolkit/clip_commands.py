@@ -94,18 +94,22 @@ def cmd_stitch(args) -> int:
                   [*args.clips, getattr(args, "asf", None)])
     motions = [load_motion(c, args.scale, **clip_options(args)) for c in args.clips]
     blend = DEFAULT_BLEND_SECONDS if args.blend is None else args.blend
-    done = stitch_motions(motions, blend, args.up, names=list(args.clips))
+    done = stitch_motions(motions, blend, args.up, names=list(args.clips),
+                          transitions=not args.keep_frames)
     outputs = [(args.output, done.motion)]
     if args.report:
         outputs.append((args.report, dumps({"seams": [
             {"frame": s.frame, "turn_degrees": s.turn_degrees, "moved": s.moved.tolist(),
-             "jump": s.jump, "edit": s.report} for s in done.seams]})))
+             "jump": s.jump, "dropped": list(s.dropped), "edit": s.report}
+            for s in done.seams]})))
     write_outputs(outputs)
     if not args.quiet:
         h = motions[0].skeleton.height(args.up)
         seams = "; ".join(f"at frame {s.frame} turned {s.turn_degrees:.1f} degrees, moved "
                           f"{np.linalg.norm(s.moved):.4g}, jump {100 * s.jump / h:.1f}% of the "
-                          f"height" for s in done.seams)
+                          f"height" + (f", {s.dropped[0]} frames before and {s.dropped[1]} "
+                                       f"after left out for a better transition"
+                                       if any(s.dropped) else "") for s in done.seams)
         print(f"{args.output}: {done.motion.num_frames} frames from {len(motions)} clips ({seams})")
     return 0
 
@@ -169,6 +173,9 @@ def register(sub) -> None:
                    help="seconds on each side of a seam that may change (default 0.5)")
     q.add_argument("--up", default="+Y", help="up axis of the clips (default +Y)")
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)
+    q.add_argument("--keep-frames", action="store_true",
+                   help="join where the clips end and start (by default a seam moves to the "
+                        "best transition within twice --blend, frames between left out)")
     q.add_argument("--report", help="write the seams and their edits (JSON) here")
     q.add_argument("-q", "--quiet", action="store_true")
     add_clip_options(q)

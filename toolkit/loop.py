@@ -32,7 +32,8 @@ import numpy as np
 
 from .errors import MotionlapError
 from .retime import retime_motion
-from .seams import carried, halfway_pose, pose_positions, seam_edit, turn_degrees, yaw_fit
+from .seams import (body_frame_poses, carried, halfway_pose, pose_positions, seam_edit,
+                    turn_degrees, yaw_fit)
 from .skeleton import Motion, up_vector
 
 #: A loop lasts at least this long (seconds).
@@ -108,17 +109,6 @@ def seam_transform(P: np.ndarray, first: int, after_last: np.ndarray,
         A horizontal translation: ``x -> R x + t``.
     """
     return yaw_fit(P[first], after_last, up)
-
-
-def body_frame_poses(P: np.ndarray, up: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """Each frame's joints relative to its root, turned to the heading of ``reference`` (a
-    root-relative pose (J, 3)): (F, J, 3)."""
-    rel = P - P[:, :1]
-    out = np.empty_like(rel)
-    for f in range(len(P)):     # one 2-D fit per frame: cheap, and clear
-        R, _ = yaw_fit(rel[f], reference, up)
-        out[f] = rel[f] @ R.T
-    return out
 
 
 def seam_costs(P: np.ndarray, A: np.ndarray, B_next: np.ndarray, up: np.ndarray,

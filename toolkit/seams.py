@@ -63,6 +63,17 @@ def yaw_fit(A: np.ndarray, B: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, n
     return R, cb - R @ ca
 
 
+def body_frame_poses(P: np.ndarray, up: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Each frame's joints relative to its root, turned to the heading of ``reference`` (a
+    root-relative pose (J, 3)): (F, J, 3)."""
+    rel = P - P[:, :1]
+    out = np.empty_like(rel)
+    for f in range(len(P)):     # one 2-D fit per frame: cheap, and clear
+        R, _ = yaw_fit(rel[f], reference, up)
+        out[f] = rel[f] @ R.T
+    return out
+
+
 def turn_degrees(R: np.ndarray, up: np.ndarray) -> float:
     """The angle of a turn about ``up`` (counter-clockwise seen from above), degrees."""
     axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])

@@ -52,6 +52,32 @@ def test_a_cmu_take_cut_turned_and_moved_is_stitched_back(cmu_clip, tmp_path):
     check_stitch(read_bvh(pa), read_bvh(pb), read_bvh(out), int(round(0.5 / m.frame_time)))
 
 
+@pytest.mark.parametrize("name", ["cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh"])
+def test_parts_out_of_step_meet_at_a_better_transition(cmu_clip, name):
+    # 30 frames (a quarter of a second) left out between the parts: A ends with the feet
+    # in another phase than B starts, which the seam alone does not join (7-24x)
+    m = read_bvh(cmu_clip(name))
+    m = m.slice(1, m.num_frames)      # frame 0: a calibration pose
+    h, F, split, gap = m.skeleton.height(), m.num_frames, m.num_frames // 2, 30
+    R = axis_angle_to_matrix(np.array([0.0, 1.0, 0.0]), 30.0)
+    a = m.slice(0, split)
+    b = carry_motion(m.slice(split + gap, F), R, np.array([26.6, 0.0, 0.0]))
+    p99 = np.percentile(np.concatenate([frame_accelerations(x.positions()) for x in (a, b)]), 99)
+    w = int(round(0.5 / m.frame_time))
+    kept = stitch_motions([a, b], transitions=False).motion.positions()
+    assert frame_accelerations(kept).max() > 5 * p99
+    done = stitch_motions([a, b])
+    drop_a, drop_b = done.seams[0].dropped
+    assert 0 < drop_a + drop_b and drop_a <= 2 * w and drop_b <= 2 * w
+    n = split - drop_a
+    assert done.seams[0].frame == n and done.motion.num_frames == n + b.num_frames - drop_b
+    Q = done.motion.positions()
+    assert frame_accelerations(Q).max() <= 2.0 * p99
+    assert np.abs(Q[:n - w] - a.positions()[:n - w]).max() <= 1e-6 * h
+    assert pose_distortion(b.positions()[drop_b + w:], Q[n + w:], h).max() <= 0.002
+    assert relative_distance_error(Q, m.skeleton) <= 1e-4
+
+
 def test_clips_of_two_skeletons_are_refused_pointing_at_retarget(
         bundled_walk, cmu_clip, tmp_path, capsys):
     out = tmp_path / "out.bvh"
