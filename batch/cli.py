@@ -8,8 +8,11 @@
 
 JOBS.json is ``{"jobs": [{"edit": {"clip", "edits", "scale"?}}, {"retarget":
 {"clip", "to", "mesh"?, "method"?, "scale"?}}, {"skin": {"mesh", "skeleton",
-"motion", "method"?}}, {"render": {"clip", "edits"?, "format"?: "png" | "mp4"}}]}``,
-paths relative to the file. Exit status 1 when a job failed, 0 otherwise.
+"motion", "method"?}}, {"render": {"clip", "edits"?, "format"?: "png" | "mp4"}},
+{"mirror": {"clip"}}, {"retime": {"clip", "speed" | "duration"}}, {"loop": {"clip",
+"frames": "A:B", "search"?}}, {"stitch": {"clips": [...], "blend"?, "keep_frames"?}},
+{"path": {"clip", "path"}}]}`` (:data:`JOB_KEYS`), paths relative to the file.
+Exit status 1 when a job failed, 0 otherwise.
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ from motionlap.toolkit.skeleton import UP_AXES
 
 from . import jobs as J
 
-PATH_KEYS = ("clip", "edits", "to", "mesh", "skeleton", "motion")
+PATH_KEYS = ("clip", "edits", "to", "mesh", "skeleton", "motion", "path")
 
 
 def _number(v) -> bool:
@@ -39,11 +42,22 @@ JOB_FIELDS = {
     "format": (lambda v: v in ("png", "mp4"), '"png" or "mp4"'),
     "width": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
     "height": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
+    "clips": (lambda v: isinstance(v, list) and len(v) >= 2 and
+              all(isinstance(c, str) and c != "" for c in v), "a list of two file paths or more"),
+    **{k: (lambda v: _number(v) and v > 0, "a positive number")
+       for k in ("speed", "duration", "blend")},
+    "frames": (lambda v: isinstance(v, str) and v != "", 'frames "A:B" (a string)'),
+    **{k: (lambda v: isinstance(v, bool), "true or false") for k in ("search", "keep_frames")},
 }
 JOB_KEYS = {"edit": ({"clip", "edits"}, {"scale", "up"}),
             "retarget": ({"clip", "to"}, {"scale", "mesh", "method", "up"}),
             "skin": ({"mesh", "skeleton", "motion"}, {"method"}),
-            "render": ({"clip"}, {"edits", "format", "width", "height", "scale"})}
+            "render": ({"clip"}, {"edits", "format", "width", "height", "scale"}),
+            "mirror": ({"clip"}, {"scale", "up"}),
+            "retime": ({"clip"}, {"speed", "duration", "scale"}),
+            "loop": ({"clip", "frames"}, {"search", "scale", "up"}),
+            "stitch": ({"clips"}, {"blend", "keep_frames", "scale", "up"}),
+            "path": ({"clip", "path"}, {"scale", "up"})}
 
 
 def plan_retarget(clips: list[str], targets: list[str], out: str, scale: float,
@@ -85,15 +99,25 @@ def _job_from_json(entry, path: str, base: str, out: str) -> dict:
         if not ok(value):
             raise MotionlapError(f"{kind}.{key}: expected {expected}, found "
                                  f"{json.dumps(value)[:40]}", path, getattr(spec, "line", line))
-    p = {k: (os.path.join(base, v) if k in PATH_KEYS else v) for k, v in spec.items()}
+    p = {k: (os.path.join(base, v) if k in PATH_KEYS else
+             [os.path.join(base, c) for c in v] if k == "clips" else v) for k, v in spec.items()}
     if os.environ.get(ALLOW_OUTSIDE_ENV) != "1":
         folder = os.path.realpath(base)
-        for k in PATH_KEYS:
-            if k in p and os.path.commonpath([folder, os.path.realpath(p[k])]) != folder:
-                raise MotionlapError(f"{kind}.{k}: {spec[k]!r} is outside the job file's folder "
-                                     f"({folder}): expected a file beside it or below "
+        named = [(k, spec[k], p[k]) for k in PATH_KEYS if k in p] + \
+            [("clips", c, full) for c, full in zip(spec.get("clips", []), p.get("clips", []))]
+        for k, given_path, full in named:
+            if os.path.commonpath([folder, os.path.realpath(full)]) != folder:
+                raise MotionlapError(f"{kind}.{k}: {given_path!r} is outside the job file's "
+                                     f"folder ({folder}): expected a file beside it or below "
                                      "(motionlap --allow-outside-files reads it anyway)",
                                      path, getattr(spec, "line", line))
+    if kind in J.CLIP_EDITS:
+        if kind == "retime" and ("speed" in spec) == ("duration" in spec):
+            raise MotionlapError("retime: expected one of the keys 'speed' and 'duration'",
+                                 path, getattr(spec, "line", line))
+        params = {k: v for k, v in p.items() if k not in PATH_KEYS and k != "clips"}
+        return J.clip_edit_job(kind, p["clips"] if kind == "stitch" else [p["clip"]], out,
+                               params, p.get("path"))
     given = {k: v for k, v in p.items() if k in optional}   # the jobs' own defaults otherwise
     if kind == "edit":
         return J.edit_job(p["clip"], p["edits"], out, **given)

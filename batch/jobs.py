@@ -21,7 +21,10 @@ from pathlib import Path
 
 from motionlap.toolkit.errors import MotionlapError
 
-KINDS = ("edit", "retarget", "skin", "render")
+#: The whole-clip edits (:mod:`motionlap.toolkit.clip_commands`), one clip in (stitch: two or
+#: more), one BVH out.
+CLIP_EDITS = ("mirror", "retime", "loop", "stitch", "path")
+KINDS = ("edit", "retarget", "skin", "render", *CLIP_EDITS)
 #: bumped when a job's outputs would change for the same inputs and settings
 JOB_FORMAT = 1
 
@@ -76,6 +79,27 @@ def render_job(clip: str, out_dir: str, edits: str | None = None, fmt: str = "pn
     return {"id": f"render:{group}/{_stem(clip)}.{fmt}", "kind": "render", "inputs": inputs,
             "params": {"width": width, "height": height, "scale": scale},
             "outputs": {fmt: out}}
+
+
+def clip_edit_job(kind: str, clips: list[str], out_dir: str, params: dict,
+                  path: str | None = None) -> dict:
+    """``motionlap KIND CLIP... -o OUT/<kind>/<clip>.bvh`` for a whole-clip edit
+    (:data:`CLIP_EDITS`; a stitch's output is named ``<clip1>+<clip2>...``, a loop's
+    ``<clip>.A-B``, a retime's ``<clip>.x<speed>`` or ``<clip>.<duration>s``); ``params`` are
+    the command's options by their function's names (``speed``, ``frames``, ``search``,
+    ``blend``, ``keep_frames``, ``scale``, ``up``), ``path`` a path's PATH.json."""
+    stem = "+".join(_stem(c) for c in clips)
+    # two loops or speeds of one clip are two outputs
+    if "frames" in params:
+        stem += "." + str(params["frames"]).replace(":", "-")
+    if "speed" in params or "duration" in params:
+        stem += f".x{params['speed']:g}" if "speed" in params else f".{params['duration']:g}s"
+    inputs = {f"clip{i:03d}": c for i, c in enumerate(clips)} if kind == "stitch" else \
+        {"clip": clips[0]}
+    if path is not None:
+        inputs["path"] = path
+    return {"id": f"{kind}:{stem}", "kind": kind, "inputs": inputs, "params": dict(params),
+            "outputs": {"bvh": os.path.join(out_dir, kind, stem + ".bvh")}}
 
 
 def file_digest(path: str) -> str:
@@ -141,8 +165,27 @@ def _run_render(inputs: dict, params: dict, outputs: dict) -> dict:
     return {}
 
 
+def _clip_edit_runner(kind: str):
+    """The runner of a whole-clip edit: its file function, the clip's RDE as the metric
+    where the edit solves (mirror and retime keep the bones exactly)."""
+    def run(inputs: dict, params: dict, outputs: dict) -> dict:
+        from motionlap.toolkit import clip_commands as C
+
+        out = outputs["bvh"]
+        if kind == "stitch":
+            done = C.stitch_files([inputs[k] for k in sorted(inputs)], out, **params)
+            return {"rde": max((s["rde"] for s in done["seams"]), default=None)}
+        if kind == "path":
+            done = C.path_file(inputs["clip"], out, inputs["path"], **params)
+        else:
+            done = {"mirror": C.mirror_file, "retime": C.retime_file,
+                    "loop": C.loop_file}[kind](inputs["clip"], out, **params)
+        return {"rde": done.get("rde")}
+    return run
+
+
 RUNNERS = {"edit": _run_edit, "retarget": _run_retarget, "skin": _run_skin,
-           "render": _run_render}
+           "render": _run_render, **{k: _clip_edit_runner(k) for k in CLIP_EDITS}}
 
 
 def _one_line(e: BaseException) -> str:

@@ -14,13 +14,11 @@ from .io import SCALE_HELP, add_clip_options, check_outputs, clip_options, load_
 from .jsonio import dumps
 
 
-def _read(args, outputs=("output",), inputs=()):
-    """The clip of a command, once its outputs (``args`` attributes, by name) are checked
-    against its inputs (the clip, its ``--asf``, and ``inputs``)."""
-    flags = {"output": "-o", "report": "--report"}
-    check_outputs([(getattr(args, a), flags[a]) for a in outputs],
-                  [args.clip, getattr(args, "asf", None), *inputs])
-    return load_motion(args.clip, args.scale, **clip_options(args))
+def _read(clip: str, outputs, inputs=(), scale: float = 1.0, **options):
+    """A command's clip, once its outputs ((path or None, flag) pairs) are checked against
+    its inputs (the clip, its ``asf``, and ``inputs``)."""
+    check_outputs(list(outputs), [clip, options.get("asf"), *inputs])
+    return load_motion(clip, scale, **options)
 
 
 def mirror_file(clip: str, output: str, up: str = "+Y", scale: float = 1.0,
@@ -30,14 +28,90 @@ def mirror_file(clip: str, output: str, up: str = "+Y", scale: float = 1.0,
     was paired: ``{"frames", "pairs": {joint: the other side's joint}, "central": [...]}``."""
     from .mirror import mirror_motion, mirror_sides
 
-    check_outputs([(output, "-o")], [clip, options.get("asf")])
-    motion = load_motion(clip, scale, **options)
+    motion = _read(clip, [(output, "-o")], scale=scale, **options)
     sides = mirror_sides(motion.skeleton)
     write_outputs([(output, mirror_motion(motion, up, sides))])
     names, pairs = motion.skeleton.names, sides.pairs
     return {"frames": motion.num_frames,
             "pairs": {names[j]: names[k] for j, k in enumerate(pairs) if j < k},
             "central": [names[j] for j, k in enumerate(pairs) if j == k]}
+
+
+def retime_file(clip: str, output: str, speed: float | None = None,
+                duration: float | None = None, scale: float = 1.0, **options) -> dict:
+    """``motionlap retime`` as a function (:func:`motionlap.toolkit.retime.retime_motion`):
+    ``{"frames", "frames_out", "speed", "seconds"}``."""
+    from .retime import retime_motion, retime_speed
+
+    motion = _read(clip, [(output, "-o")], scale=scale, **options)
+    speed, _ = retime_speed(motion.num_frames, motion.frame_time, speed, duration)
+    out = retime_motion(motion, speed)
+    write_outputs([(output, out)])
+    return {"frames": motion.num_frames, "frames_out": out.num_frames, "speed": speed,
+            "seconds": (out.num_frames - 1) * out.frame_time, "fps": 1 / motion.frame_time}
+
+
+def loop_file(clip: str, output: str, frames: str, search: bool = False, up: str = "+Y",
+              report: str | None = None, scale: float = 1.0, **options) -> dict:
+    """``motionlap loop`` as a function (:func:`motionlap.toolkit.loop.loop_motion`):
+    ``{"asked", "first", "last", "played_last", "speed", "frames_out", "seam_jump",
+    "travel", "turn_degrees", "rde", "height"}``."""
+    from .loop import loop_motion
+
+    motion = _read(clip, [(output, "-o"), (report, "--report")], scale=scale, **options)
+    first, last = parse_frames(frames, motion.num_frames)
+    loop = loop_motion(motion, first, last, up, search=search)
+    outputs = [(output, loop.motion)]
+    if report:
+        outputs.append((report, dumps(loop.report)))
+    write_outputs(outputs)
+    return {"asked": [first, last], "first": loop.first, "last": loop.last,
+            "played_last": loop.played_last, "speed": loop.speed,
+            "frames_out": loop.motion.num_frames, "seam_jump": loop.seam_jump,
+            "travel": float(np.linalg.norm(loop.travel)), "turn_degrees": loop.turn_degrees,
+            "rde": loop.report["rde"], "height": motion.skeleton.height(up)}
+
+
+def stitch_files(clips: list[str], output: str, blend: float | None = None,
+                 keep_frames: bool = False, up: str = "+Y", report: str | None = None,
+                 scale: float = 1.0, **options) -> dict:
+    """``motionlap stitch`` as a function (:func:`motionlap.toolkit.stitch.stitch_motions`):
+    ``{"frames_out", "clips", "height", "seams": [{"frame", "turn_degrees", "moved",
+    "jump", "dropped", "rde"}, ...]}``."""
+    from .stitch import DEFAULT_BLEND_SECONDS, stitch_motions
+
+    check_outputs([(output, "-o"), (report, "--report")], [*clips, options.get("asf")])
+    motions = [load_motion(c, scale, **options) for c in clips]
+    done = stitch_motions(motions, DEFAULT_BLEND_SECONDS if blend is None else blend, up,
+                          names=list(clips), transitions=not keep_frames)
+    seams = [{"frame": s.frame, "turn_degrees": s.turn_degrees, "moved": s.moved.tolist(),
+              "jump": s.jump, "dropped": list(s.dropped), "rde": s.report["rde"]}
+             for s in done.seams]
+    outputs = [(output, done.motion)]
+    if report:
+        outputs.append((report, dumps({"seams": [{**d, "edit": s.report}
+                                                 for d, s in zip(seams, done.seams)]})))
+    write_outputs(outputs)
+    return {"frames_out": done.motion.num_frames, "clips": len(motions), "seams": seams,
+            "height": motions[0].skeleton.height(up)}
+
+
+def path_file(clip: str, output: str, path: str, up: str = "+Y", report: str | None = None,
+              scale: float = 1.0, **options) -> dict:
+    """``motionlap path`` as a function (:func:`motionlap.toolkit.ground_path.follow_path`):
+    ``{"frames", "points", "rde", "pose_distortion_mean", "stances"}``."""
+    from .ground_path import follow_path, read_path
+
+    motion = _read(clip, [(output, "-o"), (report, "--report")], (path,), scale, **options)
+    points = read_path(path)
+    written, edit = follow_path(motion, points, up)
+    outputs = [(output, written)]
+    if report:
+        outputs.append((report, dumps(edit)))
+    write_outputs(outputs)
+    return {"frames": written.num_frames, "points": len(points), "rde": edit["rde"],
+            "pose_distortion_mean": edit["metrics"]["pose_distortion_mean"],
+            "stances": len(edit["kept"]["contacts"]["free_runs"])}
 
 
 def cmd_mirror(args) -> int:
@@ -49,86 +123,53 @@ def cmd_mirror(args) -> int:
 
 
 def cmd_retime(args) -> int:
-    from .retime import retime_motion, retime_speed
-
-    motion = _read(args)
-    speed, _ = retime_speed(motion.num_frames, motion.frame_time, args.speed, args.duration)
-    out = retime_motion(motion, speed)
-    write_outputs([(args.output, out)])
+    done = retime_file(args.clip, args.output, args.speed, args.duration, args.scale,
+                       **clip_options(args))
     if not args.quiet:
-        print(f"{args.output}: {motion.num_frames} -> {out.num_frames} frames at "
-              f"{1 / motion.frame_time:.4g} fps ({(out.num_frames - 1) * out.frame_time:.3f} s, "
-              f"speed {speed:.4g})")
+        print(f"{args.output}: {done['frames']} -> {done['frames_out']} frames at "
+              f"{done['fps']:.4g} fps ({done['seconds']:.3f} s, speed {done['speed']:.4g})")
     return 0
 
 
 def cmd_loop(args) -> int:
-    from .loop import loop_motion
-
-    motion = _read(args, ("output", "report"))
-    first, last = parse_frames(args.frames, motion.num_frames)
-    loop = loop_motion(motion, first, last, args.up, search=args.search)
-    outputs = [(args.output, loop.motion)]
-    if args.report:
-        outputs.append((args.report, dumps(loop.report)))
-    write_outputs(outputs)
+    done = loop_file(args.clip, args.output, args.frames, args.search, args.up, args.report,
+                     args.scale, **clip_options(args))
     if not args.quiet:
-        h = motion.skeleton.height(args.up)
-        moved = "" if (first, last) == (loop.first, loop.last) else \
+        (first, last), h = done["asked"], done["height"]
+        moved = "" if [first, last] == [done["first"], done["last"]] else \
             f" (searched from {first}:{last})"
-        if loop.speed != 1.0:
-            moved = (f" time-warped to their cycle: frames {loop.first}:{loop.played_last} "
-                     f"played at speed {loop.speed:.3f}")
-        print(f"{args.output}: frames {loop.first}:{loop.last}{moved}, "
-              f"{loop.motion.num_frames} frames a cycle; the seam jumped "
-              f"{100 * loop.seam_jump / h:.1f}% of the height; each cycle travels "
-              f"{np.linalg.norm(loop.travel):.4g} units and turns {loop.turn_degrees:.1f} degrees; "
-              f"RDE {loop.report['rde']:.1e}")
+        if done["speed"] != 1.0:
+            moved = (f" time-warped to their cycle: frames {done['first']}:"
+                     f"{done['played_last']} played at speed {done['speed']:.3f}")
+        print(f"{args.output}: frames {done['first']}:{done['last']}{moved}, "
+              f"{done['frames_out']} frames a cycle; the seam jumped "
+              f"{100 * done['seam_jump'] / h:.1f}% of the height; each cycle travels "
+              f"{done['travel']:.4g} units and turns {done['turn_degrees']:.1f} degrees; "
+              f"RDE {done['rde']:.1e}")
     return 0
 
 
 def cmd_stitch(args) -> int:
-    from .stitch import DEFAULT_BLEND_SECONDS, stitch_motions
-
-    check_outputs([(args.output, "-o"), (args.report, "--report")],
-                  [*args.clips, getattr(args, "asf", None)])
-    motions = [load_motion(c, args.scale, **clip_options(args)) for c in args.clips]
-    blend = DEFAULT_BLEND_SECONDS if args.blend is None else args.blend
-    done = stitch_motions(motions, blend, args.up, names=list(args.clips),
-                          transitions=not args.keep_frames)
-    outputs = [(args.output, done.motion)]
-    if args.report:
-        outputs.append((args.report, dumps({"seams": [
-            {"frame": s.frame, "turn_degrees": s.turn_degrees, "moved": s.moved.tolist(),
-             "jump": s.jump, "dropped": list(s.dropped), "edit": s.report}
-            for s in done.seams]})))
-    write_outputs(outputs)
+    done = stitch_files(args.clips, args.output, args.blend, args.keep_frames, args.up,
+                        args.report, args.scale, **clip_options(args))
     if not args.quiet:
-        h = motions[0].skeleton.height(args.up)
-        seams = "; ".join(f"at frame {s.frame} turned {s.turn_degrees:.1f} degrees, moved "
-                          f"{np.linalg.norm(s.moved):.4g}, jump {100 * s.jump / h:.1f}% of the "
-                          f"height" + (f", {s.dropped[0]} frames before and {s.dropped[1]} "
-                                       f"after left out for a better transition"
-                                       if any(s.dropped) else "") for s in done.seams)
-        print(f"{args.output}: {done.motion.num_frames} frames from {len(motions)} clips ({seams})")
+        h = done["height"]
+        seams = "; ".join(
+            f"at frame {s['frame']} turned {s['turn_degrees']:.1f} degrees, moved "
+            f"{np.linalg.norm(s['moved']):.4g}, jump {100 * s['jump'] / h:.1f}% of the height"
+            + (f", {s['dropped'][0]} frames before and {s['dropped'][1]} after left out for a "
+               f"better transition" if any(s["dropped"]) else "") for s in done["seams"])
+        print(f"{args.output}: {done['frames_out']} frames from {done['clips']} clips ({seams})")
     return 0
 
 
 def cmd_path(args) -> int:
-    from .ground_path import follow_path, read_path
-
-    motion = _read(args, ("output", "report"), (args.path,))
-    points = read_path(args.path)
-    written, report = follow_path(motion, points, args.up)
-    outputs = [(args.output, written)]
-    if args.report:
-        outputs.append((args.report, dumps(report)))
-    write_outputs(outputs)
+    done = path_file(args.clip, args.output, args.path, args.up, args.report, args.scale,
+                     **clip_options(args))
     if not args.quiet:
-        print(f"{args.output}: {written.num_frames} frames along {len(points)} path points; "
-              f"RDE {report['rde']:.1e}, pose distortion "
-              f"{report['metrics']['pose_distortion_mean']:.2g} of the height, "
-              f"{len(report['kept']['contacts']['free_runs'])} stances carried")
+        print(f"{args.output}: {done['frames']} frames along {done['points']} path points; "
+              f"RDE {done['rde']:.1e}, pose distortion {done['pose_distortion_mean']:.2g} of "
+              f"the height, {done['stances']} stances carried")
     return 0
 
 

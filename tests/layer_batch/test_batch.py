@@ -366,3 +366,47 @@ def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, character
     cached = [j for j in json.loads((out / "batch.json").read_text())["jobs"]
               if j.get("cached")]
     assert {j["id"] for j in done} <= {j["id"] for j in cached}
+
+
+def test_the_whole_clip_edits_as_jobs_make_what_their_commands_make(bundled_walk, tmp_path,
+                                                                  capsys):
+    (tmp_path / "walk.bvh").write_bytes(bundled_walk.read_bytes())
+    walk = tmp_path / "walk.bvh"
+    P = read_bvh(walk).positions()
+    root = P[:, 0]
+    (tmp_path / "arc.json").write_text(json.dumps({"points": [
+        root[0].tolist(), (0.5 * (root[0] + root[-1]) + [3.0, 0.0, 0.0]).tolist(),
+        root[-1].tolist()]}))
+    commands = {"mirror": ["mirror", str(walk)],
+                "retime": ["retime", str(walk), "--speed", "0.5"],
+                "loop": ["loop", str(walk), "--frames", "10:150"],
+                "stitch": ["stitch", str(walk), str(walk), "--keep-frames"],
+                "path": ["path", str(walk), "--path", str(tmp_path / "arc.json")]}
+    jobs = [{"mirror": {"clip": "walk.bvh"}}, {"retime": {"clip": "walk.bvh", "speed": 0.5}},
+            {"loop": {"clip": "walk.bvh", "frames": "10:150"}},
+            {"stitch": {"clips": ["walk.bvh", "walk.bvh"], "keep_frames": True}},
+            {"path": {"clip": "walk.bvh", "path": "arc.json"}}]
+    (tmp_path / "jobs.json").write_text(json.dumps({"jobs": jobs}))
+    out = tmp_path / "out"
+    assert main(["batch", str(tmp_path / "jobs.json"), "--out", str(out), "-q",
+                 "--workers", "1"]) == 0
+    made = {"mirror": "walk", "retime": "walk.x0.5", "loop": "walk.10-150",
+            "stitch": "walk+walk", "path": "walk"}
+    for kind, args in commands.items():
+        alone = tmp_path / f"{kind}.bvh"
+        assert main([*args, "-o", str(alone), "-q"]) == 0
+        job = read_bvh(out / kind / f"{made[kind]}.bvh").positions()
+        assert job.shape == read_bvh(alone).positions().shape
+        assert np.abs(job - read_bvh(alone).positions()).max() < 1e-9, kind
+    capsys.readouterr()
+    # their fields are checked before any work: the job's line, one line, exit 2
+    for job, field in (({"retime": {"clip": "walk.bvh"}}, "retime: expected one of"),
+                       ({"retime": {"clip": "walk.bvh", "speed": -1}}, "retime.speed"),
+                       ({"stitch": {"clips": ["walk.bvh"]}}, "stitch.clips"),
+                       ({"stitch": {"clips": ["walk.bvh", "../x.bvh"]}}, "stitch.clips"),
+                       ({"loop": {"clip": "walk.bvh", "frames": 5}}, "loop.frames")):
+        (tmp_path / "bad.json").write_text('{"jobs": [\n' + json.dumps(job) + "\n]}")
+        assert main(["batch", str(tmp_path / "bad.json"), "--out", str(tmp_path / "o2")]) == 2
+        err = capsys.readouterr().err
+        assert f"bad.json:2: {field}" in err and err.count("\n") == 1, err
+        assert not (tmp_path / "o2").exists()
