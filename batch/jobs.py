@@ -83,7 +83,7 @@ def render_job(clip: str, out_dir: str, edits: str | None = None, fmt: str = "pn
 
 def clip_edit_job(kind: str, clips: list[str], out_dir: str, params: dict,
                   path: str | None = None) -> dict:
-    """``motionlap KIND CLIP... -o OUT/<kind>/<clip>.bvh`` for a whole-clip edit
+    """``motionlap KIND CLIPS -o OUT/<kind>/<clip>.bvh`` for a whole-clip edit
     (:data:`CLIP_EDITS`; a stitch's output is named ``<clip1>+<clip2>...``, a loop's
     ``<clip>.A-B``, a retime's ``<clip>.x<speed>`` or ``<clip>.<duration>s``); ``params`` are
     the command's options by their function's names (``speed``, ``frames``, ``search``,

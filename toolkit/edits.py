@@ -681,7 +681,7 @@ def parse_edits(source: str | os.PathLike | dict, skeleton: Skeleton, num_frames
 
 def _read_path(r: _Reader, doc: dict) -> np.ndarray | None:
     """``"path": {"points": [[x, y, z], ...]}`` (as a PATH.json), or None."""
-    from .ground_path import path_points
+    from .inputs import path_points
 
     if "path" not in doc:
         return None

@@ -21,14 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import MotionlapError
-from .inputs import MAX_ABS_VALUE
+from .inputs import path_points
 from .rotations import axis_angle_to_matrix
 from .skeleton import Motion, up_vector
 
 #: The ground track is the root's path smoothed over this many seconds (Gaussian sigma).
 TRACK_SMOOTHING_SECONDS = 0.5
-#: A path point may be at most this many points long.
-MAX_PATH_POINTS = 100_000
 
 
 def read_path(path) -> np.ndarray:
@@ -50,21 +48,6 @@ def read_path(path) -> np.ndarray:
     if unknown:
         fail(f"unknown key {sorted(unknown)[0]!r} (expected \"points\")")
     return path_points(doc["points"], fail)
-
-
-def path_points(pts, fail) -> np.ndarray:
-    """A path's ``points`` (a PATH.json's, or EDITS.json's ``"path"``) checked: a list of 2
-    to :data:`MAX_PATH_POINTS` ``[x, y, z]`` finite numbers, (n, 3) float; ``fail(message)``
-    raises for the first that is not."""
-    if not isinstance(pts, list) or not 2 <= len(pts) <= MAX_PATH_POINTS:
-        fail(f"points: expected a list of 2 to {MAX_PATH_POINTS:,} [x, y, z] points")
-    for i, p in enumerate(pts):
-        if not (isinstance(p, list) and len(p) == 3 and
-                all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in p)):
-            fail(f"points[{i}]: expected [x, y, z] numbers, found {str(p)[:40]}")
-        if not all(np.isfinite(x) and abs(x) <= MAX_ABS_VALUE for x in p):
-            fail(f"points[{i}]: expected finite numbers of magnitude at most {MAX_ABS_VALUE:g}")
-    return np.asarray(pts, dtype=np.float64)
 
 
 def _flat(X: np.ndarray, up: np.ndarray) -> np.ndarray:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 import stat
 
+import numpy as np
+
 from .errors import MotionlapError
 
 #: Largest motion clip read (bytes): CMU's longest BVH is ~10 MB.
@@ -142,3 +144,22 @@ def read_text(path: str | os.PathLike, max_bytes: int, what: str) -> str:
     """:func:`read_bytes` then :func:`decode_text`."""
     path = os.fspath(path)
     return decode_text(read_bytes(path, max_bytes), path, what)
+
+
+#: A path (PATH.json, EDITS.json ``path``) has at most this many points.
+MAX_PATH_POINTS = 100_000
+
+
+def path_points(pts, fail) -> np.ndarray:
+    """A path's ``points`` (a PATH.json's, or EDITS.json's ``"path"``) checked: a list of 2
+    to :data:`MAX_PATH_POINTS` ``[x, y, z]`` finite numbers, (n, 3) float; ``fail(message)``
+    raises for the first that is not."""
+    if not isinstance(pts, list) or not 2 <= len(pts) <= MAX_PATH_POINTS:
+        fail(f"points: expected a list of 2 to {MAX_PATH_POINTS:,} [x, y, z] points")
+    for i, p in enumerate(pts):
+        if not (isinstance(p, list) and len(p) == 3 and
+                all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in p)):
+            fail(f"points[{i}]: expected [x, y, z] numbers, found {str(p)[:40]}")
+        if not all(np.isfinite(x) and abs(x) <= MAX_ABS_VALUE for x in p):
+            fail(f"points[{i}]: expected finite numbers of magnitude at most {MAX_ABS_VALUE:g}")
+    return np.asarray(pts, dtype=np.float64)

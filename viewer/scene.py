@@ -669,7 +669,7 @@ def moved_track(track: np.ndarray, at: np.ndarray, moves: np.ndarray) -> np.ndar
 def ray_on_plane(pixel: tuple[float, float], view: np.ndarray, projection: np.ndarray,
                  width: float, height: float, normal: np.ndarray, offset: float
                  ) -> np.ndarray | None:
-    """Where the ray under ``pixel`` meets the plane ``normal . x = offset`` (None when it
+    """Where the ray under ``pixel`` meets the plane ``x @ normal == offset`` (None when it
     runs along the plane or meets it behind the camera)."""
     a = unproject(pixel, -1.0, view, projection, width, height)   # the near plane
     b = unproject(pixel, 0.5, view, projection, width, height)

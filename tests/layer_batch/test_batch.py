@@ -368,8 +368,8 @@ def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, character
     assert {j["id"] for j in done} <= {j["id"] for j in cached}
 
 
-def test_the_whole_clip_edits_as_jobs_make_what_their_commands_make(bundled_walk, tmp_path,
-                                                                  capsys):
+def test_the_whole_clip_edits_as_jobs_make_what_their_commands_make(
+        bundled_walk, tmp_path, capsys):
     (tmp_path / "walk.bvh").write_bytes(bundled_walk.read_bytes())
     walk = tmp_path / "walk.bvh"
     P = read_bvh(walk).positions()
