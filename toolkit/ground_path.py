@@ -71,8 +71,15 @@ def ground_track(root: np.ndarray, frame_time: float, up: np.ndarray
     heading : (F, 3) float
         Unit tangents (where the root stands still, the nearest moving frame's).
     """
-    track = _smoothed(_flat(root, up), TRACK_SMOOTHING_SECONDS / frame_time)
+    track = smoothed_track(root, frame_time, up)
     return track, _headings(track)
+
+
+def smoothed_track(root: np.ndarray, frame_time: float, up: np.ndarray) -> np.ndarray:
+    """The root's path on the ground, smoothed over :data:`TRACK_SMOOTHING_SECONDS` (what
+    :func:`ground_track` gives, without the headings a root standing still has not):
+    (F, 3) float on the ground plane through the origin."""
+    return _smoothed(_flat(root, up), TRACK_SMOOTHING_SECONDS / frame_time)
 
 
 def _smoothed(x: np.ndarray, sigma: float) -> np.ndarray:

@@ -44,6 +44,8 @@ DRAW_TOLERANCE = 1e-3
 STATUS_LINES = 5    # solve (2), contacts, ground, the active set when it stopped short
 #: The ground track has a handle every this many seconds of the clip (its ends included).
 PATH_HANDLE_SECONDS = 1.0
+#: A clip whose root travels less than this fraction of its height has no ground track drawn.
+PATH_MIN_TRAVEL = 0.1
 #: A dragged track is walked through a point every this many seconds (EDITS.json ``path``).
 PATH_POINT_SECONDS = 0.05
 
@@ -467,6 +469,12 @@ class EditorWindow:
         drag, the track drawn bent with them)."""
         s = self.session
         track = s.ground_track()
+        if sc.arc_lengths(track)[-1] < PATH_MIN_TRAVEL * s.motion.skeleton.height():
+            # a clip in place has no path to bend: no track, no handles
+            self.path_track, self.path_at, self.path_handles = track, None, np.zeros((0, 3))
+            self._put("path", None, "edges")
+            self._put("path_handles", None, "controls")
+            return
         count = max(int(round((s.motion.num_frames - 1) * s.motion.frame_time
                               / PATH_HANDLE_SECONDS)) + 1, 3)
         at, handles = sc.path_handles(track, count)
@@ -760,7 +768,7 @@ class EditorWindow:
     def path_handle_at(self, x: float, y: float, within: float = PICK_RADIUS_PX):
         """(handle index, its distance in pixels) of the ground track's handle nearest window
         pixel (x, y) within ``within`` pixels, or None (the track hidden: None)."""
-        if not self.show_trajectories:
+        if not self.show_trajectories or len(self.path_handles) == 0:
             return None
         r = self.widget.frame
         view, proj = self.camera_matrices()

@@ -21,7 +21,7 @@ import numpy as np
 
 from motionlap.toolkit.atomic import write_text_atomic
 from motionlap.toolkit.edits import EditSession, parse_edits
-from motionlap.toolkit.ground_path import follow_path, ground_track
+from motionlap.toolkit.ground_path import follow_path, smoothed_track
 from motionlap.toolkit.io import write_outputs
 from motionlap.toolkit.jsonio import dumps
 from motionlap.toolkit.skeleton import Motion
@@ -231,12 +231,12 @@ class ViewerSession:
 
     def ground_track(self) -> np.ndarray:
         """The root's path on the ground, (n, 3) (heights 0): the clip's own ground track
-        (:func:`motionlap.toolkit.ground_path.ground_track`, a point per frame), or the path
-        it was given."""
+        (:func:`motionlap.toolkit.ground_path.smoothed_track`, a point per frame), or the
+        path it was given."""
         if self.path is not None:
             return self.path.copy()
-        return ground_track(self.clip_motion.positions()[:, 0], self.clip_motion.frame_time,
-                            np.array([0.0, 1.0, 0.0]))[0]
+        return smoothed_track(self.clip_motion.positions()[:, 0], self.clip_motion.frame_time,
+                              np.array([0.0, 1.0, 0.0]))
 
     def set_path(self, points) -> None:
         """Walk the clip along ``points`` ((n, 3), heights ignored; None: its own track),

@@ -213,7 +213,9 @@ def test_drag_a_foot_save_and_see_it(display, cmu_clip, tmp_path):
     ys, xs = np.nonzero(yellow)
     assert len(xs) > 30, "no highlighted vertex on screen"
     assert abs(xs.mean() - ox - (W // 2 + 60)) < 25 and abs(ys.mean() - oy - H // 2) < 25
-    assert not ((pixels(before)[..., 2] < 60) & (pixels(before)[..., 0] > 220)).sum() > 30
+    b = pixels(before)      # no vertex selected yet (the ground track is orange, not yellow)
+    assert not ((b[..., 0] > 220) & (b[..., 1] > 170) & (b[..., 1] < 230) & (b[..., 2] < 60)
+                ).sum() > 30
 
 
 @needs_x

@@ -100,3 +100,15 @@ def test_a_bad_path_in_edits_json_is_one_line(bundled_walk, tmp_path, capsys, va
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and word in err[0] and "path" in err[0], err
     assert not out.exists()
+
+
+def test_a_clip_in_place_has_a_track_that_goes_nowhere(bundled_walk, tmp_path):
+    from motionlap.toolkit.skeleton import Motion
+
+    m = read_bvh(bundled_walk)
+    trans = m.translations.copy()
+    trans[:, 0] = trans[0, 0]               # the root stays where it starts
+    still = Motion(m.skeleton, m.rotations, trans, m.frame_time)
+    s = ViewerSession(bundled_walk, still, out_dir=tmp_path)
+    track = s.ground_track()
+    assert track.shape == (m.num_frames, 3) and sc.arc_lengths(track)[-1] < 1e-9
