@@ -98,6 +98,17 @@ class _Buffer:
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
+    def add_bytes(self, data: bytes) -> int:
+        """A buffer view of raw bytes (an image), no accessor: its view index."""
+        pad = (-self.offset) % 4
+        if pad:
+            self.chunks.append(b"\0" * pad)
+            self.offset += pad
+        self.views.append({"buffer": 0, "byteOffset": self.offset, "byteLength": len(data)})
+        self.chunks.append(bytes(data))
+        self.offset += len(data)
+        return len(self.views) - 1
+
     def blob(self) -> bytes:
         data = b"".join(self.chunks)
         return data + b"\0" * ((-len(data)) % 4)

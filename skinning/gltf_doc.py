@@ -294,7 +294,12 @@ class GltfDocument:
         if size > MAX_FILE_BYTES:
             raise MotionlapError(f"{size} bytes: expected a glTF file under "
                                  f"{MAX_FILE_BYTES >> 20} MiB", self.path)
-        data = read_bytes(self.path, MAX_FILE_BYTES)
+        if os.path.splitext(self.path)[1].lower() == ".fbx":
+            from .fbx import fbx_glb      # an FBX character or clip, handed on as glTF
+
+            data = fbx_glb(self.path)
+        else:
+            data = read_bytes(self.path, MAX_FILE_BYTES)
         if data[:4] == GLB_MAGIC:
             self.json, self.glb_binary = _unpack_glb(data, self.path)
         else:

@@ -35,7 +35,7 @@ from .gltf_doc import GltfDocument
 REST_ANGLE_DEGREES = 2.0
 #: ... or is displaced more than this fraction of the height
 REST_OFFSET_FRACTION = 2e-3
-RIG_EXTENSIONS = (".glb", ".gltf", ".vrm")
+RIG_EXTENSIONS = (".glb", ".gltf", ".vrm", ".fbx")
 
 
 @dataclass

@@ -407,6 +407,35 @@ def test_fuzz_rigged_character_reader(characters_dir, small_clip, tmp_path):
     report("rigged glTF", failures, cases)
 
 
+def test_fuzz_fbx_reader(characters_dir, small_clip, tmp_path):
+    """The shared FBX files (binary 7.4 and 7.5, ASCII 6.1) with their bytes flipped, cut
+    short or zeroed: `info`, reading the take as a clip and `retarget` onto it either work
+    or print one line and write nothing (ufbx, through its binding, never crashes the
+    process)."""
+    require_extra("ufbx", "fbx")
+    rng = random.Random(SEED + 17)
+    bases = [(characters_dir / "fbx" / name).read_bytes()
+             for name in ("maya_character_7500_binary.fbx", "maya_character_6100_ascii.fbx",
+                          "blender_293_barbarian_7400_binary.fbx")]
+    failures = []
+    cases = max(CASES // 2, 10)
+    out, bvh = tmp_path / "o.glb", tmp_path / "o.bvh"
+    for case in range(cases):
+        data, what = mutate_bytes(bases[case % len(bases)], rng)
+        character = tmp_path / "c.fbx"
+        character.write_bytes(data)
+        command = [["info", str(character)],
+                   ["retime", str(character), "--speed", "2", "-o", str(bvh)],
+                   ["retarget", str(small_clip), "--to", str(character), "-o", str(out)]][
+            case % 3]
+        broke = contract(command, [character, small_clip], [out, bvh], tmp_path)
+        if broke:
+            failures.append(f"case {case} ({what}; {command[0]}): {broke}")
+        out.unlink(missing_ok=True)
+        bvh.unlink(missing_ok=True)
+    report("FBX", failures, cases)
+
+
 def _glb_parts(data: bytes) -> tuple[dict, bytes]:
     import struct
 

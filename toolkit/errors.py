@@ -57,7 +57,7 @@ class MissingDependency(MotionlapError):
 EXTRA_OF = {"open3d": "viewer", "imageio_ffmpeg": "viewer", "PIL": "viewer",
             "igl": "skinning", "trimesh": "skinning", "manifold3d": "skinning",
             "meshopt": "gltf", "DracoPy": "gltf", "distributed": "batch", "tqdm": "batch",
-            "matplotlib": "eval", "bvhio": "bench"}
+            "matplotlib": "eval", "bvhio": "bench", "ufbx": "fbx"}
 #: pip's name where it is not the import name.
 PACKAGE_OF = {"igl": "libigl", "PIL": "pillow", "imageio_ffmpeg": "imageio-ffmpeg"}
 

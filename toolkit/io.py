@@ -27,7 +27,10 @@ READER_GROUP = "motionlap.readers"
 #: what the readers accept beyond the path (``--asf``, ``--animation``), by option name
 CLIP_OPTIONS = {"asf": "the .asf skeleton of an .amc clip (default: the subject's .asf "
                        "beside it, 11_01.amc -> 11.asf)",
-                "animation": "the animation to read from a glTF clip (or CLIP.glb#NAME)"}
+                "animation": "the animation to read from a glTF clip, or the take of an FBX "
+                             "(or CLIP.glb#NAME, CLIP.fbx#TAKE)"}
+#: other spellings of the clip options on the command line
+CLIP_OPTION_ALIASES = {"animation": ("--take",)}
 #: extension -> ``"module:function(path) -> [paths]"``: the files an input brings with it
 #: (a ``.gltf``'s buffers and images, an ``.amc``'s ``.asf``), inputs too for the output
 #: rule; the layers add theirs through the ``motionlap.companions`` entry points
@@ -95,7 +98,8 @@ SCALE_HELP = "multiply lengths by this on reading (CMU units to metres: 0.056444
 def add_clip_options(parser) -> None:
     """Add ``--asf`` and ``--animation`` (:data:`CLIP_OPTIONS`) to a command that reads clips."""
     for name, text in CLIP_OPTIONS.items():
-        parser.add_argument(f"--{name}", help=text)
+        parser.add_argument(f"--{name}", *CLIP_OPTION_ALIASES.get(name, ()), dest=name,
+                            help=text)
 
 
 def clip_options(args) -> dict:
