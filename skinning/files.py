@@ -183,11 +183,11 @@ def _retarget_outputs(clips: list[str], targets: list[str], outputs: list[str],
     """
     check_outputs([(o, "-o") for o in outputs] + [(report, "--report")], inputs)
     bvh_out = [o for o in outputs if o.lower().endswith(".bvh")]
-    glb_out = [o for o in outputs if o.lower().endswith(".glb")]
+    glb_out = [o for o in outputs if o.lower().endswith((".glb", ".fbx"))]
     other = [o for o in outputs if o not in bvh_out + glb_out]
     if other:
-        raise MotionlapError("-o: expected .bvh (one per clip) or .glb (one per character "
-                             "or --mesh) files", other[0])
+        raise MotionlapError("-o: expected .bvh (one per clip) or .glb or .fbx (one per "
+                             "character; .glb per --mesh) files", other[0])
     rigs = [is_rig(t) for t in targets]
     skeleton_clips = [i for i, r in enumerate(rigs) if not r]
     if len(bvh_out) == len(clips):
@@ -201,8 +201,15 @@ def _retarget_outputs(clips: list[str], targets: list[str], outputs: list[str],
                              + (f" or per skeleton target ({len(skeleton_clips)})"
                                 if any(rigs) else ""))
     if len(glb_out) != sum(rigs) + len(meshes):
-        raise MotionlapError(f"give one -o OUT.glb per character target ({sum(rigs)}) and per "
-                             f"--mesh ({len(meshes)})")
+        raise MotionlapError(f"give one -o OUT.glb (or OUT.fbx) per character target "
+                             f"({sum(rigs)}) and one OUT.glb per --mesh ({len(meshes)})")
+    mesh_fbx = [o for o in glb_out[sum(rigs):] if o.lower().endswith(".fbx")]
+    if mesh_fbx:
+        raise MotionlapError("-o: a --mesh is written as .glb", mesh_fbx[0])
+    if any(o.lower().endswith(".fbx") for o in glb_out):
+        from .fbx_write import blender_command
+
+        blender_command()       # FBX needs Blender: said before anything is computed
     return per_clip, glb_out[:sum(rigs)], glb_out[sum(rigs):]
 
 
@@ -393,7 +400,15 @@ def retarget_files(clips: list[str], targets: list[str], outputs: list[str],
     for i, (clip, r) in enumerate(zip(clips, done)):
         if r.character is not None:
             path, fragment = split_fragment(clip)
-            written.append((next(glbs), r.glb_bytes(fragment or Path(path).stem, decompress)))
+            out = next(glbs)
+            to_fbx = out.lower().endswith(".fbx")
+            # Blender's glTF importer decodes no meshopt or Draco: geometry written plain
+            payload = r.glb_bytes(fragment or Path(path).stem, decompress or to_fbx)
+            if to_fbx:
+                from .fbx_write import fbx_bytes
+
+                payload = fbx_bytes(payload, 1.0 / r.motion.frame_time)
+            written.append((out, payload))
         if bvh_out[i]:
             written.append((bvh_out[i], bvh_text(r.motion)))
     skeleton_targets = [(to, bvh_out[i], done[i].motion) for i, to in enumerate(targets)
