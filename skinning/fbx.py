@@ -29,7 +29,8 @@ code paths):
   nodes' local transforms evaluated by ufbx, so every curve, layer and
   pivot is in them);
 * base-colour textures embedded in the file, or found at their path
-  (relative to the file first); a texture that is not there is left out.
+  (relative to the file first, inside its folder unless
+  ``--allow-outside-files``); a texture that is not there is left out.
 
 The ``ufbx`` binding (0.0.5) returns the objects of a scene's elements
 without counting the reference it keeps to them, so a second access to an
@@ -46,7 +47,7 @@ import os
 import numpy as np
 
 from motionlap.toolkit.errors import MotionlapError, optional_import
-from motionlap.toolkit.inputs import MAX_SAMPLED_KEYS, check_regular_file
+from motionlap.toolkit.inputs import ALLOW_OUTSIDE_ENV, MAX_SAMPLED_KEYS, check_regular_file
 
 from .gltf import FLOAT, UINT, USHORT, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, _Buffer, \
     _pack_glb, top4_weights
@@ -177,14 +178,10 @@ def fbx_glb(path: str | os.PathLike) -> bytes:
 def _add_nodes(out: _Glb, nodes: list) -> dict:
     """glTF nodes for the FBX nodes (lights and cameras with nothing under them left out):
     ``{element id: glTF node index}``."""
-    keep = []
-    for n in reversed(nodes):      # children after parents in ufbx's order: leaves first
-        kids = [c for c in _all(n.children)]
-        if _kind(n) in _LEFT_OUT and not any(c.element_id in {k.element_id for k in keep}
-                                             for c in kids):
-            continue
-        keep.append(n)
-    kept = {n.element_id for n in keep}
+    kept: set[int] = set()
+    for n in reversed(nodes):      # ufbx lists parents before children: leaves first here
+        if _kind(n) not in _LEFT_OUT or any(c.element_id in kept for c in _all(n.children)):
+            kept.add(n.element_id)
     order = [n for n in nodes if n.element_id in kept]
     index = {n.element_id: i for i, n in enumerate(order)}
     roots = []
@@ -206,14 +203,20 @@ def _add_nodes(out: _Glb, nodes: list) -> dict:
 
 def _image_bytes(texture, folder: str) -> bytes | None:
     """A texture's image: embedded in the file, else the file at its path (relative to the
-    FBX's folder first); None when neither is there."""
+    FBX's folder first; inside that folder unless ``--allow-outside-files``); None when
+    neither is there."""
     content = texture.content
     if content:
         return bytes(content)
+    inside = os.path.realpath(folder)
     for name in (texture.relative_filename, texture.filename, texture.absolute_filename):
         if not name:
             continue
         for candidate in (os.path.join(folder, name.replace("\\", "/")), name):
+            # a file outside the FBX's folder only when allowed (as a glTF's URIs)
+            if os.environ.get(ALLOW_OUTSIDE_ENV) != "1" and os.path.commonpath(
+                    [inside, os.path.realpath(candidate)]) != inside:
+                continue
             if os.path.isfile(candidate):
                 try:
                     with open(candidate, "rb") as fh:

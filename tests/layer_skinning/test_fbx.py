@@ -8,7 +8,8 @@ require_extra("ufbx", "fbx")
 
 import ufbx  # noqa: E402
 
-from motionlap.skinning.fbx import _all, _matrix, _own, fbx_glb, fbx_scene  # noqa: E402
+from motionlap.skinning.fbx import (_all, _image_bytes, _matrix, _own, fbx_glb,  # noqa: E402
+                                    fbx_scene)
 from motionlap.skinning.gltf_doc import GltfDocument  # noqa: E402
 from motionlap.skinning.rig import load_rig  # noqa: E402
 from motionlap.toolkit.bvh import read_bvh  # noqa: E402
@@ -136,3 +137,25 @@ def test_the_glb_made_of_an_fbx_is_valid(characters_dir, tmp_path):
         out.write_bytes(fbx_glb(fbx(characters_dir, name)))
         issues = validator.validate(out)["issues"]
         assert issues["numErrors"] == 0, (name, issues["messages"][:5])
+
+
+def test_a_texture_file_outside_the_fbx_folder_is_not_taken(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from motionlap.toolkit.inputs import ALLOW_OUTSIDE_ENV
+
+    folder, elsewhere = tmp_path / "character", tmp_path / "elsewhere"
+    folder.mkdir()
+    elsewhere.mkdir()
+    (folder / "skin.png").write_bytes(b"\x89PNG inside")
+    (elsewhere / "secret.png").write_bytes(b"\x89PNG outside")
+
+    def texture(name):
+        return SimpleNamespace(content=b"", relative_filename=name, filename=name,
+                               absolute_filename="")
+    monkeypatch.delenv(ALLOW_OUTSIDE_ENV, raising=False)
+    assert _image_bytes(texture("skin.png"), str(folder)) == b"\x89PNG inside"
+    assert _image_bytes(texture(str(elsewhere / "secret.png")), str(folder)) is None
+    assert _image_bytes(texture("../elsewhere/secret.png"), str(folder)) is None
+    monkeypatch.setenv(ALLOW_OUTSIDE_ENV, "1")
+    assert _image_bytes(texture("../elsewhere/secret.png"), str(folder)) == b"\x89PNG outside"
