@@ -165,7 +165,7 @@ def fbx_glb(path: str | os.PathLike) -> bytes:
         nodes = [n for n in _all(scene.nodes) if not bool(n.is_root)]
         index = _add_nodes(out, nodes)
         materials = _add_materials(out, scene, path)
-        joints_of = _add_skins(out, scene, nodes, index)
+        joints_of = _add_skins(out, scene, nodes, index, path)
         _add_meshes(out, nodes, index, materials, joints_of)
         _add_animations(out, scene, nodes, index, path)
     except (ValueError, IndexError, np.linalg.LinAlgError) as e:
@@ -262,7 +262,7 @@ def _add_materials(out: _Glb, scene, path: str) -> dict:
     return index
 
 
-def _add_skins(out: _Glb, scene, nodes: list, index: dict) -> dict:
+def _add_skins(out: _Glb, scene, nodes: list, index: dict, path: str) -> dict:
     """glTF skins: one per skin deformer (its clusters that move a vertex), or, in a file
     with bones and no skin, one of its bones. ``{deformer element id: (skin index,
     (num_vertices, J) weights)}``."""
@@ -272,8 +272,12 @@ def _add_skins(out: _Glb, scene, nodes: list, index: dict) -> dict:
         for cluster in _all(deformer.clusters):
             bone = _own(cluster.bone_node)
             weights = np.array(cluster.weights, dtype=np.float64)
-            if bone is None or bone.element_id not in index or not np.any(weights > 0):
+            if not np.any(weights > 0):
                 continue        # a cluster that moves nothing: not a joint
+            if bone is None or bone.element_id not in index:
+                raise MotionlapError(f"skin {deformer.name!r}: cluster {cluster.name!r} weighs "
+                                     "on vertices but its bone is not in the file: expected "
+                                     "every skin cluster linked to a bone node", path)
             joints.append(index[bone.element_id])
             ibms.append(_matrix(cluster.geometry_to_bone))
             columns.append((np.array(cluster.vertices, dtype=np.int64), weights))

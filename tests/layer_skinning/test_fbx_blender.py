@@ -119,3 +119,27 @@ def test_writing_fbx_without_blender_is_one_line(characters_dir, cmu_clip, tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "writing FBX needs Blender" in err[0], err
     assert not out.exists()
+
+
+CUBE = r'''
+import sys, bpy
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.mesh.primitive_cube_add()
+bpy.ops.export_scene.fbx(filepath=sys.argv[-1])
+'''
+
+
+def test_an_fbx_without_a_skeleton_is_one_line(cmu_clip, tmp_path, capsys):
+    python = blender_python()
+    script, cube = tmp_path / "cube.py", tmp_path / "cube.fbx"
+    script.write_text(CUBE)
+    subprocess.run([python, str(script), "--", str(cube)], check=True, capture_output=True,
+                   timeout=600)
+    out = tmp_path / "o.glb"
+    for args in (["retarget", str(cmu_clip("cmu_02_01_walk.bvh")), "--to", str(cube),
+                  "-o", str(out)], ["retime", str(cube), "--speed", "2", "-o",
+                                    str(tmp_path / "o.bvh")]):
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "cube.fbx" in err[0] and "skin" in err[0], err
+    assert not out.exists() and not (tmp_path / "o.bvh").exists()
