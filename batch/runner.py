@@ -187,6 +187,7 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
     from tqdm import tqdm
 
     distributed = _distributed()
+    _drop_interrupted_sync_errors()
     t0 = time.perf_counter()
     with dask_client(workers, scheduler) as client:
         t1 = time.perf_counter()
@@ -234,9 +235,37 @@ def _run_on_cluster(todo, records, out_dir, workers, scheduler, ship_inputs, qui
                 # by the next run), then the batch stops
                 for fut in [f for f in futures if f.status == "finished"]:
                     collect(fut)
+                _quiet_teardown()
                 raise
         t2 = time.perf_counter()
     return {"cluster_start_s": t1 - t0, "jobs_s": t2 - t1}
+
+
+class _InterruptedSync:
+    """A logging filter: drops tornado's report of distributed's ``sync`` cancel callback
+    failing, which it logs (with a traceback) when Ctrl+C interrupts a wait on the cluster."""
+
+    def filter(self, record) -> bool:
+        return "sync.<locals>.cancel" not in str(record.getMessage())
+
+
+def _drop_interrupted_sync_errors() -> None:
+    import logging
+
+    logger = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _InterruptedSync) for f in logger.filters):
+        logger.addFilter(_InterruptedSync())
+
+
+def _quiet_teardown() -> None:
+    """Silence the cluster's loggers while it is torn down after Ctrl+C: cancelling the
+    futures in flight makes distributed and tornado log tracebacks of their own (a
+    ``NameError`` in distributed's ``sync`` cancel callback, "Couldn't gather keys"), and
+    the interrupted batch says one line."""
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def format_table(summary: dict) -> str:

@@ -348,18 +348,23 @@ def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, character
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     end = time.time() + 180
-    while time.time() < end and proc.poll() is None:   # until a first job is recorded
-        summary = out / "batch.json"
-        if summary.is_file() and json.loads(summary.read_text()).get("jobs"):
+    # until a first job has finished: its record is in batch.finished/ at once (batch.json
+    # may only be written at the end, when it is too late to interrupt)
+    while time.time() < end and proc.poll() is None:
+        if any((out / "batch.finished").glob("*.json")):
             break
-        time.sleep(0.2)
+        time.sleep(0.05)
     assert proc.poll() is None, "the batch ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    assert "Traceback" not in err and err.strip().splitlines() == ["motionlap: interrupted"]
-    done = [j for j in json.loads((out / "batch.json").read_text())["jobs"]
-            if j["status"] == "ok"]
+    assert "Traceback" not in err and err.strip().splitlines() == ["motionlap: interrupted"], err
+    # what finished is kept: in batch.json when the client had collected it, else in the
+    # records the workers left in batch.finished/ (the next run reads both)
+    summary = out / "batch.json"
+    records = json.loads(summary.read_text())["jobs"] if summary.is_file() else []
+    records += [json.loads(f.read_text()) for f in (out / "batch.finished").glob("*.json")]
+    done = list({j["id"]: j for j in records if j["status"] == "ok"}.values())
     assert done and len(done) < len(clips) * len(targets)
     again = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
