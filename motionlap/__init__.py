@@ -378,30 +378,40 @@ def skin(mesh: str | os.PathLike, skeleton: str | os.PathLike, motion: str | os.
 
 def render(motion: Motion, output: str | os.PathLike, edits: str | os.PathLike | dict | None = None,
            character: str | os.PathLike | None = None, width: int = 1280, height: int = 720,
-           ghosts: int = 15, frame: int | None = None) -> None:
-    """Draw a clip, or its edit beside the original, offscreen (Open3D): PNG or MP4.
+           ghosts: int = 15, frame: int | None = None, show: str | None = None,
+           camera: str | None = None, compare: bool = False) -> None:
+    """Draw a clip, or its edit beside the original, offscreen (Open3D), as ``motionlap
+    render`` does: a PNG, an MP4 or GIF, or a folder of PNGs.
 
     Parameters
     ----------
     motion : Motion
     output : str or PathLike
-        ``.png`` (one picture: ghosts along the edited frames) or ``.mp4``.
+        ``.png`` (one picture), ``.mp4`` or ``.gif`` (the edited frames in real time), or a
+        folder ``FRAMES/`` (a PNG a frame).
     edits : str, PathLike or dict, optional
         An EDITS.json file or document: the edit is solved and drawn over the original.
     character : str or PathLike, optional
-        A rigged glTF character on the clip's joints, drawn textured.
+        A rigged glTF or FBX character on the clip's joints, drawn textured.
     width, height : int
         Pixels.
     ghosts : int
-        A ghost skeleton every this many frames.
+        A ghost skeleton every this many frames (0: none).
     frame : int, optional
         PNG: the frame drawn strong (default: the middle of the edited frames).
+    show : str, optional
+        The layers, ``"character,ground"`` (:data:`motionlap.viewer.render.LAYERS`).
+    camera : str, optional
+        ``side``, ``front``, ``three-quarter``, ``follow`` or ``orbit``.
+    compare : bool
+        The original on the left half (beside a character: the clip's skeleton).
     """
     from motionlap.toolkit.edits import load_edits_document
-    from motionlap.viewer.render import live_character, render_clip
+    from motionlap.viewer.render import live_character, parse_show, render_clip
 
     document = None if edits is None else \
         load_edits_document(edits, motion.skeleton, motion.num_frames)
     live = None if character is None else live_character(character, motion)
     render_clip(motion, document, os.fspath(output), width=width, height=height,
-                ghost_every=ghosts, frame=frame, character=live)
+                ghost_every=ghosts, frame=frame, character=live,
+                show=parse_show(show, character is not None), camera=camera, compare=compare)

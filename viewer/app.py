@@ -181,23 +181,8 @@ class EditorWindow:
             self._refresh_frame()   # shade the mesh from the camera just set
 
     def _configure_view(self):
-        """Only the passes unlit lines, points and vertex colours need.
-
-        A software rasteriser pays per pixel for every pass: with Filament's
-        defaults (MSAA, FXAA, SSAO, shadow maps, post-processing) the viewer
-        presented under 1 frame/s at 1280x800 through lavapipe, without them
-        about 8 (Vulkan) and 13 (OpenGL), counted by Mesa
-        (``motionlap bench --viewer``). Everything is drawn unlit (the mesh is
-        shaded per vertex, :func:`motionlap.viewer.scene.headlight_colors`), so no lights.
-        """
-        scene = self.widget.scene
-        view = scene.view
-        view.set_post_processing(False)
-        view.set_antialiasing(False)
-        view.set_ambient_occlusion(False)
-        view.set_shadowing(False, self.rendering.View.ShadowType.PCF)
-        scene.scene.enable_sun_light(False)
-        scene.scene.enable_indirect_light(False)
+        """Only the passes unlit drawing needs (:func:`motionlap.viewer.drawing.fast_view`)."""
+        drawing.fast_view(self.widget.scene, self.rendering)
 
     # --------------------------------------------------------------- layout
     def _build_materials(self):

@@ -140,7 +140,8 @@ def run_render(args) -> int:
     from .render import render_file
 
     render_file(args.clip, args.output, args.edits, args.width, args.height, args.ghosts,
-                args.frame, args.scale, args.verbose, args.character, **clip_options(args))
+                args.frame, args.scale, args.verbose, args.character, args.show, args.camera,
+                args.compare, **clip_options(args))
     print(f"wrote {args.output}")
     return 0
 
@@ -283,14 +284,27 @@ def _add_view(sub) -> None:
 
 
 def _add_render(sub) -> None:
-    q = sub.add_parser("render", help="offscreen pictures: before/after PNG or an MP4")
+    from .render import LAYERS
+    from .scene import CAMERAS
+
+    q = sub.add_parser("render", help="offscreen pictures and videos: a PNG, an MP4 or GIF, "
+                                      "or a folder of PNGs")
     q.add_argument("clip")
     q.add_argument("--edits", help="EDITS.json to apply (else the clip alone)")
-    q.add_argument("-o", "--output", required=True, help="OUT.png or OUT.mp4")
+    q.add_argument("-o", "--output", required=True,
+                   help="OUT.png, OUT.mp4, OUT.gif, or FRAMES/ (a PNG a frame)")
     q.add_argument("--frame", type=int, help="PNG: the highlighted frame (default: mid-chunk)")
-    q.add_argument("--ghosts", type=int, default=15, help="a ghost skeleton every N frames")
-    q.add_argument("--character", help="a rigged glTF/GLB/VRM character on the clip's joints, "
-                                       "drawn textured at the frames shown")
+    q.add_argument("--ghosts", type=int, default=15,
+                   help="a ghost skeleton every N frames (0: none)")
+    q.add_argument("--character", help="a rigged glTF/GLB/VRM/FBX character on the clip's "
+                                       "joints, drawn textured at the frames shown")
+    q.add_argument("--show", help=f"the layers, comma separated: {', '.join(LAYERS)} "
+                                  "(default: character,ground with --character, else all "
+                                  "but the character)")
+    q.add_argument("--camera", help=f"{', '.join(CAMERAS)} (default: side; with --character "
+                                    "follow for a video, three-quarter for a PNG)")
+    q.add_argument("--compare", action="store_true",
+                   help="the original on the left half, the edit (or the character) right")
     q.add_argument("--width", type=int, default=1280)
     q.add_argument("--height", type=int, default=720)
     q.add_argument("--scale", type=float, default=1.0, help=SCALE_HELP)

@@ -42,6 +42,42 @@ def unlit_material(rendering, point_size: float):
     return m
 
 
+def fast_view(scene, rendering) -> None:
+    """Only the passes unlit lines, points and vertex colours need, on an ``Open3DScene``.
+
+    A software rasteriser pays per pixel for every pass: with Filament's
+    defaults (MSAA, FXAA, SSAO, shadow maps, post-processing, the sun and the
+    indirect light) a 640x360 frame of a character took 1.0 s through
+    llvmpipe, without them 0.06 s; the window presented under 1 frame/s at
+    1280x800, without them about 8 (Vulkan) and 13 (OpenGL), counted by Mesa
+    (``motionlap bench --viewer``). Everything is drawn unlit (meshes are
+    shaded per vertex, :func:`motionlap.viewer.scene.headlight_colors`), so
+    no lights.
+    """
+    view = scene.view
+    view.set_post_processing(False)
+    view.set_antialiasing(False)
+    view.set_ambient_occlusion(False)
+    view.set_shadowing(False, rendering.View.ShadowType.PCF)
+    scene.scene.enable_sun_light(False)
+    scene.scene.enable_indirect_light(False)
+
+
+def ground_plane(o3d, vertices, ground: float | None, body_height: float):
+    """A solid checkered ground (two tones of the grid's cells, a TriangleMesh) under a chunk's
+    vertices (n, 3) at height ``ground``; None without one. It shades the ground a
+    character stands on (and casts nothing: the picture stays unlit)."""
+    from . import scene as sc
+
+    if ground is None or not len(vertices):
+        return None
+    V, F, C = sc.checker_plane(vertices, float(ground), GROUND_SPACING * body_height,
+                               GROUND_MARGIN * body_height)
+    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F))
+    m.vertex_colors = o3d.utility.Vector3dVector(C)
+    return m
+
+
 def sphere_mesh(o3d, center, radius: float, color, resolution: int = 12):
     """A solid sphere (TriangleMesh) in ``color``, shaded per vertex by a light from above.
 

@@ -23,6 +23,8 @@ MESH = np.array([0.85, 0.72, 0.62])
 CONTACT = np.array([0.98, 0.55, 0.05])
 KEPT = np.array([0.80, 0.05, 0.75])
 GROUND = np.array([0.80, 0.72, 0.55])
+#: the two tones of a solid ground's cells
+GROUND_TONES = np.array([[0.93, 0.91, 0.87], [0.86, 0.84, 0.79]])
 OBJECT = np.array([0.00, 0.55, 0.60])
 PATH = np.array([0.95, 0.45, 0.10])
 UP = np.array([0.0, 1.0, 0.0])
@@ -445,8 +447,11 @@ def sphere_lines(center: np.ndarray, radius: float, meridians: int = 6, parallel
 
 
 def ghost_frames(first: int, last: int, every: int) -> np.ndarray:
-    """Frames that get a ghost skeleton: every ``every`` frames, both ends included."""
-    frames = np.arange(first, last + 1, max(int(every), 1))
+    """Frames that get a ghost skeleton: every ``every`` frames, both ends included (none
+    when ``every`` is 0)."""
+    if every <= 0:
+        return np.zeros(0, dtype=np.int64)
+    frames = np.arange(first, last + 1, int(every))
     if frames[-1] != last:
         frames = np.append(frames, last)
     return frames
@@ -608,12 +613,12 @@ def check_size(width: int, height: int, what: str = "the picture") -> None:
 
 
 def check_ghosts(every: int) -> None:
-    """A ghost skeleton every ``every`` frames: a whole number >= 1."""
+    """A ghost skeleton every ``every`` frames: a whole number >= 0 (0: none)."""
     from motionlap.toolkit.errors import MotionlapError
 
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise MotionlapError(f"ghosts (--ghosts): expected a whole number of frames >= 1, "
-                             f"found {every}")
+    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+        raise MotionlapError(f"ghosts (--ghosts): expected a whole number of frames >= 0 "
+                             f"(0: none), found {every}")
 
 
 def arc_lengths(points: np.ndarray) -> np.ndarray:
@@ -679,3 +684,100 @@ def ray_on_plane(pixel: tuple[float, float], view: np.ndarray, projection: np.nd
         return None
     t = (offset - a @ normal) / along
     return None if t < 0 else a + t * d
+
+
+def checker_plane(points: np.ndarray, height: float, spacing: float, margin: float = 0.0,
+                  up: np.ndarray = UP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A solid ground of square cells in two tones (:data:`GROUND_TONES`) under the points'
+    horizontal extent, its cells those of :func:`ground_grid`.
+
+    Returns
+    -------
+    V : (n, 3) float
+    F : (m, 3) int
+        Two triangles a cell, facing ``up``.
+    C : (n, 3) float
+        Vertex colours (each cell has its own four vertices: flat tones).
+    """
+    e1, e2 = _plane_basis(up)
+    a, b = points @ e1, points @ e2
+    lo = np.floor((np.array([a.min(), b.min()]) - margin) / spacing).astype(np.int64)
+    hi = np.ceil((np.array([a.max(), b.max()]) + margin) / spacing).astype(np.int64)
+    n = np.maximum(hi - lo, 1)
+    if n[0] * n[1] > 250_000:      # a clip that travels kilometres: coarser cells
+        k = int(np.ceil(np.sqrt(n[0] * n[1] / 250_000)))
+        spacing, lo, n = spacing * k, lo // k, np.maximum((hi - lo) // k + 1, 1)
+    i, j = np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij")
+    i, j = i.reshape(-1), j.reshape(-1)
+    corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    u = (lo[0] + i[:, None] + corners[None, :, 0]) * spacing
+    v = (lo[1] + j[:, None] + corners[None, :, 1]) * spacing
+    V = (u[..., None] * e1 + v[..., None] * e2 + height * up).reshape(-1, 3)
+    base = 4 * np.arange(len(i))[:, None]
+    F = np.concatenate([base + [0, 2, 1], base + [0, 3, 2]], axis=0)
+    if np.cross(e1, e2) @ up > 0:           # counter-clockwise seen from above
+        F = F[:, [0, 2, 1]]
+    C = np.repeat(GROUND_TONES[(lo[0] + i + lo[1] + j) % 2], 4, axis=0)
+    return V, F.astype(np.int32), C
+
+
+#: What ``render --camera`` and ``view --camera`` offer.
+CAMERAS = ("side", "front", "three-quarter", "follow", "orbit")
+#: The follow camera tracks the root smoothed over this many seconds (Gaussian sigma).
+FOLLOW_SMOOTHING_SECONDS = 0.5
+
+
+def camera_direction(kind: str, heading: np.ndarray, turn: float = 0.0) -> np.ndarray:
+    """Unit direction from what is looked at to the eye, a little above it.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`CAMERAS`: ``side`` (square to the walk, its left), ``front`` (where
+        it walks to), ``three-quarter`` and ``follow`` (half-way between), ``orbit``
+        (the side turned by ``turn`` of a full turn about the up axis).
+    heading : (3,) float
+        Where the clip goes (any length; none: the side is +x).
+    turn : float
+        ``orbit``: the fraction of a turn (0 to 1).
+    """
+    h = np.asarray(heading, dtype=np.float64) - (np.asarray(heading) @ UP) * UP
+    n = np.linalg.norm(h)
+    forward = h / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+    side = np.cross(UP, forward)
+    if kind == "side":
+        d = side
+    elif kind == "front":
+        d = forward
+    elif kind in ("three-quarter", "follow"):
+        d = (forward + side) / np.sqrt(2.0)
+    elif kind == "orbit":
+        a = 2.0 * np.pi * turn
+        d = np.cos(a) * side + np.sin(a) * forward
+    else:
+        raise ValueError(f"camera: expected one of {CAMERAS}, found {kind!r}")
+    d = d + 0.3 * UP
+    return d / np.linalg.norm(d)
+
+
+def framing_distance(points: np.ndarray, fov_degrees: float, aspect: float,
+                     fill: float = 0.8) -> tuple[np.ndarray, float]:
+    """The centre of ``points`` (n, 3) and the distance at which their bounding sphere
+    fills ``fill`` of the narrower side of a view of ``fov_degrees`` (vertical) and
+    width/height ``aspect``."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
+    half = np.radians(fov_degrees) / 2
+    narrow = min(half, np.arctan(np.tan(half) * aspect))
+    return 0.5 * (lo + hi), radius / (np.sin(narrow) * fill)
+
+
+def follow_track(root: np.ndarray, frame_time: float) -> np.ndarray:
+    """Where the follow camera looks, frame by frame: the root smoothed over
+    :data:`FOLLOW_SMOOTHING_SECONDS` (a walk's sway does not shake the picture), (F, 3)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    if len(root) < 2:
+        return np.array(root, dtype=np.float64)
+    sigma = FOLLOW_SMOOTHING_SECONDS / frame_time
+    return gaussian_filter1d(np.asarray(root, dtype=np.float64), sigma, axis=0, mode="nearest")

@@ -115,7 +115,7 @@ def test_native_log_verbose_hides_nothing(capfd):
     (["--height", "-3"], "height (--height): the picture must be 16 to 8192 pixels, found -3"),
     (["--width", "100000"], "width (--width): the picture must be 16 to 8192 pixels"),
     (["--frame", "99999"], "frame (--frame): 99999 is out of range: the clip has frames 0..359"),
-    (["--ghosts", "0"], "ghosts (--ghosts): expected a whole number of frames >= 1"),
+    (["--ghosts", "-1"], "ghosts (--ghosts): expected a whole number of frames >= 0"),
 ])
 def test_render_refuses_what_filament_cannot_draw(bundled_walk, tmp_path, capsys, flags,
                                                   message):
