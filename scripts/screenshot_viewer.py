@@ -4,8 +4,9 @@
 
 Starts Xvfb, opens ``motionlap view`` on the clip (default: the bundled walk)
 focused on the right foot mid-clip, the first and last frames and the left
-foot's contact pinned, drags the foot up with xdotool and saves a screenshot.
-Needs xvfb, xdotool, imagemagick.
+foot's contact pinned, drags the foot up with xdotool (from where the saved
+view says ``--focus`` drew it) and saves a screenshot; exits 1 when the drag
+saved no constraint on the foot. Needs xvfb, xdotool, imagemagick.
 """
 from __future__ import annotations
 
@@ -43,13 +44,27 @@ def window_size(x, wid: str) -> tuple[int, int]:
     return int(geo["WIDTH"]), int(geo["HEIGHT"])
 
 
-def drag_and_shoot(x, wid: str, out: str, env: dict) -> None:
-    """Drag the focused vertex (``--focus`` draws it at the window's centre) up and right,
-    then screenshot the screen."""
+def saved(x, wid: str, folder: Path, stem: str) -> tuple[dict, dict]:
+    """Ctrl+S, and the EDITS.json and view (camera, layout, the --focus pixel) it wrote."""
+    for name in (f"{stem}.edits.json", f"{stem}.view.json"):
+        (folder / name).unlink(missing_ok=True)
+    x("key", "--window", wid, "ctrl+s")
+    for _ in range(240):
+        if (folder / f"{stem}.view.json").exists():
+            break
+        time.sleep(0.25)
+    time.sleep(0.8)
+    return (json.loads((folder / f"{stem}.edits.json").read_text()),
+            json.loads((folder / f"{stem}.view.json").read_text()))
+
+
+def drag_and_shoot(x, wid: str, out: str, env: dict, folder: Path, stem: str) -> dict:
+    """Drag the focused vertex (``--focus`` draws it at the centre of the 3D area: the view
+    a save writes says where) up and right, then screenshot the screen; the saved edit."""
     x("windowmove", wid, 0, 0)
     time.sleep(3)
-    w, h = window_size(x, wid)
-    cx, cy = w // 2, h // 2
+    _, view = saved(x, wid, folder, stem)
+    cx, cy = (int(round(c)) for c in view["focus_pixel"])
     x("mousemove", "--window", wid, cx, cy)
     time.sleep(0.3)
     x("mousedown", 1)
@@ -60,6 +75,8 @@ def drag_and_shoot(x, wid: str, out: str, env: dict) -> None:
     x("mouseup", 1)
     time.sleep(4)
     subprocess.run(["import", "-window", "root", out], env=env, check=True)
+    edits, _ = saved(x, wid, folder, stem)
+    return edits
 
 
 def main() -> int:
@@ -93,10 +110,16 @@ def main() -> int:
                 if wid:
                     break
                 time.sleep(0.25)
-            drag_and_shoot(x, wid, args.out, env)
+            edits = drag_and_shoot(x, wid, args.out, env, Path(tmp), Path(args.clip).stem)
             x("key", "--window", wid, "ctrl+q")
             view.wait(timeout=20)
-    print(f"wrote {args.out}")
+    moved = [c for c in edits["constraints"] if "offset" in c and c.get("joint") == "RightFoot"]
+    if not moved:
+        print(f"{args.out}: the drag missed the foot (no offset constraint was saved)",
+              file=sys.stderr)
+        return 1
+    print(f"wrote {args.out}: the drag moved RightFoot@{moved[0]['frame']} by "
+          f"{[round(v, 3) for v in moved[0]['offset']]}")
     return 0
 
 

@@ -20,6 +20,7 @@ Ctrl+Z / Ctrl+Y    undo / redo
 Ctrl+S             save EDITS.json and the edited BVH
 G, T               ghosts, trajectories (and the ground track) on / off
 M                  the mesh or character on / off (to see the joints inside it)
+H                  fold the side panel away / open it (also its button in the timeline)
 Ctrl+Q, Escape     quit (the session is autosaved)
 =================  =========================================
 """
@@ -138,12 +139,14 @@ class EditorWindow:
         self.show_trajectories = True
         self.show_mesh = True
         self.frame = int(focus[0]) if focus else int(session.frames[0])
+        self.focus = focus
         self.playing = False
         self.play_clock = None
         self.dirty = 0
         self._live: dict[str, int] = {}
         self.selected: tuple[int, int] | None = None   # (frame, local vertex)
         self.drag = None
+        self.panel_open = True
         self.path_drag = None       # {"handle": k, "moves": (k, 3)} while a handle is dragged
         self.ctrl = self.shift = False
         self.fps = 1.0 / session.motion.frame_time
@@ -334,20 +337,33 @@ class EditorWindow:
         bar.add_child(self.slider)
         self.frame_label = gui.Label(f"frame {self.frame:5d}")
         bar.add_child(self.frame_label)
+        self.panel_button = gui.Button("Panel >")
+        self.panel_button.horizontal_padding_em = 0.3
+        self.panel_button.set_on_clicked(self._toggle_panel)
+        bar.add_child(self.panel_button)
         self.timeline = bar
         self.window.add_child(bar)
 
     def _on_layout(self, ctx):
         r = self.window.content_rect
-        # the scene fills the window (its centre is the window's centre: --focus relies on
-        # it); the panel and the timeline are drawn over it
-        self.widget.frame = r
-        pw = self._panel_width(r.width)
-        ph = min(self.panel.calc_preferred_size(ctx, self.gui.Widget.Constraints()).height,
-                 r.height)
-        self.panel.frame = self.gui.Rect(r.get_right() - pw, r.y, pw, ph)
+        # the 3D area is the window less the panel (when it is open): its centre is where
+        # --focus puts its vertex; the timeline is drawn over its bottom
+        pw = self._panel_width(r.width) if self.panel_open else 0
+        self.widget.frame = self.gui.Rect(r.x, r.y, r.width - pw, r.height)
+        self.panel.visible = self.panel_open
+        if self.panel_open:
+            ph = min(self.panel.calc_preferred_size(ctx, self.gui.Widget.Constraints()).height,
+                     r.height)
+            self.panel.frame = self.gui.Rect(r.get_right() - pw, r.y, pw, ph)
         th = int(2.6 * self.em)
         self.timeline.frame = self.gui.Rect(r.x, r.get_bottom() - th, r.width - pw, th)
+
+    def _toggle_panel(self):
+        """Fold the side panel away (the 3D area takes the whole window) or open it (H)."""
+        self.panel_open = not self.panel_open
+        self.panel_button.text = "Panel >" if self.panel_open else "< Panel"
+        self.window.set_needs_layout()
+        self._redraw()
 
     # ------------------------------------------------------------- geometry
     def _lineset(self, points, lines, color):
@@ -675,28 +691,10 @@ class EditorWindow:
             side, heading = self._character_view(side), np.zeros(3)
         eye = center + dist * (0.93 * side + 0.3 * sc.UP +
                                0.2 * heading / max(np.linalg.norm(heading), 1e-12))
-        if body is not None and not focus:
-            center, eye = self._beside_panel(center, eye)
         bbox = self.o3d.geometry.AxisAlignedBoundingBox(lo - height, hi + height)
         self.widget.setup_camera(50.0, bbox, center)
         self.widget.look_at(center, eye, [0.0, 1.0, 0.0])
         self.camera_center = center
-
-    def _beside_panel(self, center, eye):
-        """The camera moved sideways so that ``center`` shows in the middle of what the panel
-        leaves of the window (the panel covers its right side: a third of a small window,
-        half a character). ``--focus`` keeps its vertex at the window's centre instead."""
-        width, height = self.window.size.width, self.window.size.height
-        dist = np.linalg.norm(center - eye)
-        forward = (center - eye) / max(dist, 1e-12)
-        right = np.cross(forward, sc.UP)
-        if np.linalg.norm(right) < 1e-9 or height <= 0:
-            return center, eye
-        right /= np.linalg.norm(right)
-        # world units per pixel at the centre's depth (vertical field of view 50 degrees)
-        per_pixel = 2.0 * dist * np.tan(np.radians(25.0)) / height
-        shift = 0.5 * self._panel_width(width) * per_pixel * right
-        return center + shift, eye + shift
 
     def _character_view(self, side):
         """A horizontal direction to look at the character from: its front turned 30 degrees
@@ -727,6 +725,13 @@ class EditorWindow:
                 "widgets": {name: _rect(box.frame) for name, box in (
                     ("keep_contacts", self.contacts_box), ("ghosts", self.ghost_box),
                     ("trajectories", self.traj_box))},
+                # the 3D area (the window less the open panel) and the --focus vertex in
+                # window pixels: where a scripted click lands on it
+                "scene_area": [r.x, r.y, r.width, r.height], "panel_open": self.panel_open,
+                "focus_pixel": None if self.focus is None else (sc.project(
+                    self.edited_vertices[self.focus[0],
+                                         self.session.local_vertex(self.focus[1])][None],
+                    view, proj, r.width, r.height)[0][0] + [r.x, r.y]).tolist(),
                 # the ground track's handles, window pixels (where a scripted drag grabs one)
                 "path_handles": (sc.project(self.path_handles + self._path_plane() * sc.UP,
                                             view, proj, r.width, r.height)[0]
@@ -835,8 +840,7 @@ class EditorWindow:
         if e.type == T.BUTTON_UP and self.drag is not None:
             if self.drag["moved"]:
                 self._edited_keep.forget()      # the paths drawn exactly again
-                self._drag_to(e.x, e.y)
-                self.session.autosave()
+                self._drag_to(e.x, e.y, commit=True)    # solved from scratch, autosaved
             self.drag = None
             return gui.Widget.EventCallbackResult.CONSUMED
         return gui.Widget.EventCallbackResult.IGNORED
@@ -867,7 +871,7 @@ class EditorWindow:
         self._redraw()
         return True
 
-    def _drag_to(self, x, y):
+    def _drag_to(self, x, y, commit: bool = False):
         d = self.drag
         r = self.widget.frame
         view, proj = self.camera_matrices()
@@ -877,7 +881,7 @@ class EditorWindow:
         if not d["moved"]:
             s.checkpoint()
             d["moved"] = True
-        s.set_offset(d["frame"], d["joint"], world - original)
+        s.set_offset(d["frame"], d["joint"], world - original, commit=commit)
         self._refresh_solution()
         self._refresh_frame()
         self._redraw()
@@ -903,7 +907,7 @@ class EditorWindow:
                       K.G: lambda: self._toggle_ghosts(not self.show_ghosts),
                       K.K: lambda: self._set_contacts(not self.session.keeps_contacts),
                       K.T: lambda: self._toggle_trajectories(not self.show_trajectories),
-                      K.M: self._toggle_mesh,
+                      K.M: self._toggle_mesh, K.H: self._toggle_panel,
                       K.ESCAPE: self._quit,
                       K.LEFT: lambda: self._step(-10 if self.shift else -1),
                       K.RIGHT: lambda: self._step(10 if self.shift else 1)}.get(e.key)

@@ -82,6 +82,7 @@ class Viewer:
 
     def __init__(self, display, clip, out, *extra, size=(W, H)):
         self.display = display
+        self.out, self.stem = Path(out), Path(str(clip).split("#")[0]).stem
         env = {**os.environ, "DISPLAY": display}
         flags = [] if size is None else ["--width", str(size[0]), "--height", str(size[1])]
         cmd = [sys.executable, "-m", "motionlap.toolkit.cli", "view", str(clip), "--out", str(out),
@@ -120,7 +121,16 @@ class Viewer:
         vals = dict(line.split("=") for line in geo.splitlines() if "=" in line)
         return int(vals["X"]), int(vals["Y"])
 
-    def drag(self, dx, dy, steps=6, shot=None, start=(W // 2, H // 2)):
+    def focus_point(self):
+        """Where ``--focus`` drew its vertex (window pixels): the centre of the 3D area, read
+        from the view a save writes."""
+        self.save(self.out, self.stem)
+        view = json.loads((self.out / f"{self.stem}.view.json").read_text())
+        return view["focus_pixel"]
+
+    def drag(self, dx, dy, steps=6, shot=None, start=None):
+        """Drag from ``start`` (window pixels; default: the --focus vertex) by (dx, dy)."""
+        start = self.focus_point() if start is None else start
         cx, cy = int(round(start[0])), int(round(start[1]))
         x(self.display, "mousemove", "--window", self.wid, cx, cy)
         time.sleep(0.3)
@@ -181,7 +191,8 @@ def test_drag_a_foot_save_and_see_it(display, cmu_clip, tmp_path):
     v = Viewer(display, clip, tmp_path, "--focus", f"RightFoot@{FOCUS_FRAME}",
                "--frames", f"{CHUNK[0]}:{CHUNK[1]}", "--restore", "no")
     before = settle(display, tmp_path / "before.png")
-    v.drag(60, 0, shot=tmp_path / "during.png")
+    fx, fy = v.focus_point()
+    v.drag(60, 0, shot=tmp_path / "during.png", start=(fx, fy))
     ox, oy = v.origin()
     v.key("ctrl+s")
     log = v.close()
@@ -212,10 +223,47 @@ def test_drag_a_foot_save_and_see_it(display, cmu_clip, tmp_path):
     yellow = (img[..., 0] > 220) & (img[..., 1] > 170) & (img[..., 1] < 230) & (img[..., 2] < 60)
     ys, xs = np.nonzero(yellow)
     assert len(xs) > 30, "no highlighted vertex on screen"
-    assert abs(xs.mean() - ox - (W // 2 + 60)) < 25 and abs(ys.mean() - oy - H // 2) < 25
+    assert abs(xs.mean() - ox - (fx + 60)) < 25 and abs(ys.mean() - oy - fy) < 25
     b = pixels(before)      # no vertex selected yet (the ground track is orange, not yellow)
     assert not ((b[..., 0] > 220) & (b[..., 1] > 170) & (b[..., 1] < 230) & (b[..., 2] < 60)
                 ).sum() > 30
+
+
+@needs_x
+def test_a_drag_at_focus_lands_with_the_panel_open_and_folded(display, cmu_clip, tmp_path):
+    clip = cmu_clip(CLIP)
+    stem = Path(CLIP).stem
+    v = Viewer(display, clip, tmp_path, "--focus", f"RightFoot@{FOCUS_FRAME}",
+               "--frames", f"{CHUNK[0]}:{CHUNK[1]}", "--restore", "no")
+    offsets = []
+    for folded in (False, True):
+        if folded:
+            v.key("h")
+        fx, fy = v.focus_point()
+        view = json.loads((tmp_path / f"{stem}.view.json").read_text())
+        x0, y0, w, h = view["scene_area"]
+        assert view["panel_open"] is not folded
+        assert (w >= view["window"][0] - 1) is folded     # folded: the whole window is 3D
+        if not folded:      # --focus drew its vertex at the centre of the 3D area
+            assert abs(fx - (x0 + w / 2)) <= 2 and abs(fy - (y0 + h / 2)) <= 2, (fx, fy, view)
+        v.drag(40, -40, start=(fx, fy))
+        edits = v.save(tmp_path, stem)
+        (c,) = [c for c in edits["constraints"] if "offset" in c]
+        assert c["joint"] == "RightFoot" and c["frame"] == FOCUS_FRAME
+        offsets.append(np.array(c["offset"]))
+    log = v.close()
+    assert np.linalg.norm(offsets[0]) > 0.05, log
+    assert np.linalg.norm(offsets[1] - offsets[0]) > 0.05, log    # the second drag landed too
+
+
+@needs_x
+def test_the_screenshot_script_drags_the_foot_and_says_so(tmp_path):
+    out = tmp_path / "viewer.png"
+    done = subprocess.run([sys.executable, str(Path(__file__).resolve().parents[2] / "scripts" /
+                                               "screenshot_viewer.py"), "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "the drag moved RightFoot" in done.stdout and out.stat().st_size > 10_000
 
 
 @needs_x
@@ -264,10 +312,11 @@ def test_autosave_is_offered_back(display, cmu_clip, tmp_path):
     v = Viewer(display, clip, tmp_path, *args, "--restore", "no")
     v.drag(0, -50)
     v.key("k")  # the contacts off too
-    v.close()  # quit without saving: the autosave holds the drag
+    v.close()  # quit without saving again: the autosave holds the drag
     stem = Path(CLIP).stem
     assert (tmp_path / f"{stem}.autosave.json").exists()
-    assert not (tmp_path / f"{stem}.edits.json").exists()
+    saved = json.loads((tmp_path / f"{stem}.edits.json").read_text())   # before the drag
+    assert not [c for c in saved["constraints"] if "offset" in c]
     v = Viewer(display, clip, tmp_path, *args, "--restore", "yes")
     edits = v.save(tmp_path, stem)
     v.close()
