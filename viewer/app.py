@@ -36,6 +36,7 @@ import numpy as np
 
 from . import drawing
 from . import scene as sc
+from .render import LAYERS
 from ._open3d import NativeLog, detect_renderer, import_open3d, start_window_backend
 
 PICK_RADIUS_PX = 8
@@ -84,6 +85,12 @@ class EditorWindow:
     character : motionlap.skinning.rig_live.LiveRig, optional
         A rigged glTF character on the clip's joints, drawn textured at the
         current frame (:meth:`_draw_character`).
+    show : iterable of str, optional
+        The layers shown (:data:`motionlap.viewer.render.LAYERS`; default all); G, T and
+        M toggle ghosts, trajectories and the mesh or character.
+    camera : str, optional
+        Where the camera starts (:data:`motionlap.viewer.scene.CAMERAS`; default: the
+        walk's side); ``follow`` keeps the smoothed root in the middle as frames change.
     width, height : int, optional
         Window size in pixels; by default the renderer's
         (:func:`motionlap.viewer.scene.window_size`: 560x350 on a software renderer,
@@ -99,7 +106,8 @@ class EditorWindow:
 
     def __init__(self, session, focus=None, ghost_every: int = 10, mesh=None,
                  width: int | None = None, height: int | None = None, offer_restore=None,
-                 bench=None, verbose: bool = False, character=None):
+                 bench=None, verbose: bool = False, character=None, show=None,
+                 camera: str | None = None):
         # what was asked is checked before any display or driver is looked at
         sc.check_size(*sc.window_size(False, width, height), "the window")
         sc.check_ghosts(ghost_every)
@@ -113,6 +121,12 @@ class EditorWindow:
         self.rendering = o3d.visualization.rendering
         self._init_state(session, focus, ghost_every, mesh)
         self.character = character
+        # the layers shown (render's names; the toggles change three of them) and the view
+        self.layers = set(show) if show is not None else set(LAYERS)
+        self.show_ghosts = "ghosts" in self.layers and ghost_every > 0
+        self.show_trajectories = "trajectories" in self.layers
+        self.show_mesh = bool({"character", "mesh"} & self.layers)
+        self.camera_kind = camera
         self._character_drawn = None   # [(name, part indices, tint)] once made
         self._character_uploads: list = []   # (time, update) alive until uploaded
         self.native_log = NativeLog(o3d, verbose)
@@ -147,6 +161,7 @@ class EditorWindow:
         self.selected: tuple[int, int] | None = None   # (frame, local vertex)
         self.drag = None
         self.panel_open = True
+        self._follow = None         # --camera follow: (root track, lift, eye offset)
         self.path_drag = None       # {"handle": k, "moves": (k, 3)} while a handle is dragged
         self.ctrl = self.shift = False
         self.fps = 1.0 / session.motion.frame_time
@@ -290,8 +305,9 @@ class EditorWindow:
         boxes = []
         for text, fn, on in (("keep contacts (K)", self._set_contacts,
                               self.session.keeps_contacts),
-                             ("ghosts (G)", self._toggle_ghosts, True),
-                             ("trajectories (T)", self._toggle_trajectories, True)):
+                             ("ghosts (G)", self._toggle_ghosts, self.show_ghosts),
+                             ("trajectories (T)", self._toggle_trajectories,
+                              self.show_trajectories)):
             cb = self.gui.Checkbox(text)
             cb.checked = on
             cb.set_on_checked(lambda c, f=fn: f(bool(c)))
@@ -372,6 +388,29 @@ class EditorWindow:
     def _points(self, points, colors):
         return drawing.point_cloud(self.o3d, points, colors)
 
+    @staticmethod
+    def _layer(name: str) -> str | None:
+        """The layer (:data:`motionlap.viewer.render.LAYERS`) a drawn geometry belongs to."""
+        base = name.split("/")[0]
+        if base.startswith("orig_"):
+            return "original"
+        return {"edit_ghosts": "ghosts", "edit_traj": "trajectories", "path": "trajectories",
+                "path_handles": "trajectories", "contacts": "contacts", "kept": "contacts",
+                "ground": "ground", "edit_current": "skeleton", "controls": "skeleton",
+                "selected": "skeleton", "object": "objects", "mesh": "mesh",
+                "character": "character"}.get(base)
+
+    def _shown(self, name: str) -> bool:
+        """Whether the layers asked for show ``name`` (the original's ghosts and paths need
+        their own layer too)."""
+        layer = self._layer(name)
+        if layer in ("mesh", "character"):
+            return self.show_mesh
+        if name.startswith(("orig_ghosts", "orig_traj")):
+            return "original" in self.layers and (
+                self.show_ghosts if name.startswith("orig_ghosts") else self.show_trajectories)
+        return layer is None or layer in self.layers
+
     def _put(self, name, geometry, material, visible=True):
         scene = self.widget.scene
         if scene.has_geometry(name):
@@ -380,7 +419,7 @@ class EditorWindow:
             or (hasattr(geometry, "lines") and len(geometry.lines) == 0)
         if not empty:
             scene.add_geometry(name, geometry, self.mat[material])
-            scene.show_geometry(name, visible)
+            scene.show_geometry(name, visible and self._shown(name))
 
     def _posed_skeleton(self, name, V, bones, color, bone_mat, joint_mat=None):
         """A skeleton moved by per-bone transforms (nothing is rebuilt or re-uploaded).
@@ -397,12 +436,15 @@ class EditorWindow:
             seg = o3d.geometry.LineSet(o3d.utility.Vector3dVector([[0, 0, 0], [0, 0, 1.0]]),
                                        o3d.utility.Vector2iVector([[0, 1]]))
             seg.paint_uniform_color(color)
+            shown = self._shown(name)
             for i in range(len(bones)):
                 scene.add_geometry(f"{name}/b{i}", seg, self.mat[bone_mat])
+                scene.show_geometry(f"{name}/b{i}", shown)
             if joint_mat:
                 dot = self._points(np.zeros((1, 3)), color)
                 for k in range(len(V)):
                     scene.add_geometry(f"{name}/j{k}", dot, self.mat[joint_mat])
+                    scene.show_geometry(f"{name}/j{k}", shown)
             self._live[name] = len(bones)
         for i, M in enumerate(sc.segment_transforms(a, b)):
             scene.set_geometry_transform(f"{name}/b{i}", M)
@@ -583,6 +625,10 @@ class EditorWindow:
             self._draw_mesh(s.outcome.positions[f])
         if self.character is not None:
             self._draw_character(s.outcome.positions[f], f)
+        if self._follow is not None:
+            track, lift, offset = self._follow
+            center = track[f] + lift
+            self.widget.look_at(center, center + offset, [0.0, 1.0, 0.0])
         self.frame_label.text = f"frame {f:5d}"
         if self.slider.int_value != f:
             self.slider.int_value = f
@@ -691,6 +737,14 @@ class EditorWindow:
             side, heading = self._character_view(side), np.zeros(3)
         eye = center + dist * (0.93 * side + 0.3 * sc.UP +
                                0.2 * heading / max(np.linalg.norm(heading), 1e-12))
+        if self.camera_kind is not None:      # --camera: from where it says
+            walk, _ = sc.side_view(chunk)
+            eye = center + dist * sc.camera_direction(self.camera_kind, walk)
+        if self.camera_kind == "follow":      # the root, smoothed, stays where it is now
+            self._follow = (sc.follow_track(self.edited_vertices[:, 0], s.motion.frame_time),
+                            center - sc.follow_track(self.edited_vertices[:, 0],
+                                                     s.motion.frame_time)[self.frame],
+                            eye - center)
         bbox = self.o3d.geometry.AxisAlignedBoundingBox(lo - height, hi + height)
         self.widget.setup_camera(50.0, bbox, center)
         self.widget.look_at(center, eye, [0.0, 1.0, 0.0])
@@ -926,11 +980,12 @@ class EditorWindow:
         box.checked = on
         for name in names:
             if self.widget.scene.has_geometry(name):
-                self.widget.scene.show_geometry(name, on)
+                self.widget.scene.show_geometry(name, on and self._shown(name))
         self._redraw()
 
     def _toggle_ghosts(self, on):
         self.show_ghosts = on
+        self.layers ^= {"ghosts"} if on != ("ghosts" in self.layers) else set()
         self._show(("orig_ghosts", "edit_ghosts"), on, self.ghost_box)
 
     def _toggle_mesh(self):
@@ -945,6 +1000,7 @@ class EditorWindow:
 
     def _toggle_trajectories(self, on):
         self.show_trajectories = on
+        self.layers ^= {"trajectories"} if on != ("trajectories" in self.layers) else set()
         self._show(("orig_traj", "edit_traj", "contacts", "kept", "path", "path_handles"), on,
                    self.traj_box)
 

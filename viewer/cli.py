@@ -129,9 +129,15 @@ def run_view(args) -> int:
         raise MotionlapError(f"--focus: frame {focus[0]} is outside the edited frames "
                              f"{session.frames[0]}:{session.frames[1]}")
     mesh = _mesh_for_view(args, motion)
+    from .render import check_camera, parse_show
+
+    show = None if args.show is None else parse_show(args.show, True)
+    if args.camera is not None:
+        check_camera(args.camera)
     win = EditorWindow(session, focus=focus, ghost_every=args.ghosts, mesh=mesh,
                        width=width, height=height, offer_restore=offer,
-                       bench=args.bench_json, verbose=args.verbose, character=character)
+                       bench=args.bench_json, verbose=args.verbose, character=character,
+                       show=show, camera=args.camera)
     win.run()
     return 0
 
@@ -270,7 +276,13 @@ def _add_view(sub) -> None:
     q.add_argument("--skeleton", help="SKELETON.json of --mesh")
     q.add_argument("--restore", choices=["ask", "yes", "no"], default="ask",
                    help="an autosaved session newer than the last save: ask, restore, ignore")
-    q.add_argument("--ghosts", type=int, default=10, help="a ghost skeleton every N frames")
+    q.add_argument("--ghosts", type=int, default=10,
+                   help="a ghost skeleton every N frames (0: none)")
+    q.add_argument("--show", help="the layers shown at first, comma separated (render's: "
+                                  "character, mesh, skeleton, original, trajectories, ghosts, "
+                                  "ground, contacts, objects; default all)")
+    q.add_argument("--camera", help="where the camera starts: side, front, three-quarter, "
+                                    "follow (keeps the root in view as frames change), orbit")
     q.add_argument("--size", help="window size WIDTHxHEIGHT (default: 560x350 on a software "
                                   "renderer, where it plays at 30+ frames/s; 1280x800 on a GPU)")
     q.add_argument("--width", type=int, help="window width in pixels (the height follows at "

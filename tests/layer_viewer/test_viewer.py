@@ -257,6 +257,36 @@ def test_a_drag_at_focus_lands_with_the_panel_open_and_folded(display, cmu_clip,
 
 
 @needs_x
+def test_view_shows_only_the_layers_asked_from_the_camera_asked(display, cmu_clip, tmp_path):
+    from motionlap.viewer import scene as sc
+
+    clip = cmu_clip(CLIP)
+    stem = Path(CLIP).stem
+    shots = {}
+    for name, extra in (("all", ()), ("some", ("--show", "skeleton,ground", "--camera",
+                                               "front"))):
+        v = Viewer(display, clip, tmp_path, "--restore", "no", *extra)
+        v.save(tmp_path, stem)
+        view = json.loads((tmp_path / f"{stem}.view.json").read_text())
+        shots[name] = (window_pixels(display, tmp_path / f"{name}.png", v), view)
+        v.close()
+
+    def drawn(img, rgb):
+        return (np.abs(img - 255 * np.asarray(rgb)).max(axis=2) < 8).sum()
+    everything, some = shots["all"][0], shots["some"][0]
+    for rgb in (sc.EDITED_GHOST, sc.TRAJECTORY, sc.PATH):
+        assert drawn(everything, rgb) > 50 and drawn(some, rgb) == 0, rgb
+    assert drawn(some, sc.EDITED) > 50 and drawn(some, sc.GROUND) > 50
+    # from the front: the camera looks along the walk, not across it
+    walk = read_bvh(clip).positions()[:, 0]
+    heading = (walk[-1] - walk[0]) * [1, 0, 1]
+    back = np.array(shots["some"][1]["view_matrix"])[2, :3]     # the camera's back axis
+    side = np.array(shots["all"][1]["view_matrix"])[2, :3]
+    unit = heading / np.linalg.norm(heading)
+    assert abs(back @ unit) > 0.9 and abs(side @ unit) < 0.5
+
+
+@needs_x
 def test_the_screenshot_script_drags_the_foot_and_says_so(tmp_path):
     out = tmp_path / "viewer.png"
     done = subprocess.run([sys.executable, str(Path(__file__).resolve().parents[2] / "scripts" /
