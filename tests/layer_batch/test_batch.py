@@ -336,9 +336,10 @@ def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, character
                                                             tmp_path):
     """Ctrl+C reaches the whole process group (workers included): one line, exit 130, the
     jobs recorded before it kept in batch.json (a run again does not redo them)."""
-    clips = [str(mocap_dir / c) for c in ("cmu_02_01_walk.bvh", "cmu_12_03_walk.bvh",
-                                          "cmu_02_03_run_jog.bvh",
-                                          "cmu_05_03_dance_arabesque_turn.bvh")]
+    # enough jobs (2 per clip) that the batch is still running when the signal comes: with 8
+    # it had finished by then now and again on a busy machine
+    clips = [str(c) for c in sorted(cmu_unit_clips(mocap_dir), key=lambda c: c.stat().st_size)
+             ][:8]
     targets = [characters_dir / "kaykit_manny" / "manny_med_mod.gltf",
                characters_dir / "cesium_man" / "CesiumMan.glb"]
     out = tmp_path / "out"
