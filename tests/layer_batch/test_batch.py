@@ -346,8 +346,11 @@ def test_ctrl_c_stops_with_one_line_and_keeps_what_finished(mocap_dir, character
     argv = [sys.executable, "-m", "motionlap.toolkit.cli", "batch", "retarget", *clips,
             *[a for t in targets for a in ("--to", str(t))], "--out", str(out),
             "--scale", CMU_TO_M, "--workers", "2", "-q"]
+    # Ctrl+C's default action in the batch, as at a terminal: a test run started in the
+    # background (nohup, `cmd &`) inherits SIGINT ignored, and so would the batch
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     end = time.time() + 180
     # until a first job has finished: its record is in batch.finished/ at once (batch.json
     # may only be written at the end, when it is too late to interrupt)
