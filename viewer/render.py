@@ -283,19 +283,16 @@ class ChunkPicture:
         """The camera's framing: what it looks at and from how far (fixed for the still
         cameras, a smoothed track of the root for ``follow``)."""
         (a, b), kind = self.chunk, self.camera_kind
-        aspect = self.size[0] / (2 if self.compare else 1) / self.size[1]
+        aspect = self._aspect()
         heading, _ = sc.side_view(self.V1[a:b + 1])
         self.heading = heading
         if kind == "follow":
             # the largest the body gets over the chunk sets the distance (the character
             # keeps its size), a few sampled frames
             frames = np.unique(np.linspace(a, b, min(b - a + 1, 9)).astype(int))
-            extent = max(np.ptp(self._body(f), axis=0).max() for f in frames)
-            half = np.radians(FOV) / 2
-            narrow = min(np.tan(half), np.tan(half) * aspect)
-            self.distance = extent / (2 * narrow * FOLLOW_FILL)
-            mid = np.array([0.5 * (b.min(axis=0) + b.max(axis=0))
-                            for b in (self._body(f) for f in frames)])
+            bodies = [self._body(f) for f in frames]
+            self.distance = self._body_distance(max(np.ptp(x, axis=0).max() for x in bodies))
+            mid = np.array([0.5 * (x.min(axis=0) + x.max(axis=0)) for x in bodies])
             self.lift = float(np.median(mid[:, 1] - self.V1[frames, 0, 1]))
             self.track = sc.follow_track(self.V1[:, 0], self.motion.frame_time)
             return
@@ -304,6 +301,16 @@ class ChunkPicture:
             mid = (a + b) // 2
             points = np.concatenate([points, self._body(mid)])
         self.center, self.distance = sc.framing_distance(points, FOV, aspect, fill=0.9)
+
+    def _aspect(self) -> float:
+        """Width over height of what one render draws (half the picture with ``compare``)."""
+        return self.size[0] / (2 if self.compare else 1) / self.size[1]
+
+    def _body_distance(self, extent: float) -> float:
+        """How far the camera stands for a body ``extent`` across to fill
+        :data:`FOLLOW_FILL` of the picture's narrower side."""
+        half = np.tan(np.radians(FOV) / 2)
+        return extent / (2 * min(half, half * self._aspect()) * FOLLOW_FILL)
 
     def _place_camera(self, f):
         a, b = self.chunk
@@ -315,11 +322,8 @@ class ChunkPicture:
                 {"character", "mesh"} & self.show_layers:
             # a picture of a character: the character, framed, from where the camera says
             body = self._body(f)
-            aspect = self.size[0] / (2 if self.compare else 1) / self.size[1]
-            half = np.radians(FOV) / 2
-            narrow = min(np.tan(half), np.tan(half) * aspect)
             center = 0.5 * (body.min(axis=0) + body.max(axis=0))
-            distance = np.ptp(body, axis=0).max() / (2 * narrow * FOLLOW_FILL)
+            distance = self._body_distance(np.ptp(body, axis=0).max())
             self.drawer.look(center, center + distance * sc.camera_direction(
                 self.camera_kind, self.heading))
             return

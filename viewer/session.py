@@ -89,6 +89,7 @@ class ViewerSession:
                  frames: tuple[int, int] | None = None, out_dir=None):
         self.clip = Path(clip)
         self.clip_motion = motion       # as read; self.motion is it walked along the path
+        self._own_track = None          # its root's ground track (ground_track), made once
         self.paths = output_paths(clip, out_dir)
         doc = copy.deepcopy(edits) if edits else {}
         self.path = _path_of(doc)
@@ -235,8 +236,11 @@ class ViewerSession:
         path it was given."""
         if self.path is not None:
             return self.path.copy()
-        return smoothed_track(self.clip_motion.positions()[:, 0], self.clip_motion.frame_time,
-                              np.array([0.0, 1.0, 0.0]))
+        if self._own_track is None:     # the clip as read never changes: once a session
+            self._own_track = smoothed_track(self.clip_motion.positions()[:, 0],
+                                             self.clip_motion.frame_time,
+                                             np.array([0.0, 1.0, 0.0]))
+        return self._own_track.copy()
 
     def set_path(self, points) -> None:
         """Walk the clip along ``points`` ((n, 3), heights ignored; None: its own track),
